@@ -1,0 +1,155 @@
+//! A small dense square matrix (n ≤ 4) on the stack, for the (d+1)×(d+1) moment
+//! matrices of the corrected schemes.
+//!
+//! nalgebra's fixed-size matrices cannot be sized `D + 1` from a const generic `D` on
+//! stable Rust, so the correction matrices use this fixed 4×4 buffer with an active size.
+//! Inversion is Gauss–Jordan with partial pivoting; conditioning is the 1-norm
+//! condition number κ₁ = ‖A‖₁ ‖A⁻¹‖₁, which is scale-free when the matrix is built from
+//! dimensionless moments (see [`crate::scheme`]).
+
+/// Largest supported size: d + 1 for d = 3.
+pub const MAX_N: usize = 4;
+
+/// An n×n matrix, n ≤ [`MAX_N`], stored row-major in a 4×4 buffer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SmallMat {
+    /// Active size.
+    pub n: usize,
+    /// Entries; only `a[r][c]` with r, c < n are meaningful.
+    pub a: [[f64; MAX_N]; MAX_N],
+}
+
+impl SmallMat {
+    /// The n×n zero matrix.
+    #[inline]
+    pub fn zeros(n: usize) -> Self {
+        debug_assert!(n <= MAX_N);
+        SmallMat {
+            n,
+            a: [[0.0; MAX_N]; MAX_N],
+        }
+    }
+
+    /// The n×n identity.
+    #[inline]
+    pub fn identity(n: usize) -> Self {
+        let mut m = Self::zeros(n);
+        for i in 0..n {
+            m.a[i][i] = 1.0;
+        }
+        m
+    }
+
+    /// ‖A‖₁: the largest absolute column sum.
+    pub fn norm1(&self) -> f64 {
+        (0..self.n)
+            .map(|c| (0..self.n).map(|r| self.a[r][c].abs()).sum::<f64>())
+            .fold(0.0, f64::max)
+    }
+
+    /// y = A x for the first n entries of x.
+    #[inline]
+    pub fn mul_vec(&self, x: &[f64; MAX_N]) -> [f64; MAX_N] {
+        let mut y = [0.0; MAX_N];
+        for (r, yr) in y.iter_mut().enumerate().take(self.n) {
+            let mut s = 0.0;
+            for (c, xc) in x.iter().enumerate().take(self.n) {
+                s += self.a[r][c] * xc;
+            }
+            *yr = s;
+        }
+        y
+    }
+
+    /// The inverse and the 1-norm condition number, or `None` when a pivot vanishes
+    /// (exactly singular, or non-finite entries).
+    pub fn inverse_with_condition(&self) -> Option<(SmallMat, f64)> {
+        let n = self.n;
+        if (0..n).any(|r| (0..n).any(|c| !self.a[r][c].is_finite())) {
+            return None;
+        }
+        let mut m = self.a;
+        let mut inv = SmallMat::identity(n).a;
+        for col in 0..n {
+            // partial pivoting
+            let mut p = col;
+            let mut best = m[col][col].abs();
+            for (r, row) in m.iter().enumerate().take(n).skip(col + 1) {
+                if row[col].abs() > best {
+                    best = row[col].abs();
+                    p = r;
+                }
+            }
+            if best == 0.0 || !best.is_finite() {
+                return None;
+            }
+            m.swap(col, p);
+            inv.swap(col, p);
+            let d = 1.0 / m[col][col];
+            for c in 0..n {
+                m[col][c] *= d;
+                inv[col][c] *= d;
+            }
+            for r in 0..n {
+                if r != col {
+                    let f = m[r][col];
+                    if f != 0.0 {
+                        for c in 0..n {
+                            m[r][c] -= f * m[col][c];
+                            inv[r][c] -= f * inv[col][c];
+                        }
+                    }
+                }
+            }
+        }
+        let inv = SmallMat { n, a: inv };
+        let cond = self.norm1() * inv.norm1();
+        if cond.is_finite() {
+            Some((inv, cond))
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_of_known_matrix() {
+        let mut m = SmallMat::zeros(3);
+        m.a[0] = [2.0, 1.0, 0.0, 0.0];
+        m.a[1] = [1.0, 3.0, 1.0, 0.0];
+        m.a[2] = [0.0, 1.0, 4.0, 0.0];
+        let (inv, cond) = m.inverse_with_condition().unwrap();
+        for r in 0..3 {
+            let mut e = [0.0; MAX_N];
+            e[r] = 1.0;
+            let col = inv.mul_vec(&e);
+            let back = m.mul_vec(&col);
+            for (c, b) in back.iter().enumerate().take(3) {
+                let want = if c == r { 1.0 } else { 0.0 };
+                assert!((b - want).abs() < 1e-14);
+            }
+        }
+        // ‖A‖₁ = 5; by hand A⁻¹ = [11 −4 1; −4 8 −2; 1 −2 5]/18, so ‖A⁻¹‖₁ = 16/18
+        assert!((cond - 5.0 * 16.0 / 18.0).abs() < 1e-12, "{cond}");
+    }
+
+    #[test]
+    fn singular_and_nearly_singular() {
+        let mut m = SmallMat::zeros(2);
+        m.a[0] = [1.0, 2.0, 0.0, 0.0];
+        m.a[1] = [2.0, 4.0, 0.0, 0.0];
+        // exactly singular in floating point: the second pivot is 0
+        assert!(m.inverse_with_condition().is_none());
+        m.a[1][1] = 4.0 + 1e-12;
+        let (_, cond) = m.inverse_with_condition().unwrap();
+        assert!(cond > 1e12);
+        assert!(SmallMat::zeros(3).inverse_with_condition().is_none());
+        let mut nan = SmallMat::identity(2);
+        nan.a[0][1] = f64::NAN;
+        assert!(nan.inverse_with_condition().is_none());
+    }
+}

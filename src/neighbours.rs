@@ -1,0 +1,342 @@
+//! Neighbour search on a uniform cell grid, in parallel with rayon.
+//!
+//! Gather form with variable smoothing length: the neighbours of particle i are all j
+//! (i itself included) with |x_i − x_j| < r_i, where r_i is i's own search radius
+//! (κ h_i for the kernel in use). The grid's cell edge is the largest radius, so every
+//! neighbour of i lies in the 3^d cells around i's cell. Lists are stored compressed
+//! (CSR): one offsets array and one index array, ordered by cell and then by index, so
+//! a search is deterministic whatever the number of threads.
+//!
+//! [`Neighbours::brute_force`] is the O(n²) oracle the tests compare against.
+
+use nalgebra::SVector;
+use rayon::prelude::*;
+
+/// Particles per parallel work item of the search.
+const CHUNK: usize = 256;
+
+/// Neighbour lists of every particle, in CSR form.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Neighbours {
+    offsets: Vec<usize>,
+    indices: Vec<u32>,
+}
+
+impl Neighbours {
+    /// The neighbours of particle `i` (including `i`), as indices.
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// True when there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Total number of (i, j) pairs over all lists.
+    pub fn pairs(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// Bytes held by the lists.
+    pub fn memory_bytes(&self) -> usize {
+        self.offsets.capacity() * std::mem::size_of::<usize>()
+            + self.indices.capacity() * std::mem::size_of::<u32>()
+    }
+
+    /// Build the lists from explicit per-particle lists (each sorted or not).
+    pub fn from_lists(lists: Vec<Vec<u32>>) -> Self {
+        let mut offsets = Vec::with_capacity(lists.len() + 1);
+        offsets.push(0);
+        let mut indices = Vec::new();
+        for l in lists {
+            indices.extend_from_slice(&l);
+            offsets.push(indices.len());
+        }
+        Neighbours { offsets, indices }
+    }
+
+    /// The O(n²) reference search with the same predicate as [`Neighbours::search`].
+    pub fn brute_force<const D: usize>(x: &[SVector<f64, D>], radius: &[f64]) -> Self {
+        assert_eq!(x.len(), radius.len());
+        let lists = (0..x.len())
+            .map(|i| {
+                let r2 = radius[i] * radius[i];
+                (0..x.len())
+                    .filter(|&j| (x[j] - x[i]).norm_squared() < r2)
+                    .map(|j| j as u32)
+                    .collect()
+            })
+            .collect();
+        Self::from_lists(lists)
+    }
+
+    /// Grid search: the neighbours of i are the j with |x_i − x_j| < `radius[i]`.
+    ///
+    /// Radii must be positive and finite and positions finite (the callers validate
+    /// them); a non-finite position is never anyone's neighbour but its own.
+    pub fn search<const D: usize>(x: &[SVector<f64, D>], radius: &[f64]) -> Self {
+        let grid = CellGrid::new(x, radius);
+        let n = x.len();
+        let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let lo = c * CHUNK;
+                let hi = (lo + CHUNK).min(n);
+                let mut counts = Vec::with_capacity(hi - lo);
+                let mut idx = Vec::with_capacity((hi - lo) * 32);
+                for i in lo..hi {
+                    let before = idx.len();
+                    grid.gather(x, i, radius[i], &mut idx);
+                    counts.push(idx.len() - before);
+                }
+                (counts, idx)
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0);
+        let total: usize = chunks.iter().map(|c| c.1.len()).sum();
+        let mut indices = Vec::with_capacity(total);
+        for (counts, idx) in chunks {
+            for c in counts {
+                let last = *offsets.last().unwrap_or(&0);
+                offsets.push(last + c);
+            }
+            indices.extend_from_slice(&idx);
+        }
+        Neighbours { offsets, indices }
+    }
+}
+
+/// Particles sorted into cubic cells of edge `cell`, dense over the bounding box.
+struct CellGrid<const D: usize> {
+    origin: SVector<f64, D>,
+    cell: f64,
+    dims: [usize; D],
+    /// `start[c]..start[c+1]` indexes `sorted` for cell c.
+    start: Vec<usize>,
+    sorted: Vec<u32>,
+}
+
+impl<const D: usize> CellGrid<D> {
+    fn new(x: &[SVector<f64, D>], radius: &[f64]) -> Self {
+        let mut lo = SVector::<f64, D>::repeat(f64::INFINITY);
+        let mut hi = SVector::<f64, D>::repeat(f64::NEG_INFINITY);
+        for p in x.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if !lo[0].is_finite() {
+            lo = SVector::zeros();
+            hi = SVector::zeros();
+        }
+        let rmax = radius.iter().cloned().fold(0.0, f64::max);
+        let extent = (hi - lo).max();
+        // Cells no smaller than the largest radius; coarser if the box would need more
+        // than ~4 cells per particle (very sparse clouds), so memory stays O(n).
+        let mut cell = if rmax > 0.0 { rmax } else { extent.max(1.0) };
+        let budget = (4 * x.len()).max(64) as f64;
+        loop {
+            let cells: f64 = (0..D)
+                .map(|d| ((hi[d] - lo[d]) / cell).floor() + 1.0)
+                .product();
+            if cells <= budget {
+                break;
+            }
+            cell *= 2.0;
+        }
+        let mut dims = [1usize; D];
+        for (d, dim) in dims.iter_mut().enumerate() {
+            *dim = ((hi[d] - lo[d]) / cell).floor() as usize + 1;
+        }
+        let ncell: usize = dims.iter().product();
+        let mut grid = CellGrid {
+            origin: lo,
+            cell,
+            dims,
+            start: vec![0; ncell + 1],
+            sorted: vec![0; x.len()],
+        };
+        // counting sort by cell; particles with non-finite positions are left out
+        let keys: Vec<Option<usize>> = x.iter().map(|p| grid.key(p)).collect();
+        for k in keys.iter().flatten() {
+            grid.start[k + 1] += 1;
+        }
+        for c in 0..ncell {
+            grid.start[c + 1] += grid.start[c];
+        }
+        let mut fill = grid.start.clone();
+        for (i, k) in keys.iter().enumerate() {
+            if let Some(k) = k {
+                grid.sorted[fill[*k]] = i as u32;
+                fill[*k] += 1;
+            }
+        }
+        grid.sorted.truncate(grid.start[ncell]);
+        grid
+    }
+
+    #[inline]
+    fn coords(&self, p: &SVector<f64, D>) -> Option<[usize; D]> {
+        let mut c = [0usize; D];
+        for d in 0..D {
+            let v = ((p[d] - self.origin[d]) / self.cell).floor();
+            if !v.is_finite() {
+                return None;
+            }
+            c[d] = (v.max(0.0) as usize).min(self.dims[d] - 1);
+        }
+        Some(c)
+    }
+
+    #[inline]
+    fn key(&self, p: &SVector<f64, D>) -> Option<usize> {
+        self.coords(p).map(|c| {
+            let mut k = 0;
+            for d in (0..D).rev() {
+                k = k * self.dims[d] + c[d];
+            }
+            k
+        })
+    }
+
+    /// Append to `out` the neighbours of i within `r`.
+    fn gather(&self, x: &[SVector<f64, D>], i: usize, r: f64, out: &mut Vec<u32>) {
+        let Some(c) = self.coords(&x[i]) else {
+            out.push(i as u32);
+            return;
+        };
+        let r2 = r * r;
+        // how many cells to reach on each side (1 unless r exceeds the cell edge)
+        let reach = (r / self.cell).ceil().max(1.0) as usize;
+        let mut lo = [0usize; D];
+        let mut hi = [0usize; D];
+        for d in 0..D {
+            lo[d] = c[d].saturating_sub(reach);
+            hi[d] = (c[d] + reach).min(self.dims[d] - 1);
+        }
+        // iterate the box of cells lo..=hi in the same order as the keys
+        let mut cur = lo;
+        loop {
+            let mut k = 0;
+            for d in (0..D).rev() {
+                k = k * self.dims[d] + cur[d];
+            }
+            for &j in &self.sorted[self.start[k]..self.start[k + 1]] {
+                if (x[j as usize] - x[i]).norm_squared() < r2 {
+                    out.push(j);
+                }
+            }
+            let mut d = 0;
+            loop {
+                if d == D {
+                    return;
+                }
+                if cur[d] < hi[d] {
+                    cur[d] += 1;
+                    break;
+                }
+                cur[d] = lo[d];
+                d += 1;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    fn sorted(n: &Neighbours) -> Vec<Vec<u32>> {
+        (0..n.len())
+            .map(|i| {
+                let mut v = n.of(i).to_vec();
+                v.sort_unstable();
+                v
+            })
+            .collect()
+    }
+
+    fn check<const D: usize>(seed: u64, n: usize, spread: f64, variable: bool) {
+        let mut rng = SplitMix64::new(seed);
+        let x: Vec<SVector<f64, D>> = (0..n)
+            .map(|_| SVector::from_fn(|_, _| rng.uniform(-spread, spread)))
+            .collect();
+        let radius: Vec<f64> = (0..n)
+            .map(|_| {
+                if variable {
+                    rng.uniform(0.05, 0.4)
+                } else {
+                    0.2
+                }
+            })
+            .collect();
+        let g = Neighbours::search(&x, &radius);
+        let b = Neighbours::brute_force(&x, &radius);
+        assert_eq!(sorted(&g), sorted(&b), "D={D} seed={seed} n={n}");
+        for i in 0..n {
+            assert!(g.of(i).contains(&(i as u32)), "self missing");
+        }
+    }
+
+    #[test]
+    fn grid_matches_brute_force_1d() {
+        for seed in 0..20 {
+            check::<1>(seed, 300, 1.0, false);
+            check::<1>(seed, 300, 3.0, true);
+        }
+    }
+
+    #[test]
+    fn grid_matches_brute_force_2d() {
+        for seed in 0..20 {
+            check::<2>(seed, 800, 1.0, false);
+            check::<2>(seed, 800, 2.0, true);
+        }
+        // clustered and sparse: one tight cluster plus far outliers (the grid coarsens)
+        let mut x: Vec<SVector<f64, 2>> = (0..200)
+            .map(|k| SVector::from([(k % 20) as f64 * 0.01, (k / 20) as f64 * 0.01]))
+            .collect();
+        x.push(SVector::from([1e4, -1e4]));
+        x.push(SVector::from([-3e3, 5e2]));
+        let radius = vec![0.025; x.len()];
+        assert_eq!(
+            sorted(&Neighbours::search(&x, &radius)),
+            sorted(&Neighbours::brute_force(&x, &radius))
+        );
+    }
+
+    #[test]
+    fn grid_matches_brute_force_3d() {
+        for seed in 0..5 {
+            check::<3>(seed, 600, 1.0, true);
+        }
+    }
+
+    #[test]
+    fn degenerate_inputs() {
+        let none: Vec<SVector<f64, 2>> = vec![];
+        assert!(Neighbours::search(&none, &[]).is_empty());
+        let one = vec![SVector::<f64, 2>::new(0.3, 0.4)];
+        assert_eq!(Neighbours::search(&one, &[0.1]).of(0), &[0]);
+        // coincident points are each other's neighbours
+        let two = vec![SVector::<f64, 1>::new(1.0); 2];
+        let n = Neighbours::search(&two, &[0.1, 0.1]);
+        assert_eq!(n.pairs(), 4);
+        // a NaN position is nobody's neighbour and has only itself
+        let bad = vec![
+            SVector::<f64, 1>::new(0.0),
+            SVector::<f64, 1>::new(f64::NAN),
+        ];
+        let n = Neighbours::search(&bad, &[1.0, 1.0]);
+        assert_eq!(n.of(0), &[0]);
+        assert_eq!(n.of(1), &[1]);
+    }
+}

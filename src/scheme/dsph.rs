@@ -1,0 +1,53 @@
+//! Normalised SPH with the support split at discontinuities — the paper's DSPH
+//! (the corrective smoothed particle method, CSPM, of Chen, Beraun & Carney 1999, with
+//! the split of the paper's eq. 9):
+//!
+//! ```text
+//! ⟨f⟩_i     = Σ_j f_j W_ij V_j / Σ_j W_ij V_j
+//! ⟨∂_α f⟩_i = Σ_j (f_j − f_i) ∂_α W_ij V_j / Σ_j (x_j − x_i)_α ∂_α W_ij V_j
+//! ```
+//!
+//! (∂_α W_ij = ∂W_ij/∂x_{i,α}; no sum over α in the denominator.) The value normalisation
+//! restores zeroth-order consistency everywhere; the gradient normalisation makes it exact
+//! for linear fields in 1D. In 2D and 3D only the diagonal of the moment matrix is used
+//! (CSPM drops the cross terms that FPM keeps), so a linear field's gradient is exact only
+//! where those cross moments vanish, and a linear field's *value* is not exact where the
+//! support is one-sided (Σ (x_j − x_i) W_ij V_j ≠ 0), e.g. at a boundary.
+//!
+//! Falls back to sph when a diagonal normaliser is below 1/cond_limit of Σ W V.
+
+use super::{Moments, Solved};
+use crate::linalg::MAX_N;
+
+/// Divide the right-hand sides by the diagonal moments; `fi` are the fields' own values.
+#[inline]
+pub(crate) fn solve<const D: usize, const F: usize>(
+    mo: &Moments<F>,
+    fi: &[f64; F],
+    cond_limit: f64,
+) -> Option<Solved<F>> {
+    let m = &mo.m;
+    let m00 = m.a[0][0];
+    if !(m00 > 0.0 && m00.is_finite()) {
+        return None;
+    }
+    let (mut lo, mut hi) = (m00, m00);
+    let mut inv_d = [0.0; MAX_N];
+    for a in 0..D {
+        let d = m.a[1 + a][1 + a];
+        if !(d.is_finite() && d * cond_limit > m00) {
+            return None;
+        }
+        lo = lo.min(d);
+        hi = hi.max(d);
+        inv_d[a] = 1.0 / d;
+    }
+    let mut u = [[0.0; MAX_N]; F];
+    for k in 0..F {
+        u[k][0] = mo.b[k][0] / m00;
+        for a in 0..D {
+            u[k][1 + a] = (mo.b[k][1 + a] - fi[k] * m.a[1 + a][0]) * inv_d[a];
+        }
+    }
+    Some(Solved { u, cond: hi / lo })
+}

@@ -1,0 +1,462 @@
+//! Particle approximation schemes: how a field's value and gradient at particle i are
+//! estimated from its neighbours.
+//!
+//! All four schemes are built from the same neighbour sums, in dimensionless form
+//! (ξ_j = (x_j − x_i)/h_i, g̃_ij = h_i ∇ᵢW_ij, sums weighted by the volumes V_j):
+//!
+//! ```text
+//!        ⎡ Σ W V      Σ ξᵀ W V  ⎤          ⎡ Σ f_j W V ⎤
+//! M_∇ =  ⎣ Σ g̃ V     Σ g̃ ξᵀ V ⎦ ,  b_∇ = ⎣ Σ f_j g̃ V ⎦      (test functions W, ∇W)
+//!
+//!        ⎡ Σ W V      Σ ξᵀ W V  ⎤          ⎡ Σ f_j W V   ⎤
+//! M_ξ =  ⎣ Σ ξ W V    Σ ξ ξᵀ W V⎦ ,  b_ξ = ⎣ Σ f_j ξ W V ⎦      (test functions W, ξW)
+//! ```
+//!
+//! A linear field f_j = f_i + (h∇f_i)·ξ_j satisfies M u = b exactly with u = (f_i, h∇f_i),
+//! so solving either system (FPM with M_∇, KGF with M_ξ) reproduces it to rounding;
+//! [`sph`] reads the value and gradient straight off b_∇; [`dsph`] divides b_∇ by the
+//! diagonal of M_∇. Because every entry is dimensionless and O(1) for a full support, the
+//! 1-norm condition number of M is a scale-free test of how well posed the correction is.
+//!
+//! **Fallback.** When the matrix of the chosen scheme is singular or its condition number
+//! exceeds [`Approximation::cond_limit`], the particle falls back in the order
+//! fpm/kgf → dsph → sph, and the result says which scheme was used ([`Approx::used`]), so
+//! callers count and report fallbacks. dsph falls back to sph when a diagonal gradient
+//! normaliser is below `1/cond_limit` of the zeroth moment (e.g. all neighbours on one
+//! line across that direction). sph never fails.
+//!
+//! **Split.** With `split` on, only neighbours on the same side of every declared
+//! [`Interface`] as particle i enter i's sums (the paper's eq. 9): the support is cut at a
+//! discontinuity instead of smearing across it. The split is independent of the scheme.
+
+pub mod dsph;
+pub mod fpm;
+pub mod kgf;
+pub mod sph;
+
+use crate::kernel::Kernel;
+use crate::linalg::{MAX_N, SmallMat};
+use crate::neighbours::Neighbours;
+use nalgebra::SVector;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// A particle approximation scheme. `Copy`, switchable while a simulation runs.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, Default,
+)]
+#[serde(rename_all = "snake_case")]
+#[value(rename_all = "snake_case")]
+pub enum Scheme {
+    /// Traditional SPH (paper eqs. 3–4).
+    #[default]
+    Sph,
+    /// Normalised (CSPM-type) SPH, the paper's DSPH.
+    Dsph,
+    /// Finite particle method (Liu, Xie & Liu 2005), paper eqs. 12–15.
+    Fpm,
+    /// Kernel-gradient-free SPH (Huang et al. 2015), paper eqs. 16–17.
+    Kgf,
+}
+
+impl Scheme {
+    /// Every scheme, in the order the CLI and the GUI list them.
+    pub const ALL: [Scheme; 4] = [Scheme::Sph, Scheme::Dsph, Scheme::Fpm, Scheme::Kgf];
+
+    /// The scheme's name as written in case files, CSV output and on the CLI.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scheme::Sph => "sph",
+            Scheme::Dsph => "dsph",
+            Scheme::Fpm => "fpm",
+            Scheme::Kgf => "kgf",
+        }
+    }
+
+    /// Parse a name as [`Scheme::name`] writes it.
+    pub fn from_name(name: &str) -> Option<Scheme> {
+        Scheme::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// The split setting the paper uses with this scheme: off for sph, on for the others.
+    pub fn paper_split(self) -> bool {
+        self != Scheme::Sph
+    }
+
+    /// The scheme tried next when this one's correction is ill-posed.
+    pub fn fallback(self) -> Option<Scheme> {
+        match self {
+            Scheme::Fpm | Scheme::Kgf => Some(Scheme::Dsph),
+            Scheme::Dsph => Some(Scheme::Sph),
+            Scheme::Sph => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Scheme {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A declared discontinuity: the hyperplane n·x = offset. The two sides are
+/// n·x < offset and n·x ≥ offset (a particle exactly on it belongs to the upper side).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Interface<const D: usize> {
+    /// Normal of the plane (need not be unit length).
+    pub normal: SVector<f64, D>,
+    /// Offset: the plane is n·x = offset.
+    pub offset: f64,
+}
+
+impl<const D: usize> Interface<D> {
+    /// The point x = x0 in 1D, or the plane through `point` with normal `normal`.
+    pub fn through(point: SVector<f64, D>, normal: SVector<f64, D>) -> Self {
+        Interface {
+            normal,
+            offset: normal.dot(&point),
+        }
+    }
+
+    /// Which side of the plane x is on.
+    #[inline]
+    pub fn side(&self, x: &SVector<f64, D>) -> bool {
+        self.normal.dot(x) >= self.offset
+    }
+}
+
+/// Default condition-number limit of the correction matrices; see
+/// [`Approximation::cond_limit`].
+pub const DEFAULT_COND_LIMIT: f64 = 1e6;
+
+/// The approximation a simulation or study uses: scheme, kernel, split switch and the
+/// conditioning limit that triggers a fallback. `Copy`, cheap to switch mid-run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Approximation {
+    /// Scheme.
+    pub scheme: Scheme,
+    /// Kernel.
+    pub kernel: Kernel,
+    /// Cut supports at declared interfaces (paper eq. 9).
+    pub split: bool,
+    /// Largest accepted 1-norm condition number of the dimensionless correction matrix.
+    /// 1e6 by default: at that condition the correction amplifies the O(h²) truncation
+    /// error of a smooth field by at most ~1e6·h²|f″|, which is still small at the particle
+    /// spacings used here, while truly degenerate stencils (collinear, isolated) measure
+    /// ≥ 1e12 or are exactly singular. Well-posed stencils measure 1–1e3 (corner particles
+    /// of a free patch are the worst: see the tests).
+    pub cond_limit: f64,
+}
+
+impl Default for Approximation {
+    fn default() -> Self {
+        Approximation::new(Scheme::default(), Kernel::default())
+    }
+}
+
+impl Approximation {
+    /// Scheme and kernel with the paper's split choice and the default condition limit.
+    pub fn new(scheme: Scheme, kernel: Kernel) -> Self {
+        Approximation {
+            scheme,
+            kernel,
+            split: scheme.paper_split(),
+            cond_limit: DEFAULT_COND_LIMIT,
+        }
+    }
+
+    /// The same approximation with the split switch set.
+    pub fn with_split(mut self, split: bool) -> Self {
+        self.split = split;
+        self
+    }
+}
+
+/// A particle cloud as the schemes see it: positions, volumes, smoothing lengths,
+/// neighbour lists (gather, within κh_i, see [`crate::neighbours`]) and the declared
+/// interfaces used when `split` is on.
+#[derive(Clone, Copy)]
+pub struct Cloud<'a, const D: usize> {
+    /// Positions.
+    pub x: &'a [SVector<f64, D>],
+    /// Volumes V_j (m_j/ρ_j in a simulation).
+    pub volume: &'a [f64],
+    /// Smoothing lengths h_i.
+    pub h: &'a [f64],
+    /// Neighbour lists.
+    pub neighbours: &'a Neighbours,
+    /// Declared discontinuities (may be empty).
+    pub interfaces: &'a [Interface<D>],
+}
+
+impl<'a, const D: usize> Cloud<'a, D> {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when the cloud is empty.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    #[inline]
+    fn same_side(&self, i: usize, j: usize) -> bool {
+        self.interfaces
+            .iter()
+            .all(|p| p.side(&self.x[i]) == p.side(&self.x[j]))
+    }
+}
+
+/// Which test functions build the moment matrix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Tests {
+    /// W and ∇W (sph, dsph, fpm).
+    Gradient,
+    /// W and ξW (kgf).
+    Position,
+}
+
+/// The neighbour sums of particle i for F fields: the (d+1)×(d+1) moment matrix and
+/// the (d+1) right-hand sides, dimensionless (see the module docs).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Moments<const F: usize> {
+    pub m: SmallMat,
+    pub b: [[f64; MAX_N]; F],
+    pub h: f64,
+}
+
+/// Accumulate the moments of particle i with the given test functions.
+#[inline]
+pub(crate) fn moments<const D: usize, const F: usize>(
+    c: &Cloud<'_, D>,
+    kernel: Kernel,
+    split: bool,
+    tests: Tests,
+    i: usize,
+    fields: [&[f64]; F],
+) -> Moments<F> {
+    let n = D + 1;
+    let mut m = SmallMat::zeros(n);
+    let mut b = [[0.0; MAX_N]; F];
+    let xi = c.x[i];
+    let h = c.h[i];
+    let inv_h = 1.0 / h;
+    let split = split && !c.interfaces.is_empty();
+    for &j in c.neighbours.of(i) {
+        let j = j as usize;
+        if split && !c.same_side(i, j) {
+            continue;
+        }
+        let d = c.x[j] - xi;
+        let (w, gw) = kernel.w_grad(-d, h);
+        let v = c.volume[j];
+        let wv = w * v;
+        let xi_j = d * inv_h;
+        // test vector t: ∇W·h (gradient tests) or ξW (position tests), times V
+        let tv: SVector<f64, D> = match tests {
+            Tests::Gradient => gw * (h * v),
+            Tests::Position => xi_j * wv,
+        };
+        m.a[0][0] += wv;
+        for a in 0..D {
+            m.a[0][1 + a] += xi_j[a] * wv;
+            m.a[1 + a][0] += tv[a];
+            for bb in 0..D {
+                m.a[1 + a][1 + bb] += tv[a] * xi_j[bb];
+            }
+        }
+        for (k, f) in fields.iter().enumerate() {
+            let fj = f[j];
+            b[k][0] += fj * wv;
+            for a in 0..D {
+                b[k][1 + a] += fj * tv[a];
+            }
+        }
+    }
+    Moments { m, b, h }
+}
+
+/// The approximated value and gradient of one field at one particle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Approx<const D: usize> {
+    /// ⟨f⟩_i.
+    pub value: f64,
+    /// ⟨∇f⟩_i.
+    pub grad: SVector<f64, D>,
+    /// 1-norm condition number of the correction the used scheme inverted (1 for sph;
+    /// the ratio of the largest to the smallest normaliser for dsph; ∞ when singular).
+    pub cond: f64,
+    /// The scheme actually applied (differs from the requested one after a fallback).
+    pub used: Scheme,
+}
+
+/// The solution of one scheme for F fields, in the dimensionless unknowns (f, h∇f).
+pub(crate) struct Solved<const F: usize> {
+    pub u: [[f64; MAX_N]; F],
+    pub cond: f64,
+}
+
+/// Invert the moment matrix and apply it to every right-hand side; `None` when it is
+/// singular or worse conditioned than `cond_limit`.
+#[inline]
+pub(crate) fn solve_system<const F: usize>(mo: &Moments<F>, cond_limit: f64) -> Option<Solved<F>> {
+    let (inv, cond) = mo.m.inverse_with_condition()?;
+    if cond > cond_limit {
+        return None;
+    }
+    let u = std::array::from_fn(|k| inv.mul_vec(&mo.b[k]));
+    Some(Solved { u, cond })
+}
+
+impl Approximation {
+    /// Value and gradient of `f` at particle `i`.
+    #[inline]
+    pub fn approximate<const D: usize>(&self, c: &Cloud<'_, D>, i: usize, f: &[f64]) -> Approx<D> {
+        let (vals, grads, cond, used) = self.approximate_fields(c, i, [f]);
+        Approx {
+            value: vals[0],
+            grad: grads[0],
+            cond,
+            used,
+        }
+    }
+
+    /// Values and gradients of F fields at particle `i` (one neighbour pass for all).
+    /// Returns values, gradients, the condition number and the scheme used.
+    #[inline]
+    pub fn approximate_fields<const D: usize, const F: usize>(
+        &self,
+        c: &Cloud<'_, D>,
+        i: usize,
+        fields: [&[f64]; F],
+    ) -> ([f64; F], [SVector<f64, D>; F], f64, Scheme) {
+        let fi: [f64; F] = std::array::from_fn(|k| fields[k][i]);
+        let tests = if self.scheme == Scheme::Kgf {
+            Tests::Position
+        } else {
+            Tests::Gradient
+        };
+        let mut mo = moments(c, self.kernel, self.split, tests, i, fields);
+        let mut scheme = self.scheme;
+        let solved = loop {
+            let s = match scheme {
+                Scheme::Sph => Some(sph::solve(&mo)),
+                Scheme::Dsph => dsph::solve::<D, F>(&mo, &fi, self.cond_limit),
+                Scheme::Fpm => fpm::solve(&mo, self.cond_limit),
+                Scheme::Kgf => kgf::solve(&mo, self.cond_limit),
+            };
+            if let Some(s) = s {
+                break s;
+            }
+            let next = scheme.fallback().expect("sph never fails");
+            if scheme == Scheme::Kgf {
+                // dsph and sph need the ∇W test functions
+                mo = moments(c, self.kernel, self.split, Tests::Gradient, i, fields);
+            }
+            scheme = next;
+        };
+        let inv_h = 1.0 / mo.h;
+        let vals = std::array::from_fn(|k| solved.u[k][0]);
+        let grads = std::array::from_fn(|k| SVector::from_fn(|a, _| solved.u[k][1 + a] * inv_h));
+        (vals, grads, solved.cond, scheme)
+    }
+
+    /// Value and gradient of `f` at every particle, in parallel.
+    pub fn approximate_all<const D: usize>(&self, c: &Cloud<'_, D>, f: &[f64]) -> Vec<Approx<D>> {
+        (0..c.len())
+            .into_par_iter()
+            .map(|i| self.approximate(c, i, f))
+            .collect()
+    }
+
+    /// How far this approximation is from zeroth- and first-order consistency at
+    /// particle i: it is applied to the constant 1 and to the linear fields ξ_β (relative
+    /// to x_i), whose exact values and gradients are known. The fields are fed through
+    /// the moment matrix columns, so this runs the very code path a real field takes.
+    pub fn consistency<const D: usize>(&self, c: &Cloud<'_, D>, i: usize) -> Consistency {
+        let tests = if self.scheme == Scheme::Kgf {
+            Tests::Position
+        } else {
+            Tests::Gradient
+        };
+        let mut scheme = self.scheme;
+        let mut mo = moments::<D, 0>(c, self.kernel, self.split, tests, i, []);
+        loop {
+            // right-hand sides of 1 and ξ_β are the matrix columns 0 and 1+β
+            let mut probe = Moments::<MAX_N> {
+                m: mo.m,
+                b: [[0.0; MAX_N]; MAX_N],
+                h: mo.h,
+            };
+            for k in 0..=D {
+                for r in 0..=D {
+                    probe.b[k][r] = mo.m.a[r][k];
+                }
+            }
+            // own values: 1 for the constant, ξ_β(x_i) = 0 for the linear fields
+            let mut fi = [0.0; MAX_N];
+            fi[0] = 1.0;
+            let s = match scheme {
+                Scheme::Sph => Some(sph::solve(&probe)),
+                Scheme::Dsph => dsph::solve::<D, MAX_N>(&probe, &fi, self.cond_limit),
+                Scheme::Fpm => fpm::solve(&probe, self.cond_limit),
+                Scheme::Kgf => kgf::solve(&probe, self.cond_limit),
+            };
+            if let Some(s) = s {
+                let mut zeroth = (s.u[0][0] - 1.0).abs();
+                let mut first_value = 0.0f64;
+                let mut first_grad = 0.0f64;
+                for a in 0..D {
+                    // h∇1 should be 0
+                    zeroth = zeroth.max(s.u[0][1 + a].abs());
+                }
+                for beta in 0..D {
+                    // value of ξ_β at i should be 0, its h-scaled gradient e_β
+                    first_value = first_value.max(s.u[1 + beta][0].abs());
+                    for a in 0..D {
+                        let want = if a == beta { 1.0 } else { 0.0 };
+                        first_grad = first_grad.max((s.u[1 + beta][1 + a] - want).abs());
+                    }
+                }
+                return Consistency {
+                    zeroth,
+                    first_value,
+                    first_grad,
+                    cond: s.cond,
+                    used: scheme,
+                };
+            }
+            if scheme == Scheme::Kgf {
+                mo = moments::<D, 0>(c, self.kernel, self.split, Tests::Gradient, i, []);
+            }
+            scheme = scheme.fallback().expect("sph never fails");
+        }
+    }
+}
+
+/// Per-particle consistency of an approximation (see [`Approximation::consistency`]).
+/// All errors are dimensionless: gradients are scaled by h.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Consistency {
+    /// max(|⟨1⟩ − 1|, h|⟨∇1⟩|): zeroth-order error.
+    pub zeroth: f64,
+    /// max_β |⟨ξ_β⟩(x_i)|: error in the value of a linear field, in units of h.
+    pub first_value: f64,
+    /// max_{α,β} |h⟨∂_α ξ_β⟩ − δ_αβ|: error in the gradient of a linear field.
+    pub first_grad: f64,
+    /// Condition number of the correction used.
+    pub cond: f64,
+    /// The scheme actually applied.
+    pub used: Scheme,
+}
+
+impl Consistency {
+    /// The largest of the three errors: one number per particle for colouring.
+    pub fn max_error(&self) -> f64 {
+        self.zeroth.max(self.first_value).max(self.first_grad)
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,221 @@
+use super::*;
+use crate::rng::SplitMix64;
+use nalgebra::Vector2;
+
+/// A jittered square patch of n×n particles with spacing dx, free on every side.
+fn patch(n: usize, dx: f64, jitter: f64, seed: u64) -> Vec<Vector2<f64>> {
+    let mut rng = SplitMix64::new(seed);
+    let mut x = Vec::with_capacity(n * n);
+    for a in 0..n {
+        for b in 0..n {
+            let jx = rng.uniform(-jitter, jitter) * dx;
+            let jy = rng.uniform(-jitter, jitter) * dx;
+            x.push(Vector2::new(
+                (a as f64 + 0.5) * dx + jx,
+                (b as f64 + 0.5) * dx + jy,
+            ));
+        }
+    }
+    x
+}
+
+struct Setup<const D: usize> {
+    x: Vec<SVector<f64, D>>,
+    v: Vec<f64>,
+    h: Vec<f64>,
+    nb: Neighbours,
+}
+
+impl<const D: usize> Setup<D> {
+    fn new(x: Vec<SVector<f64, D>>, vol: f64, h: f64, kernel: Kernel) -> Self {
+        let n = x.len();
+        let r = vec![kernel.support(h); n];
+        let nb = Neighbours::search(&x, &r);
+        Setup {
+            x,
+            v: vec![vol; n],
+            h: vec![h; n],
+            nb,
+        }
+    }
+    fn cloud<'a>(&'a self, interfaces: &'a [Interface<D>]) -> Cloud<'a, D> {
+        Cloud {
+            x: &self.x,
+            volume: &self.v,
+            h: &self.h,
+            neighbours: &self.nb,
+            interfaces,
+        }
+    }
+}
+
+#[test]
+fn corrected_schemes_reproduce_linear_fields_on_a_free_jittered_patch_2d() {
+    // Exact reproduction means rounding only: sums of O(30) terms of O(1) in a
+    // well-conditioned (cond ≤ 1e3) system, so 1e-10 absolute on O(1) data is ~1e5 ε
+    // of margin but 1e8 below the error sph makes.
+    let dx = 0.05;
+    for kernel in Kernel::ALL {
+        let s = Setup::new(patch(20, dx, 0.3, 11), dx * dx, 1.3 * dx, kernel);
+        let c = s.cloud(&[]);
+        let f: Vec<f64> = s.x.iter().map(|p| 0.7 + 2.0 * p.x - 3.0 * p.y).collect();
+        for scheme in [Scheme::Fpm, Scheme::Kgf] {
+            let a = Approximation::new(scheme, kernel);
+            for (i, r) in a.approximate_all(&c, &f).iter().enumerate() {
+                assert_eq!(r.used, scheme, "{scheme} {kernel}: particle {i} fell back");
+                assert!(
+                    (r.value - f[i]).abs() < 1e-10,
+                    "{scheme} {kernel} value at {i}: {}",
+                    r.value - f[i]
+                );
+                assert!(
+                    (r.grad - Vector2::new(2.0, -3.0)).norm() < 1e-10,
+                    "{scheme} {kernel} grad at {i}: {:?}",
+                    r.grad
+                );
+                let cons = a.consistency(&c, i);
+                assert!(cons.max_error() < 1e-10, "{scheme} {kernel}: {cons:?}");
+                assert!(
+                    cons.cond < 1e3,
+                    "{scheme} {kernel}: cond {} at {i}",
+                    cons.cond
+                );
+            }
+        }
+        // sph: badly wrong at the free edges (half support: value ≈ ½f, gradient ~ f/h)
+        let a = Approximation::new(Scheme::Sph, kernel);
+        let worst = a
+            .approximate_all(&c, &f)
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (r.value - f[i]).abs())
+            .fold(0.0, f64::max);
+        assert!(worst > 0.2, "{kernel}: sph edge error only {worst}");
+    }
+}
+
+#[test]
+fn dsph_is_zeroth_order_exact_and_sph_is_only_in_the_interior() {
+    let dx = 0.05;
+    let kernel = Kernel::CubicSpline;
+    let s = Setup::new(patch(16, dx, 0.0, 0), dx * dx, 1.3 * dx, kernel);
+    let c = s.cloud(&[]);
+    let one = vec![1.0; s.x.len()];
+    let d = Approximation::new(Scheme::Dsph, kernel);
+    for i in 0..s.x.len() {
+        let r = d.approximate(&c, i, &one);
+        assert!((r.value - 1.0).abs() < 1e-13);
+        assert!(r.grad.norm() < 1e-12);
+    }
+    // sph on a regular lattice in the interior: Σ W V = 1 up to the lattice sum error of
+    // the cubic spline at h = 1.3Δx (measured ≈ 3e-3; 1e-2 would flag a wrong α).
+    let sp = Approximation::new(Scheme::Sph, kernel);
+    let centre = 8 * 16 + 8;
+    let r = sp.approximate(&c, centre, &one);
+    assert!((r.value - 1.0).abs() < 1e-2, "{}", r.value);
+    assert!(r.grad.norm() < 1e-10, "lattice symmetry");
+}
+
+#[test]
+fn one_dimensional_reproduction_with_split() {
+    // 30 uneven particles on [0, 1], a jump at 0.5; fpm and kgf with split reproduce the
+    // piecewise-linear field on each side exactly.
+    let mut rng = SplitMix64::new(5);
+    let n = 30;
+    let x: Vec<SVector<f64, 1>> = (0..n)
+        .map(|k| SVector::from([(k as f64 + 0.5 + rng.uniform(-0.3, 0.3)) / n as f64]))
+        .collect();
+    let iface = [Interface::through(
+        SVector::from([0.5]),
+        SVector::from([1.0]),
+    )];
+    for kernel in Kernel::ALL {
+        let s = Setup::new(x.clone(), 1.0 / n as f64, 1.2 / n as f64, kernel);
+        let c = s.cloud(&iface);
+        let f: Vec<f64> =
+            s.x.iter()
+                .map(|p| if p.x < 0.5 { p.x } else { 2.0 * p.x + 1.0 })
+                .collect();
+        for scheme in [Scheme::Fpm, Scheme::Kgf] {
+            let a = Approximation::new(scheme, kernel);
+            for i in 0..n {
+                let r = a.approximate(&c, i, &f);
+                let slope = if s.x[i].x < 0.5 { 1.0 } else { 2.0 };
+                assert!(
+                    (r.value - f[i]).abs() < 1e-10 && (r.grad.x - slope).abs() < 1e-10,
+                    "{scheme} {kernel} at x={}: {r:?}",
+                    s.x[i].x
+                );
+            }
+            // without the split the jump leaks in
+            let r = a.with_split(false).approximate(&c, n / 2, &f);
+            assert!((r.value - f[n / 2]).abs() > 1e-3);
+        }
+    }
+}
+
+#[test]
+fn degenerate_stencils_fall_back_without_nan() {
+    let kernel = Kernel::CubicSpline;
+    // (a) an isolated particle beside a patch; (b) all particles on one line in 2D
+    let mut x = patch(6, 0.1, 0.0, 0);
+    x.push(Vector2::new(5.0, 5.0));
+    let s = Setup::new(x, 0.01, 0.13, kernel);
+    let c = s.cloud(&[]);
+    let f: Vec<f64> = s.x.iter().map(|p| 1.0 + p.x).collect();
+    let iso = s.x.len() - 1;
+    for scheme in [Scheme::Fpm, Scheme::Kgf, Scheme::Dsph] {
+        let r = Approximation::new(scheme, kernel).approximate(&c, iso, &f);
+        assert_eq!(r.used, Scheme::Sph, "{scheme}: isolated particle");
+        assert!(r.value.is_finite() && r.grad.norm().is_finite());
+        let k = Approximation::new(scheme, kernel).consistency(&c, iso);
+        assert_eq!(k.used, Scheme::Sph);
+        assert!(k.max_error().is_finite());
+    }
+    let line: Vec<Vector2<f64>> = (0..20).map(|k| Vector2::new(k as f64 * 0.1, 0.3)).collect();
+    let s = Setup::new(line, 0.01, 0.13, kernel);
+    let c = s.cloud(&[]);
+    let f: Vec<f64> = s.x.iter().map(|p| 1.0 + p.x).collect();
+    for scheme in [Scheme::Fpm, Scheme::Kgf] {
+        for i in 0..20 {
+            let r = Approximation::new(scheme, kernel).approximate(&c, i, &f);
+            // the 3×3 matrix is singular (no y-extent): dsph also fails (its y
+            // normaliser is 0), so sph is used, and the values stay bounded
+            assert_eq!(r.used, Scheme::Sph, "{scheme} at {i}");
+            assert!(r.value.abs() < 10.0 && r.grad.norm() < 1e3);
+        }
+    }
+}
+
+#[test]
+fn near_degenerate_stencils_are_judged_by_a_scale_free_condition_number() {
+    // The same almost-collinear stencil at two length scales 1e6 apart gives the same
+    // condition number, and crosses the limit at the same flattening.
+    let kernel = Kernel::WendlandC2;
+    for scale in [1e-3, 1e3] {
+        for (eps, falls) in [(0.3, false), (1e-5, true)] {
+            let mut x = Vec::new();
+            for a in 0..7 {
+                for b in 0..3 {
+                    x.push(Vector2::new(a as f64 * scale, b as f64 * eps * scale));
+                }
+            }
+            let s = Setup::new(x, scale * scale * eps, 1.5 * scale, kernel);
+            let c = s.cloud(&[]);
+            let k = Approximation::new(Scheme::Fpm, kernel).consistency(&c, 10);
+            assert_eq!(
+                k.used != Scheme::Fpm,
+                falls,
+                "scale {scale} eps {eps}: {k:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn names_round_trip() {
+    for s in Scheme::ALL {
+        assert_eq!(Scheme::from_name(s.name()), Some(s));
+    }
+    assert_eq!(Scheme::from_name("fmp"), None);
+}
