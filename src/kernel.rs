@@ -106,61 +106,47 @@ impl Kernel {
         c / h.powi(dim as i32)
     }
 
-    /// The shape f(R) and its derivative f′(R), without normalisation.
+    /// The shape f(R) and its derivative f′(R), without normalisation:
+    /// W = [`Kernel::sigma`] · f(r/h) and ∂W/∂r = sigma · f′(r/h) / h.
     #[inline]
-    fn shape(self, q: f64, dim: usize) -> (f64, f64) {
+    pub fn shape(self, q: f64, dim: usize) -> (f64, f64) {
+        // Written branch-free with truncated powers t₊ = max(t, 0): neighbour distances
+        // are in random order, and a branch per spline piece mispredicts about half the
+        // time. The piecewise forms in the table are these sums expanded.
         match self {
             Kernel::CubicSpline => {
-                if q < 1.0 {
-                    (2.0 / 3.0 - q * q + 0.5 * q * q * q, -2.0 * q + 1.5 * q * q)
-                } else if q < 2.0 {
-                    let t = 2.0 - q;
-                    (t * t * t / 6.0, -0.5 * t * t)
-                } else {
-                    (0.0, 0.0)
-                }
+                // [(2−q)₊³ − 4(1−q)₊³]/6
+                let t2 = (2.0 - q).max(0.0);
+                let t1 = (1.0 - q).max(0.0);
+                (
+                    (t2 * t2 * t2 - 4.0 * t1 * t1 * t1) * (1.0 / 6.0),
+                    2.0 * t1 * t1 - 0.5 * t2 * t2,
+                )
             }
             Kernel::QuinticSpline => {
-                if q >= 3.0 {
-                    return (0.0, 0.0);
-                }
-                let t3 = 3.0 - q;
-                let t3_4 = t3 * t3 * t3 * t3;
-                let mut f = t3_4 * t3;
-                let mut df = -5.0 * t3_4;
-                if q < 2.0 {
-                    let t2 = 2.0 - q;
-                    let t2_4 = t2 * t2 * t2 * t2;
-                    f -= 6.0 * t2_4 * t2;
-                    df += 30.0 * t2_4;
-                    if q < 1.0 {
-                        let t1 = 1.0 - q;
-                        let t1_4 = t1 * t1 * t1 * t1;
-                        f += 15.0 * t1_4 * t1;
-                        df -= 75.0 * t1_4;
-                    }
-                }
-                (f, df)
+                // (3−q)₊⁵ − 6(2−q)₊⁵ + 15(1−q)₊⁵
+                let t3 = (3.0 - q).max(0.0);
+                let t2 = (2.0 - q).max(0.0);
+                let t1 = (1.0 - q).max(0.0);
+                let (p3, p2, p1) = (t3 * t3 * t3 * t3, t2 * t2 * t2 * t2, t1 * t1 * t1 * t1);
+                (
+                    p3 * t3 - 6.0 * p2 * t2 + 15.0 * p1 * t1,
+                    -5.0 * p3 + 30.0 * p2 - 75.0 * p1,
+                )
             }
             Kernel::Gaussian => {
-                if q >= 3.0 {
-                    (0.0, 0.0)
-                } else {
-                    let e = (-q * q).exp();
-                    (e, -2.0 * q * e)
-                }
+                let e = (-q * q).exp();
+                let inside = if q < 3.0 { 1.0 } else { 0.0 };
+                (inside * e, -2.0 * q * e * inside)
             }
             Kernel::WendlandC2 => {
-                if q >= 2.0 {
-                    return (0.0, 0.0);
-                }
                 let s = 0.5 * q;
-                let t = 1.0 - s;
+                let t = (1.0 - s).max(0.0);
                 if dim == 1 {
-                    // (1−s)³(1+3s); d/dq = ½ d/ds = ½(−12 s (1−s)²)
+                    // (1−s)₊³(1+3s); d/dq = ½ d/ds = ½(−12 s (1−s)²)
                     (t * t * t * (1.0 + 3.0 * s), -6.0 * s * t * t)
                 } else {
-                    // (1−s)⁴(1+4s); d/ds = −20 s (1−s)³
+                    // (1−s)₊⁴(1+4s); d/ds = −20 s (1−s)³
                     let t3 = t * t * t;
                     (t3 * t * (1.0 + 4.0 * s), -10.0 * s * t3)
                 }
@@ -217,10 +203,10 @@ mod tests {
     const GL8: [(f64, f64); 8] = [
         (-0.960_289_856_497_536_3, 0.101_228_536_290_376_26),
         (-0.796_666_477_413_626_7, 0.222_381_034_453_374_47),
-        (-0.525_532_409_916_329_0, 0.313_706_645_877_887_3),
-        (-0.183_434_642_495_649_8, 0.362_683_783_378_362_0),
-        (0.183_434_642_495_649_8, 0.362_683_783_378_362_0),
-        (0.525_532_409_916_329_0, 0.313_706_645_877_887_3),
+        (-0.525_532_409_916_329, 0.313_706_645_877_887),
+        (-0.183_434_642_495_65, 0.362_683_783_378_362),
+        (0.183_434_642_495_65, 0.362_683_783_378_362),
+        (0.525_532_409_916_329, 0.313_706_645_877_887),
         (0.796_666_477_413_626_7, 0.222_381_034_453_374_47),
         (0.960_289_856_497_536_3, 0.101_228_536_290_376_26),
     ];

@@ -91,9 +91,9 @@ impl Neighbours {
                 let hi = (lo + CHUNK).min(n);
                 let mut counts = Vec::with_capacity(hi - lo);
                 let mut idx = Vec::with_capacity((hi - lo) * 32);
-                for i in lo..hi {
+                for (i, &r) in radius.iter().enumerate().take(hi).skip(lo) {
                     let before = idx.len();
-                    grid.gather(x, i, radius[i], &mut idx);
+                    grid.gather(x, i, r, &mut idx);
                     counts.push(idx.len() - before);
                 }
                 (counts, idx)

@@ -33,14 +33,14 @@ pub(crate) fn solve<const D: usize, const F: usize>(
     }
     let (mut lo, mut hi) = (m00, m00);
     let mut inv_d = [0.0; MAX_N];
-    for a in 0..D {
+    for (a, inv) in inv_d.iter_mut().enumerate().take(D) {
         let d = m.a[1 + a][1 + a];
         if !(d.is_finite() && d * cond_limit > m00) {
             return None;
         }
         lo = lo.min(d);
         hi = hi.max(d);
-        inv_d[a] = 1.0 / d;
+        *inv = 1.0 / d;
     }
     let mut u = [[0.0; MAX_N]; F];
     for k in 0..F {

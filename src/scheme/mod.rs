@@ -37,7 +37,7 @@ pub mod sph;
 use crate::kernel::Kernel;
 use crate::linalg::{MAX_N, SmallMat};
 use crate::neighbours::Neighbours;
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -226,52 +226,79 @@ pub(crate) struct Moments<const F: usize> {
     pub h: f64,
 }
 
-/// Accumulate the moments of particle i with the given test functions.
+/// Accumulate the moments of particle i with the given test functions. With `matrix`
+/// false only the right-hand sides are summed (all that sph needs).
+///
+/// Both families of test vectors are ξ_j times a scalar: h∇ᵢW_ij = −σ f′(q) ξ_j / q for
+/// the kernel shape f, q = |ξ_j|, and ξ_j W_ij. So one loop serves both, and the lower
+/// block is Σ s_j ξ_j ξ_jᵀ for either family.
 #[inline]
 pub(crate) fn moments<const D: usize, const F: usize>(
     c: &Cloud<'_, D>,
     kernel: Kernel,
     split: bool,
     tests: Tests,
+    matrix: bool,
     i: usize,
     fields: [&[f64]; F],
 ) -> Moments<F> {
-    let n = D + 1;
-    let mut m = SmallMat::zeros(n);
-    let mut b = [[0.0; MAX_N]; F];
+    // Accumulators in fixed-size locals so they stay in registers; packed at the end.
+    let mut m00 = 0.0;
+    let mut m_row = SVector::<f64, D>::zeros(); // Σ ξ W V
+    let mut m_col = SVector::<f64, D>::zeros(); // Σ s ξ
+    let mut m_low = SMatrix::<f64, D, D>::zeros(); // Σ s ξ ξᵀ
+    let mut b0 = [0.0; F];
+    let mut bg = [SVector::<f64, D>::zeros(); F];
     let xi = c.x[i];
     let h = c.h[i];
     let inv_h = 1.0 / h;
+    let sigma = kernel.sigma(h, D);
     let split = split && !c.interfaces.is_empty();
+    let gradient_tests = tests == Tests::Gradient;
     for &j in c.neighbours.of(i) {
         let j = j as usize;
         if split && !c.same_side(i, j) {
             continue;
         }
-        let d = c.x[j] - xi;
-        let (w, gw) = kernel.w_grad(-d, h);
+        let xi_j: SVector<f64, D> = (c.x[j] - xi) * inv_h;
+        let q = xi_j.norm();
+        let (f, df) = kernel.shape(q, D);
         let v = c.volume[j];
-        let wv = w * v;
-        let xi_j = d * inv_h;
-        // test vector t: ∇W·h (gradient tests) or ξW (position tests), times V
-        let tv: SVector<f64, D> = match tests {
-            Tests::Gradient => gw * (h * v),
-            Tests::Position => xi_j * wv,
+        let wv = sigma * f * v;
+        // the scalar s_j of the test vector t_j = s_j ξ_j (already times V_j)
+        let sv = if gradient_tests {
+            let inv_q = if q > 0.0 { 1.0 / q } else { 0.0 };
+            -sigma * df * v * inv_q
+        } else {
+            wv
         };
-        m.a[0][0] += wv;
-        for a in 0..D {
-            m.a[0][1 + a] += xi_j[a] * wv;
-            m.a[1 + a][0] += tv[a];
-            for bb in 0..D {
-                m.a[1 + a][1 + bb] += tv[a] * xi_j[bb];
-            }
+        let t = xi_j * sv;
+        if matrix {
+            m00 += wv;
+            m_row += xi_j * wv;
+            m_col += t;
+            m_low += t * xi_j.transpose();
         }
-        for (k, f) in fields.iter().enumerate() {
-            let fj = f[j];
-            b[k][0] += fj * wv;
-            for a in 0..D {
-                b[k][1 + a] += fj * tv[a];
-            }
+        for k in 0..F {
+            let fj = fields[k][j];
+            b0[k] += fj * wv;
+            bg[k] += t * fj;
+        }
+    }
+    let mut m = SmallMat::zeros(D + 1);
+    let mut b = [[0.0; MAX_N]; F];
+    m.a[0][0] = m00;
+    for a in 0..D {
+        m.a[0][1 + a] = m_row[a];
+        m.a[1 + a][0] = m_col[a];
+        for bb in 0..D {
+            m.a[1 + a][1 + bb] = m_low[(a, bb)];
+        }
+    }
+    for k in 0..F {
+        b[k][0] = b0[k];
+        for a in 0..D {
+            b[k][1 + a] = bg[k][a];
         }
     }
     Moments { m, b, h }
@@ -337,7 +364,8 @@ impl Approximation {
         } else {
             Tests::Gradient
         };
-        let mut mo = moments(c, self.kernel, self.split, tests, i, fields);
+        let matrix = self.scheme != Scheme::Sph;
+        let mut mo = moments(c, self.kernel, self.split, tests, matrix, i, fields);
         let mut scheme = self.scheme;
         let solved = loop {
             let s = match scheme {
@@ -352,7 +380,7 @@ impl Approximation {
             let next = scheme.fallback().expect("sph never fails");
             if scheme == Scheme::Kgf {
                 // dsph and sph need the ∇W test functions
-                mo = moments(c, self.kernel, self.split, Tests::Gradient, i, fields);
+                mo = moments(c, self.kernel, self.split, Tests::Gradient, true, i, fields);
             }
             scheme = next;
         };
@@ -381,7 +409,7 @@ impl Approximation {
             Tests::Gradient
         };
         let mut scheme = self.scheme;
-        let mut mo = moments::<D, 0>(c, self.kernel, self.split, tests, i, []);
+        let mut mo = moments::<D, 0>(c, self.kernel, self.split, tests, true, i, []);
         loop {
             // right-hand sides of 1 and ξ_β are the matrix columns 0 and 1+β
             let mut probe = Moments::<MAX_N> {
@@ -428,7 +456,7 @@ impl Approximation {
                 };
             }
             if scheme == Scheme::Kgf {
-                mo = moments::<D, 0>(c, self.kernel, self.split, Tests::Gradient, i, []);
+                mo = moments::<D, 0>(c, self.kernel, self.split, Tests::Gradient, true, i, []);
             }
             scheme = scheme.fallback().expect("sph never fails");
         }
