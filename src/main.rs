@@ -3,7 +3,9 @@
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use sphlab::study::consistency::{self, ConsistencyConfig, Distribution, Function, SplitChoice};
-use sphlab::{Kernel, Scheme};
+use sphlab::run::{self, RunOptions};
+use sphlab::{Kernel, Overrides, Scene, SceneError, Scheme, Simulation};
+use std::sync::atomic::AtomicBool;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -20,6 +22,15 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run a case headless (default: the built-in dam break), with progress and a summary.
+    #[command(allow_negative_numbers = true)]
+    Run(RunArgs),
+    /// Load and validate a case file without running it; print what it derives.
+    Check {
+        /// Case files (TOML).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
     /// The paper's 1D consistency study: every scheme × kernel × function × distribution × h.
     #[command(allow_negative_numbers = true)]
     Consistency(ConsistencyArgs),
@@ -73,6 +84,35 @@ struct ConsistencyArgs {
     /// Write no figures.
     #[arg(long = "no-plots")]
     no_plots: bool,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Case file (TOML), or the name of a built-in case (dam_break, square_droplet,
+    /// oscillating_droplet). Default: dam_break.
+    #[arg(default_value = "dam_break")]
+    case: String,
+    /// Stop at this simulated time, s, instead of the case's end time.
+    #[arg(long, value_name = "T", value_parser = parse_positive)]
+    until: Option<f64>,
+    /// Particle spacing Δx, m (overrides the case).
+    #[arg(long, value_name = "DX", value_parser = parse_positive)]
+    spacing: Option<f64>,
+    /// Scheme (sph, dsph, fpm, kgf; overrides the case).
+    #[arg(long, value_enum)]
+    scheme: Option<Scheme>,
+    /// Kernel (overrides the case).
+    #[arg(long, value_enum)]
+    kernel: Option<Kernel>,
+    /// Write the summary as JSON to this file.
+    #[arg(long, value_name = "FILE.json")]
+    summary: Option<PathBuf>,
+    /// Compute the surface curvature as a diagnostic even where the case needs none.
+    #[arg(long)]
+    curvature: bool,
+    /// No progress line.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -200,16 +240,105 @@ fn run_consistency(a: ConsistencyArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A case by path, or by built-in name when no such file exists.
+fn load_case(case: &str) -> Result<Scene, SceneError> {
+    let path = std::path::Path::new(case);
+    if !path.exists()
+        && let Some(s) = Scene::builtin(case)
+    {
+        return Ok(s);
+    }
+    Scene::load(path)
+}
+
+/// Errors that are the user's input (exit 2) or a run that failed (exit 1).
+enum Failure {
+    Input(anyhow::Error),
+    Run(anyhow::Error),
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure::Input(e.into())
+    }
+}
+
+fn run_case(a: RunArgs) -> Result<(), Failure> {
+    let scene = load_case(&a.case)?;
+    if let Some(dx) = a.spacing {
+        // re-validate with the new spacing (particle count, geometry)
+        let mut s = scene.clone();
+        s.file.method.spacing = dx;
+        s.validate().context("--spacing")?;
+    }
+    let over = Overrides {
+        spacing: a.spacing,
+        scheme: a.scheme,
+        kernel: a.kernel,
+    };
+    let mut sim = Simulation::new(&scene, over);
+    sim.set_curvature_diagnostic(a.curvature);
+    let opts = RunOptions {
+        until: a.until,
+        progress: !a.quiet,
+        every: 1,
+    };
+    let stop = AtomicBool::new(false);
+    let (summary, divergence) = run::run(&mut sim, &opts, &mut [], &stop).map_err(|e| Failure::Run(e.into()))?;
+    print!("{}", summary.report());
+    if let Some(path) = &a.summary {
+        let json = serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.into()))?;
+        std::fs::write(path, json).with_context(|| format!("--summary: cannot write {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    if let Some(d) = divergence {
+        return Err(Failure::Run(anyhow::anyhow!(d)));
+    }
+    Ok(())
+}
+
+fn check(files: Vec<PathBuf>) -> anyhow::Result<()> {
+    for f in files {
+        let scene = Scene::load(&f)?;
+        let sim = Simulation::new(&scene, Overrides::default());
+        let m = sim.model();
+        println!("{}: ok — {}", f.display(), scene.file.description);
+        println!(
+            "  {} fluid + {} wall particles, Δx = {} m, h = {:.4e} m, c0 = {:.4e} m/s",
+            sim.fluid_particles(),
+            sim.walls().len(),
+            scene.file.method.spacing,
+            scene.h(),
+            m.eos.c0
+        );
+        println!(
+            "  {} with {}; terms: {}",
+            sim.approximation().scheme,
+            sim.approximation().kernel,
+            m.term_names().join(", ")
+        );
+        let lim: Vec<String> = sim.limits().iter().map(|(l, v)| format!("{l} {v:.3e} s")).collect();
+        println!("  time-step limits: {}", lim.join(", "));
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Consistency(a) => run_consistency(a),
+        Command::Consistency(a) => run_consistency(a).map_err(Failure::Input),
+        Command::Run(a) => run_case(a),
+        Command::Check { files } => check(files).map_err(Failure::Input),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+        Err(Failure::Input(e)) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
+        }
+        Err(Failure::Run(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
         }
     }
 }

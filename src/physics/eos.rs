@@ -1,0 +1,62 @@
+//! Tait equation of state for weakly-compressible SPH (Monaghan 1994; Batchelor 1967):
+//!
+//! ```text
+//! p = B [(ρ/ρ0)^γ − 1],   B = ρ0 c0² / γ,   γ = 7
+//! ```
+//!
+//! c0 is the artificial sound speed: ≥ 10× the fastest flow speed keeps density
+//! variations near 1% (|Δρ/ρ0| ≈ Ma²).
+
+/// The Tait equation of state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tait {
+    /// Rest density ρ0.
+    pub rho0: f64,
+    /// Sound speed c0.
+    pub c0: f64,
+    /// Exponent γ.
+    pub gamma: f64,
+}
+
+impl Tait {
+    /// γ = 7 (water).
+    pub fn new(rho0: f64, c0: f64) -> Self {
+        Tait { rho0, c0, gamma: 7.0 }
+    }
+
+    /// B = ρ0 c0²/γ.
+    #[inline]
+    pub fn b(&self) -> f64 {
+        self.rho0 * self.c0 * self.c0 / self.gamma
+    }
+
+    /// p(ρ).
+    #[inline]
+    pub fn pressure(&self, rho: f64) -> f64 {
+        self.b() * ((rho / self.rho0).powf(self.gamma) - 1.0)
+    }
+
+    /// ρ(p), the inverse; pressures below −B (tension beyond the model) give ρ → 0⁺.
+    #[inline]
+    pub fn density(&self, p: f64) -> f64 {
+        self.rho0 * (1.0 + p / self.b()).max(1e-12).powf(1.0 / self.gamma)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_and_linearisation() {
+        let e = Tait::new(1000.0, 40.0);
+        for rho in [970.0, 1000.0, 1013.0] {
+            assert!((e.density(e.pressure(rho)) - rho).abs() < 1e-9);
+        }
+        // dp/dρ at ρ0 is c0² (the definition of the sound speed)
+        let d = 1e-4;
+        let slope = (e.pressure(1000.0 + d) - e.pressure(1000.0 - d)) / (2.0 * d);
+        assert!((slope / 1600.0 - 1.0).abs() < 1e-8);
+        assert_eq!(e.pressure(1000.0), 0.0);
+    }
+}

@@ -1,0 +1,137 @@
+//! The physics terms of weakly-compressible SPH, one file each. A [`Model`] holds only
+//! the terms a scene asks for; each term is timed separately ([`TermTimes`]).
+//!
+//! Particles are stored fluid first (indices `0..n_fluid`), then fixed boundary
+//! particles. Every term loops over the fluid in parallel and reads the neighbour lists
+//! (gather, radius κh, uniform h in the engine).
+
+pub mod continuity;
+pub mod eos;
+pub mod free_surface;
+pub mod gravity;
+pub mod pressure;
+pub mod surface_tension;
+pub mod viscosity;
+pub mod walls;
+
+use crate::kernel::Kernel;
+use crate::neighbours::Neighbours;
+use nalgebra::Vector2;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// Read-only particle fields as the terms see them.
+#[derive(Clone, Copy)]
+pub struct Fields<'a> {
+    /// Positions (fluid, then walls).
+    pub x: &'a [Vector2<f64>],
+    /// Velocities (walls: 0).
+    pub v: &'a [Vector2<f64>],
+    /// Densities (walls: from their extrapolated pressure).
+    pub rho: &'a [f64],
+    /// Pressures.
+    pub p: &'a [f64],
+    /// Masses (walls: ρ_w V_w).
+    pub mass: &'a [f64],
+    /// Volumes m/ρ (walls: Δx²).
+    pub volume: &'a [f64],
+    /// Smoothing length of every particle (uniform in the engine).
+    pub h: &'a [f64],
+    /// Number of fluid particles; the rest are walls.
+    pub n_fluid: usize,
+    /// Neighbour lists of all particles.
+    pub neighbours: &'a Neighbours,
+    /// The kernel.
+    pub kernel: Kernel,
+}
+
+impl Fields<'_> {
+    /// Is j a fluid particle?
+    #[inline]
+    pub fn is_fluid(&self, j: usize) -> bool {
+        j < self.n_fluid
+    }
+
+    /// For the pair (i, j): x_ij = x_i − x_j, r², and ∇ᵢW_ij.
+    #[inline]
+    pub fn grad_w(&self, i: usize, j: usize) -> (Vector2<f64>, f64, Vector2<f64>) {
+        let xij = self.x[i] - self.x[j];
+        let r2 = xij.norm_squared();
+        let h = self.h[i];
+        let r = r2.sqrt();
+        let dw = self.kernel.dw_dr(r, h, 2);
+        let g = if r > 0.0 { xij * (dw / r) } else { Vector2::zeros() };
+        (xij, r2, g)
+    }
+}
+
+/// Wall-clock time spent per term, accumulated over a run.
+#[derive(Clone, Debug, Default)]
+pub struct TermTimes(BTreeMap<&'static str, Duration>);
+
+impl TermTimes {
+    /// Time `f` and add it to `term`.
+    pub fn time<T>(&mut self, term: &'static str, f: impl FnOnce() -> T) -> T {
+        let t = Instant::now();
+        let out = f();
+        *self.0.entry(term).or_default() += t.elapsed();
+        out
+    }
+
+    /// Seconds per term.
+    pub fn seconds(&self) -> BTreeMap<String, f64> {
+        self.0
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.as_secs_f64()))
+            .collect()
+    }
+
+    /// Total seconds.
+    pub fn total(&self) -> f64 {
+        self.0.values().map(Duration::as_secs_f64).sum()
+    }
+}
+
+/// The terms a scene needs, with their parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    /// Equation of state.
+    pub eos: eos::Tait,
+    /// Gravity, if modelled.
+    pub gravity: Option<Vector2<f64>>,
+    /// Dynamic viscosity μ, if > 0.
+    pub viscosity: Option<f64>,
+    /// Artificial-viscosity α, if > 0.
+    pub artificial_viscosity: Option<f64>,
+    /// δ-SPH coefficient, if > 0.
+    pub density_diffusion: Option<f64>,
+    /// Surface-tension coefficient σ, if modelled.
+    pub surface_tension: Option<f64>,
+    /// Fixed boundary particles present.
+    pub walls: bool,
+    /// Free-surface pressure condition for corrected pressure gradients.
+    pub free_surface_pressure: bool,
+}
+
+impl Model {
+    /// Names of the terms built, for logs and summaries.
+    pub fn term_names(&self) -> Vec<&'static str> {
+        let mut v = vec!["eos", "continuity", "pressure"];
+        if self.density_diffusion.is_some() {
+            v.push("density_diffusion");
+        }
+        if self.viscosity.is_some() || self.artificial_viscosity.is_some() {
+            v.push("viscosity");
+        }
+        if self.gravity.is_some() {
+            v.push("gravity");
+        }
+        if self.surface_tension.is_some() {
+            v.push("surface_tension");
+        }
+        if self.walls {
+            v.push("walls");
+        }
+        v
+    }
+}

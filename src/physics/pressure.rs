@@ -1,0 +1,70 @@
+//! The pressure force −∇p/ρ.
+//!
+//! - **sph**: the symmetric, momentum-conserving form
+//!   `a_i = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇ᵢW_ij` (Monaghan 1992). Its zeroth-order error
+//!   at a free surface acts as the condition p = 0 beyond the surface.
+//! - **dsph, fpm, kgf**: `a_i = −⟨∇p⟩_i/ρ_i` with ⟨∇p⟩ from the scheme (see
+//!   [`crate::scheme`]), over fluid and wall neighbours. These reproduce a linear pressure
+//!   exactly (a resting column is in exact balance), but being consistent they do not see
+//!   the missing neighbours at a free surface: nothing ties the surface pressure to 0, and
+//!   a compressed surface particle is pushed *further* inward by the one-sided gradient
+//!   — the run blows up within a few hundred steps (measured: dam break and droplets).
+//!   With `free_surface_pressure` on (the default), particles flagged free-surface (see
+//!   [`super::free_surface`]) take the symmetric SPH form instead, whose missing-neighbour
+//!   term is the condition p = 0 beyond the surface. This follows the common practice of
+//!   switching gradient corrections off at the free surface (Oger et al. 2007; the
+//!   free-surface-aware correction of SPHinXsys). Everywhere else the scheme's gradient is
+//!   used, and the frames flag those surface particles so a user sees where.
+
+use super::Fields;
+use crate::scheme::{Approximation, Cloud, Scheme};
+use nalgebra::Vector2;
+use rayon::prelude::*;
+
+/// Add the pressure acceleration of every fluid particle to `acc`; returns the number of
+/// particles whose corrected gradient fell back to a simpler scheme.
+pub fn accelerate(
+    f: &Fields<'_>,
+    approx: &Approximation,
+    surface: Option<&[bool]>,
+    acc: &mut [Vector2<f64>],
+) -> usize {
+    let cloud = Cloud {
+        x: f.x,
+        volume: f.volume,
+        h: f.h,
+        neighbours: f.neighbours,
+        interfaces: &[],
+    };
+    acc[..f.n_fluid]
+        .par_iter_mut()
+        .enumerate()
+        .map(|(i, a)| {
+            let symmetric = approx.scheme == Scheme::Sph || surface.is_some_and(|s| s[i]);
+            if symmetric {
+                *a -= symmetric_sph(f, i);
+                0
+            } else {
+                let r = approx.approximate(&cloud, i, f.p);
+                *a -= r.grad / f.rho[i];
+                usize::from(r.used != approx.scheme)
+            }
+        })
+        .sum()
+}
+
+/// Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇ᵢW_ij: the symmetric SPH pressure term (= ∇p/ρ).
+#[inline]
+fn symmetric_sph(f: &Fields<'_>, i: usize) -> Vector2<f64> {
+    let pi = f.p[i] / (f.rho[i] * f.rho[i]);
+    let mut s = Vector2::zeros();
+    for &j in f.neighbours.of(i) {
+        let j = j as usize;
+        if j == i {
+            continue;
+        }
+        let (_, _, gw) = f.grad_w(i, j);
+        s += gw * (f.mass[j] * (pi + f.p[j] / (f.rho[j] * f.rho[j])));
+    }
+    s
+}

@@ -1,0 +1,107 @@
+//! Particles from shapes: fluid on a square lattice or on concentric rings, and the
+//! tank's boundary particles.
+
+use super::{FluidShape, Scene};
+use nalgebra::Vector2;
+use std::f64::consts::PI;
+
+/// Initial particles of a scene: fluid positions with their areas, and wall positions.
+#[derive(Clone, Debug, Default)]
+pub struct Layout {
+    /// Fluid positions.
+    pub fluid: Vec<Vector2<f64>>,
+    /// Fluid particle areas (Δx² on a lattice; ring elements on discs).
+    pub area: Vec<f64>,
+    /// Boundary particles (fixed).
+    pub walls: Vec<Vector2<f64>>,
+    /// Outward normals of the boundary particles (towards the fluid is −normal).
+    pub wall_normal: Vec<Vector2<f64>>,
+}
+
+/// Wall layers: enough for the widest support any kernel may be switched to (3h).
+pub fn wall_layers(h_factor: f64) -> usize {
+    (3.0 * h_factor).ceil() as usize
+}
+
+impl Scene {
+    /// Build the initial particle layout.
+    pub fn layout(&self) -> Layout {
+        let dx = self.file.method.spacing;
+        let mut out = Layout::default();
+        for shape in &self.file.fluid {
+            match shape {
+                FluidShape::Rectangle { min, max } => {
+                    let nx = ((max[0] - min[0]) / dx).round() as usize;
+                    let ny = ((max[1] - min[1]) / dx).round() as usize;
+                    let (ddx, ddy) = ((max[0] - min[0]) / nx as f64, (max[1] - min[1]) / ny as f64);
+                    for a in 0..nx {
+                        for b in 0..ny {
+                            out.fluid.push(Vector2::new(
+                                min[0] + (a as f64 + 0.5) * ddx,
+                                min[1] + (b as f64 + 0.5) * ddy,
+                            ));
+                            out.area.push(ddx * ddy);
+                        }
+                    }
+                }
+                FluidShape::Circle {
+                    centre,
+                    radius,
+                    amplitude,
+                    mode,
+                } => {
+                    // rings of width dr at radii (k + ½)dr, each with round(2πr/dx) particles;
+                    // a perturbed disc maps r → r(1 + a cos nθ), whose area element scales
+                    // by (1 + a cos nθ)²
+                    let c = Vector2::from(*centre);
+                    let rings = (radius / dx).round().max(1.0) as usize;
+                    let dr = radius / rings as f64;
+                    for k in 0..rings {
+                        let r = (k as f64 + 0.5) * dr;
+                        let m = ((2.0 * PI * r / dx).round() as usize).max(1);
+                        let ring_area = 2.0 * PI * r * dr / m as f64;
+                        let phase = if k % 2 == 0 { 0.0 } else { 0.5 };
+                        for q in 0..m {
+                            let th = 2.0 * PI * (q as f64 + phase) / m as f64;
+                            let s = 1.0 + amplitude * (*mode as f64 * th).cos();
+                            out.fluid.push(c + Vector2::new(th.cos(), th.sin()) * (r * s));
+                            out.area.push(ring_area * s * s);
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(w) = &self.file.walls {
+            let layers = wall_layers(self.file.method.h_factor);
+            let nx = ((w.max[0] - w.min[0]) / dx).round() as usize;
+            let ny = ((w.max[1] - w.min[1]) / dx).round() as usize;
+            let ddx = (w.max[0] - w.min[0]) / nx as f64;
+            let ddy = (w.max[1] - w.min[1]) / ny as f64;
+            let x0 = w.min[0];
+            let y0 = w.min[1];
+            // columns a in −layers..nx+layers, rows b in −layers..ny; keep those outside
+            for a in -(layers as i64)..(nx + layers) as i64 {
+                for b in -(layers as i64)..ny as i64 {
+                    let inside_x = a >= 0 && a < nx as i64;
+                    let inside_y = b >= 0;
+                    if inside_x && inside_y {
+                        continue;
+                    }
+                    let p = Vector2::new(x0 + (a as f64 + 0.5) * ddx, y0 + (b as f64 + 0.5) * ddy);
+                    let mut n = Vector2::zeros();
+                    if a < 0 {
+                        n.x = -1.0;
+                    } else if a >= nx as i64 {
+                        n.x = 1.0;
+                    }
+                    if b < 0 {
+                        n.y = -1.0;
+                    }
+                    out.walls.push(p);
+                    out.wall_normal.push(n.normalize());
+                }
+            }
+        }
+        out
+    }
+}

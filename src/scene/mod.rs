@@ -1,0 +1,625 @@
+//! Scenes: the case-file schema (TOML, serde, unknown fields rejected), its validation,
+//! and what the validated scene derives (sound speed, smoothing length, the physics terms
+//! it needs).
+//!
+//! Loading never panics and never exits: it returns a [`SceneError`] that names the file,
+//! the field and what was wrong. A scene states only the physics it needs: a missing
+//! `gravity` or `surface_tension` means that term is not modelled at all.
+//!
+//! ```toml
+//! name = "dam_break"
+//! [[fluid]]                      # one or more blocks or shapes
+//! shape = "rectangle"            # rectangle | circle
+//! min = [0.0, 0.0]
+//! max = [0.5, 1.0]
+//! [walls]                        # optional: a tank of fixed boundary particles
+//! min = [0.0, 0.0]
+//! max = [3.0, 1.5]
+//! [material]
+//! density = 1000.0               # ρ0, kg/m³
+//! viscosity = 0.001              # μ, Pa·s
+//! [physics]
+//! gravity = [0.0, -9.81]         # optional
+//! surface_tension = 0.072        # optional, σ in N/m
+//! [method]
+//! scheme = "fpm"
+//! kernel = "cubic_spline"
+//! spacing = 0.01
+//! [time]
+//! end = 1.0
+//! [output]
+//! frame_interval = 0.01
+//! ```
+
+pub mod geometry;
+
+use crate::kernel::Kernel;
+use crate::scheme::Scheme;
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Where a scene came from, for error messages.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    /// A file on disk.
+    File(PathBuf),
+    /// A case built into the binary.
+    Builtin(&'static str),
+}
+
+impl std::fmt::Display for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Source::File(p) => write!(f, "{}", p.display()),
+            Source::Builtin(n) => write!(f, "built-in case {n}"),
+        }
+    }
+}
+
+/// Why a scene could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The file could not be read.
+    #[error("{source_name}: cannot read the file: {err}")]
+    Read {
+        /// The file.
+        source_name: Source,
+        /// The I/O error.
+        err: std::io::Error,
+    },
+    /// The TOML did not parse or did not match the schema.
+    #[error("{source_name}: {message}")]
+    Parse {
+        /// The file.
+        source_name: Source,
+        /// What toml/serde said, with the line and the field.
+        message: String,
+    },
+    /// A field has a value outside its allowed range.
+    #[error("{source_name}: field `{field}`: {problem}")]
+    Invalid {
+        /// The file.
+        source_name: Source,
+        /// The dotted field path.
+        field: String,
+        /// What is wrong and what is allowed.
+        problem: String,
+    },
+}
+
+/// A fluid shape.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FluidShape {
+    /// An axis-aligned rectangle filled on a square lattice.
+    Rectangle {
+        /// Lower-left corner, m.
+        min: [f64; 2],
+        /// Upper-right corner, m.
+        max: [f64; 2],
+    },
+    /// A disc filled with concentric rings, optionally perturbed as
+    /// r = R (1 + amplitude·cos(mode·θ)).
+    Circle {
+        /// Centre, m.
+        centre: [f64; 2],
+        /// Radius R, m.
+        radius: f64,
+        /// Relative amplitude of the perturbation (default 0).
+        #[serde(default)]
+        amplitude: f64,
+        /// Mode number n of the perturbation (default 2).
+        #[serde(default = "default_mode")]
+        mode: u32,
+    },
+}
+
+fn default_mode() -> u32 {
+    2
+}
+
+/// A rectangular tank of fixed boundary particles: walls on the left, right and bottom
+/// of the box [min, max], open at the top.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Walls {
+    /// Lower-left inner corner, m.
+    pub min: [f64; 2],
+    /// Upper-right inner corner, m.
+    pub max: [f64; 2],
+}
+
+/// The fluid.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Rest density ρ0, kg/m³.
+    pub density: f64,
+    /// Dynamic viscosity μ, Pa·s (0 for inviscid).
+    #[serde(default)]
+    pub viscosity: f64,
+    /// Artificial sound speed c0, m/s; derived from the scene when absent (see
+    /// [`Scene::sound_speed`]).
+    #[serde(default)]
+    pub sound_speed: Option<f64>,
+}
+
+/// The physics the scene needs. Absent terms are not modelled.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Physics {
+    /// Body acceleration g, m/s².
+    #[serde(default)]
+    pub gravity: Option<[f64; 2]>,
+    /// Surface-tension coefficient σ, N/m.
+    #[serde(default)]
+    pub surface_tension: Option<f64>,
+    /// Monaghan's artificial-viscosity α (0 switches it off). Default 0.01: enough to
+    /// damp particle-scale noise in a dam break while adding an effective viscosity
+    /// α h c0 / 8 well below the grid scale.
+    #[serde(default = "default_alpha")]
+    pub artificial_viscosity: f64,
+    /// δ of the δ-SPH density diffusion (Molteni & Colagrossi 2009; 0 switches it off).
+    /// Default 0.1, the value Antuono et al. (2010) recommend.
+    #[serde(default = "default_delta")]
+    pub density_diffusion: f64,
+    /// Add the free-surface pressure condition (p → 0 beyond the surface) to corrected
+    /// pressure gradients; see [`crate::physics::pressure`]. Default true.
+    #[serde(default = "default_true")]
+    pub free_surface_pressure: bool,
+}
+
+fn default_alpha() -> f64 {
+    0.01
+}
+fn default_delta() -> f64 {
+    0.1
+}
+fn default_true() -> bool {
+    true
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Physics {
+            gravity: None,
+            surface_tension: None,
+            artificial_viscosity: default_alpha(),
+            density_diffusion: default_delta(),
+            free_surface_pressure: true,
+        }
+    }
+}
+
+/// The numerical method.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Method {
+    /// Scheme for the pressure gradient and the curvature.
+    #[serde(default)]
+    pub scheme: Scheme,
+    /// Kernel.
+    #[serde(default)]
+    pub kernel: Kernel,
+    /// h/Δx (default 1.3).
+    #[serde(default = "default_h_factor")]
+    pub h_factor: f64,
+    /// Split supports at declared interfaces (none in these scenes; default false).
+    #[serde(default)]
+    pub split: bool,
+    /// Particle spacing Δx, m.
+    pub spacing: f64,
+}
+
+fn default_h_factor() -> f64 {
+    1.3
+}
+
+/// Time integration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// End time, s.
+    pub end: f64,
+    /// Acoustic CFL factor: dt ≤ cfl · h/(c0 + |v|max). Default 0.25.
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// Viscous factor: dt ≤ viscous · h²/ν. Default 0.125.
+    #[serde(default = "default_viscous")]
+    pub viscous: f64,
+    /// Surface-tension factor: dt ≤ factor · √(ρ0 h³/(2πσ)). Default 0.25.
+    #[serde(default = "default_cfl")]
+    pub surface_tension: f64,
+    /// Body-force factor: dt ≤ factor · √(h/|a|max). Default 0.25.
+    #[serde(default = "default_cfl")]
+    pub body_force: f64,
+    /// A fixed time step, s, instead of the stability limits (for probing stability at
+    /// the extremes; a run whose fixed step exceeds a limit is told so when it diverges).
+    #[serde(default)]
+    pub fixed_dt: Option<f64>,
+}
+
+fn default_cfl() -> f64 {
+    0.25
+}
+fn default_viscous() -> f64 {
+    0.125
+}
+
+/// Output.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Simulated time between frames, s.
+    pub frame_interval: f64,
+}
+
+/// What the scene is validated against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ValidationKind {
+    /// Martin & Moyce (1952) collapse of a water column; the first fluid block is the column.
+    DamBreak,
+    /// A drop relaxing to a circle: curvature 1/R and Laplace pressure σ/R.
+    StaticDroplet,
+    /// A perturbed circular drop: mode-n frequency and decay (Lamb 1932, 2D).
+    OscillatingDroplet,
+}
+
+/// The case file as written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Name of the case.
+    pub name: String,
+    /// A line about it.
+    #[serde(default)]
+    pub description: String,
+    /// Fluid blocks and shapes.
+    pub fluid: Vec<FluidShape>,
+    /// The tank, if any.
+    #[serde(default)]
+    pub walls: Option<Walls>,
+    /// The fluid's properties.
+    pub material: Material,
+    /// The physics terms.
+    #[serde(default)]
+    pub physics: Physics,
+    /// The method.
+    pub method: Method,
+    /// Time integration.
+    pub time: Time,
+    /// Output.
+    pub output: Output,
+    /// What to validate against, if anything.
+    #[serde(default)]
+    pub validation: Option<ValidationKind>,
+}
+
+/// A validated scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// The file's content, validated.
+    pub file: SceneFile,
+    /// Where it came from.
+    pub source: Source,
+}
+
+/// The case files built into the binary: name and TOML text.
+pub const BUILTIN: [(&str, &str); 3] = [
+    ("dam_break", include_str!("../../cases/dam_break.toml")),
+    (
+        "square_droplet",
+        include_str!("../../cases/square_droplet.toml"),
+    ),
+    (
+        "oscillating_droplet",
+        include_str!("../../cases/oscillating_droplet.toml"),
+    ),
+];
+
+impl Scene {
+    /// Load and validate a case file.
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        let source = Source::File(path.to_path_buf());
+        let text = std::fs::read_to_string(path).map_err(|err| SceneError::Read {
+            source_name: source.clone(),
+            err,
+        })?;
+        Scene::parse(&text, source)
+    }
+
+    /// A built-in case by name (see [`BUILTIN`]).
+    pub fn builtin(name: &str) -> Option<Scene> {
+        BUILTIN.iter().find(|(n, _)| *n == name).map(|(n, text)| {
+            Scene::parse(text, Source::Builtin(n)).expect("built-in cases are valid")
+        })
+    }
+
+    /// Parse and validate TOML text.
+    pub fn parse(text: &str, source: Source) -> Result<Scene, SceneError> {
+        let file: SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
+            source_name: source.clone(),
+            message: e.to_string().trim_end().replace('\n', " "),
+        })?;
+        let scene = Scene { file, source };
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    fn invalid(&self, field: &str, problem: impl Into<String>) -> SceneError {
+        SceneError::Invalid {
+            source_name: self.source.clone(),
+            field: field.to_string(),
+            problem: problem.into(),
+        }
+    }
+
+    fn positive(&self, field: &str, v: f64) -> Result<(), SceneError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.invalid(field, format!("{v} is not allowed; it must be a positive, finite number")))
+        }
+    }
+
+    fn non_negative(&self, field: &str, v: f64) -> Result<(), SceneError> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.invalid(field, format!("{v} is not allowed; it must be a finite number ≥ 0")))
+        }
+    }
+
+    fn finite2(&self, field: &str, v: [f64; 2]) -> Result<(), SceneError> {
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(())
+        } else {
+            Err(self.invalid(field, format!("{v:?} is not allowed; both coordinates must be finite")))
+        }
+    }
+
+    /// Check every field's range and the geometry's consistency.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let f = &self.file;
+        if f.fluid.is_empty() {
+            return Err(self.invalid("fluid", "no fluid: give at least one [[fluid]] block"));
+        }
+        let dx = f.method.spacing;
+        self.positive("method.spacing", dx)?;
+        self.positive("method.h_factor", f.method.h_factor)?;
+        if f.method.h_factor < 0.8 || f.method.h_factor > 3.0 {
+            return Err(self.invalid(
+                "method.h_factor",
+                format!("{} is not allowed; use 0.8 to 3.0 (h/Δx)", f.method.h_factor),
+            ));
+        }
+        for (k, shape) in f.fluid.iter().enumerate() {
+            match shape {
+                FluidShape::Rectangle { min, max } => {
+                    self.finite2(&format!("fluid[{k}].min"), *min)?;
+                    self.finite2(&format!("fluid[{k}].max"), *max)?;
+                    if !(max[0] - min[0] >= dx && max[1] - min[1] >= dx) {
+                        return Err(self.invalid(
+                            &format!("fluid[{k}].max"),
+                            format!(
+                                "the rectangle {min:?}–{max:?} must be at least one spacing ({dx}) wide and high"
+                            ),
+                        ));
+                    }
+                }
+                FluidShape::Circle {
+                    centre,
+                    radius,
+                    amplitude,
+                    mode,
+                } => {
+                    self.finite2(&format!("fluid[{k}].centre"), *centre)?;
+                    self.positive(&format!("fluid[{k}].radius"), *radius)?;
+                    if *radius < dx {
+                        return Err(self.invalid(
+                            &format!("fluid[{k}].radius"),
+                            format!("{radius} is smaller than the spacing {dx}"),
+                        ));
+                    }
+                    if !(amplitude.is_finite() && amplitude.abs() < 0.5) {
+                        return Err(self.invalid(
+                            &format!("fluid[{k}].amplitude"),
+                            format!("{amplitude} is not allowed; use |amplitude| < 0.5"),
+                        ));
+                    }
+                    if *mode < 1 || *mode > 32 {
+                        return Err(self.invalid(
+                            &format!("fluid[{k}].mode"),
+                            format!("{mode} is not allowed; use 1 to 32"),
+                        ));
+                    }
+                }
+            }
+        }
+        if let Some(w) = &f.walls {
+            self.finite2("walls.min", w.min)?;
+            self.finite2("walls.max", w.max)?;
+            if !(w.max[0] - w.min[0] >= 2.0 * dx && w.max[1] - w.min[1] >= 2.0 * dx) {
+                return Err(self.invalid("walls.max", "the tank must be at least two spacings wide and high"));
+            }
+            let (lo, hi) = self.fluid_bounds();
+            let eps = 1e-9 * dx;
+            if lo.x < w.min[0] - eps || lo.y < w.min[1] - eps || hi.x > w.max[0] + eps {
+                return Err(self.invalid(
+                    "walls",
+                    format!(
+                        "the fluid ({:?}–{:?}) reaches outside the tank ({:?}–{:?})",
+                        [lo.x, lo.y],
+                        [hi.x, hi.y],
+                        w.min,
+                        w.max
+                    ),
+                ));
+            }
+        }
+        let m = &f.material;
+        self.positive("material.density", m.density)?;
+        self.non_negative("material.viscosity", m.viscosity)?;
+        if let Some(c) = m.sound_speed {
+            self.positive("material.sound_speed", c)?;
+        }
+        let p = &f.physics;
+        if let Some(g) = p.gravity {
+            self.finite2("physics.gravity", g)?;
+        }
+        if let Some(s) = p.surface_tension {
+            self.positive("physics.surface_tension", s)?;
+        }
+        self.non_negative("physics.artificial_viscosity", p.artificial_viscosity)?;
+        self.non_negative("physics.density_diffusion", p.density_diffusion)?;
+        let t = &f.time;
+        self.positive("time.end", t.end)?;
+        for (name, v) in [
+            ("time.cfl", t.cfl),
+            ("time.viscous", t.viscous),
+            ("time.surface_tension", t.surface_tension),
+            ("time.body_force", t.body_force),
+        ] {
+            self.positive(name, v)?;
+            if v > 1.0 {
+                return Err(self.invalid(name, format!("{v} is not allowed; a stability factor must be in (0, 1]")));
+            }
+        }
+        if let Some(dt) = t.fixed_dt {
+            self.positive("time.fixed_dt", dt)?;
+        }
+        self.positive("output.frame_interval", f.output.frame_interval)?;
+        match f.validation {
+            Some(ValidationKind::DamBreak) => {
+                if f.physics.gravity.is_none() || f.walls.is_none() {
+                    return Err(self.invalid("validation", "dam_break needs physics.gravity and [walls]"));
+                }
+                if !matches!(f.fluid[0], FluidShape::Rectangle { .. }) {
+                    return Err(self.invalid("validation", "dam_break needs the first [[fluid]] to be the rectangular column"));
+                }
+            }
+            Some(ValidationKind::StaticDroplet) | Some(ValidationKind::OscillatingDroplet) => {
+                if f.physics.surface_tension.is_none() {
+                    return Err(self.invalid("validation", "a droplet validation needs physics.surface_tension"));
+                }
+            }
+            None => {}
+        }
+        let n = self.estimated_particles();
+        if n > 5_000_000 {
+            return Err(self.invalid(
+                "method.spacing",
+                format!("{dx} gives about {n} particles; the limit is 5,000,000 — use a larger spacing"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Bounding box of the fluid.
+    pub fn fluid_bounds(&self) -> (Vector2<f64>, Vector2<f64>) {
+        let mut lo = Vector2::repeat(f64::INFINITY);
+        let mut hi = Vector2::repeat(f64::NEG_INFINITY);
+        for s in &self.file.fluid {
+            let (a, b) = match s {
+                FluidShape::Rectangle { min, max } => (Vector2::from(*min), Vector2::from(*max)),
+                FluidShape::Circle {
+                    centre,
+                    radius,
+                    amplitude,
+                    ..
+                } => {
+                    let r = radius * (1.0 + amplitude.abs());
+                    let c = Vector2::from(*centre);
+                    (c.add_scalar(-r), c.add_scalar(r))
+                }
+            };
+            lo = lo.inf(&a);
+            hi = hi.sup(&b);
+        }
+        (lo, hi)
+    }
+
+    fn estimated_particles(&self) -> usize {
+        let dx = self.file.method.spacing;
+        let mut area = 0.0;
+        for s in &self.file.fluid {
+            area += match s {
+                FluidShape::Rectangle { min, max } => (max[0] - min[0]) * (max[1] - min[1]),
+                FluidShape::Circle { radius, .. } => std::f64::consts::PI * radius * radius,
+            };
+        }
+        if let Some(w) = &self.file.walls {
+            area += 2.0 * 3.0 * dx * (w.max[0] - w.min[0] + 2.0 * (w.max[1] - w.min[1]));
+        }
+        (area / (dx * dx)).min(1e12) as usize
+    }
+
+    /// Smoothing length h = h_factor · Δx.
+    pub fn h(&self) -> f64 {
+        self.file.method.h_factor * self.file.method.spacing
+    }
+
+    /// The fastest speed the scene is expected to reach: √(2 g H) for a column of height
+    /// H under gravity; for surface tension, the Laplace-pressure speed √(σ/(ρ0 R)) with
+    /// R the smallest radius of curvature the fluid has at start (half the smallest side
+    /// of a rectangle, or the radius of a circle, divided by (1 + 4n²·amplitude) for a
+    /// perturbed one, which bounds its curvature).
+    pub fn expected_speed(&self) -> f64 {
+        let f = &self.file;
+        let mut u: f64 = 0.0;
+        if let Some(g) = f.physics.gravity {
+            let (lo, hi) = self.fluid_bounds();
+            let gm = Vector2::from(g).norm();
+            u = u.max((2.0 * gm * (hi.y - lo.y)).sqrt());
+        }
+        if let Some(sigma) = f.physics.surface_tension {
+            let r = self.min_radius_of_curvature();
+            u = u.max((sigma / (f.material.density * r)).sqrt());
+        }
+        u
+    }
+
+    fn min_radius_of_curvature(&self) -> f64 {
+        let mut r = f64::INFINITY;
+        for s in &self.file.fluid {
+            r = r.min(match s {
+                FluidShape::Rectangle { min, max } => 0.5 * (max[0] - min[0]).min(max[1] - min[1]),
+                FluidShape::Circle {
+                    radius,
+                    amplitude,
+                    mode,
+                    ..
+                } => radius / (1.0 + (*mode as f64).powi(2) * amplitude.abs()),
+            });
+        }
+        r
+    }
+
+    /// c0: the given one, or 10 × [`Scene::expected_speed`] so that density varies by
+    /// about 1% (Mach 0.1), and never below 1e-6 m/s.
+    pub fn sound_speed(&self) -> f64 {
+        self.file
+            .material
+            .sound_speed
+            .unwrap_or_else(|| (10.0 * self.expected_speed()).max(1e-6))
+    }
+
+    /// The equivalent radius of the fluid, √(A/π), for droplet validations.
+    pub fn equivalent_radius(&self) -> f64 {
+        let mut area = 0.0;
+        for s in &self.file.fluid {
+            area += match s {
+                FluidShape::Rectangle { min, max } => (max[0] - min[0]) * (max[1] - min[1]),
+                FluidShape::Circle {
+                    radius, amplitude, ..
+                } => std::f64::consts::PI * radius * radius * (1.0 + 0.5 * amplitude * amplitude),
+            };
+        }
+        (area / std::f64::consts::PI).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests;

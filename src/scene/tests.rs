@@ -1,0 +1,92 @@
+use super::*;
+
+fn parse(text: &str) -> Result<Scene, SceneError> {
+    Scene::parse(text, Source::Builtin("test"))
+}
+
+const MINIMAL: &str = r#"
+name = "t"
+[[fluid]]
+shape = "rectangle"
+min = [0.0, 0.0]
+max = [0.1, 0.1]
+[material]
+density = 1000.0
+[method]
+spacing = 0.01
+[time]
+end = 0.1
+[output]
+frame_interval = 0.01
+"#;
+
+#[test]
+fn builtin_cases_load_and_derive_what_they_should() {
+    let d = Scene::builtin("dam_break").unwrap();
+    assert_eq!(d.file.method.scheme, Scheme::Fpm);
+    // c0 = 10 √(2 g H), H = 1 m
+    assert!((d.sound_speed() - 10.0 * (2.0f64 * 9.81).sqrt()).abs() < 1e-9);
+    let lay = d.layout();
+    assert_eq!(lay.fluid.len(), 50 * 100);
+    assert!(!lay.walls.is_empty());
+    let s = Scene::builtin("square_droplet").unwrap();
+    assert_eq!(s.file.method.scheme, Scheme::Kgf);
+    assert!(s.file.physics.gravity.is_none());
+    assert!((s.equivalent_radius() - 0.5642e-3).abs() < 1e-7);
+    // Laplace speed √(σ/(ρR)) with R = half the side: c0 = 10 × that
+    assert!((s.sound_speed() - 10.0 * (0.072f64 / (1000.0 * 0.5e-3)).sqrt()).abs() < 1e-9);
+    let o = Scene::builtin("oscillating_droplet").unwrap();
+    let lay = o.layout();
+    let area: f64 = lay.area.iter().sum();
+    let r = 0.5642e-3;
+    // ring layout reproduces the perturbed disc's area πR²(1 + a²/2) to rounding
+    assert!((area / (std::f64::consts::PI * r * r * (1.0 + 0.05 * 0.05 / 2.0)) - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn case_files_on_disk_match_the_builtins() {
+    for (name, text) in BUILTIN {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{name}.toml"));
+        assert_eq!(std::fs::read_to_string(path).unwrap(), text);
+    }
+}
+
+#[test]
+fn minimal_scene_models_nothing_it_did_not_ask_for() {
+    let s = parse(MINIMAL).unwrap();
+    assert!(s.file.physics.gravity.is_none() && s.file.physics.surface_tension.is_none());
+    assert!(s.file.walls.is_none());
+}
+
+#[test]
+fn errors_name_the_field_and_the_allowed_range() {
+    let cases = [
+        (MINIMAL.replace("spacing = 0.01", "spacing = -0.01"), "method.spacing"),
+        (MINIMAL.replace("spacing = 0.01", "spacing = nan"), "method.spacing"),
+        (MINIMAL.replace("end = 0.1", "end = 0.0"), "time.end"),
+        (MINIMAL.replace("density = 1000.0", "density = inf"), "material.density"),
+        (MINIMAL.replace("[time]", "[time]\ncfl = 1.5"), "time.cfl"),
+        (MINIMAL.replace("max = [0.1, 0.1]", "max = [0.001, 0.1]"), "fluid[0].max"),
+        (MINIMAL.replace("[method]", "[method]\nh_factor = 10.0"), "method.h_factor"),
+        (MINIMAL.replace("spacing = 0.01", "spacing = 1e-7"), "method.spacing"),
+        (format!("{MINIMAL}\n[physics]\nsurface_tension = -1.0\n"), "physics.surface_tension"),
+    ];
+    for (text, field) in cases {
+        let e = parse(&text).unwrap_err().to_string();
+        assert!(e.contains(&format!("`{field}`")) && e.starts_with("built-in case test: "), "{e}");
+    }
+    // unknown fields and names are parse errors that name them
+    let e = parse(&MINIMAL.replace("[method]", "[method]\nschem = \"fpm\"")).unwrap_err().to_string();
+    assert!(e.contains("schem"), "{e}");
+    let e = parse(&MINIMAL.replace("[method]", "[method]\nscheme = \"fmp\"")).unwrap_err().to_string();
+    assert!(e.contains("fmp") && e.contains("kgf"), "{e}");
+    let e = parse(&MINIMAL.replace("[method]", "[method]\nkernel = 2")).unwrap_err().to_string();
+    assert!(e.contains("kernel"), "{e}");
+    let e = parse("name = ").unwrap_err().to_string();
+    assert!(e.contains("line 1"), "{e}");
+    // a fluid outside the tank
+    let t = format!("{MINIMAL}\n[walls]\nmin = [0.05, 0.0]\nmax = [1.0, 1.0]\n");
+    assert!(parse(&t).unwrap_err().to_string().contains("`walls`"));
+    let e = Scene::load(std::path::Path::new("/no/such/case.toml")).unwrap_err().to_string();
+    assert!(e.starts_with("/no/such/case.toml: cannot read"), "{e}");
+}

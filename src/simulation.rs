@@ -1,0 +1,687 @@
+//! The stepping engine: weakly-compressible SPH in 2D.
+//!
+//! [`Simulation`] is plain data (no globals, `Send`): build it from a [`Scene`], call
+//! [`Simulation::step`] to advance one time step, [`Simulation::frame`] for a snapshot
+//! with every per-particle field, and the `set_*` methods to switch scheme, kernel or
+//! split while it runs (they apply from the next step on, without a restart).
+//!
+//! **Integration**: kick–drift–kick leapfrog with one force evaluation per step
+//! (Monaghan 2005):
+//!
+//! ```text
+//! v½ = vⁿ + ½Δt aⁿ,   ρ½ = ρⁿ + ½Δt Dⁿ,   xⁿ⁺¹ = xⁿ + Δt v½
+//! aⁿ⁺¹, Dⁿ⁺¹ evaluated at xⁿ⁺¹ with the predicted v½ + ½Δt aⁿ and ρ½ + ½Δt Dⁿ
+//! vⁿ⁺¹ = v½ + ½Δt aⁿ⁺¹,   ρⁿ⁺¹ = ρ½ + ½Δt Dⁿ⁺¹
+//! ```
+//!
+//! **Time step**: the smallest of the acoustic CFL limit cfl·h/(c0 + |v|max), the viscous
+//! limit viscous·h²/ν, the surface-tension limit st·√(ρ0h³/(2πσ)) and the body-force limit
+//! bf·√(h/|a|max), with the factors of the scene (or `time.fixed_dt`).
+//!
+//! **Divergence**: after every step each fluid particle is checked for non-finite
+//! position, velocity or density, |v| > c0 and |ρ/ρ0 − 1| > 20%; the first offender stops
+//! the run with a [`Divergence`] naming the particle, the field, the time and the likely
+//! cause.
+
+use crate::diagnostics;
+use crate::frame::{Frame, Metrics};
+use crate::kernel::Kernel;
+use crate::neighbours::Neighbours;
+use crate::physics::{
+    Fields, Model, TermTimes, continuity, eos::Tait, free_surface, gravity, pressure, surface_tension,
+    viscosity, walls,
+};
+use crate::scene::{Scene, ValidationKind};
+use crate::scheme::{Approximation, Cloud, Scheme};
+use nalgebra::Vector2;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// Largest accepted |ρ/ρ0 − 1| before a run is declared diverged.
+pub const DENSITY_LIMIT: f64 = 0.2;
+
+/// Which stability limit set the time step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Limit {
+    /// cfl·h/(c0 + |v|max)
+    Acoustic,
+    /// viscous·h²/ν
+    Viscous,
+    /// st·√(ρ0h³/(2πσ))
+    SurfaceTension,
+    /// bf·√(h/|a|max)
+    BodyForce,
+    /// `time.fixed_dt`
+    Fixed,
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Limit::Acoustic => "acoustic (CFL)",
+            Limit::Viscous => "viscous",
+            Limit::SurfaceTension => "surface-tension",
+            Limit::BodyForce => "body-force",
+            Limit::Fixed => "fixed",
+        })
+    }
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepInfo {
+    /// The time step taken, s.
+    pub dt: f64,
+    /// The limit that set it.
+    pub limit: Limit,
+}
+
+/// A run that blew up.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "diverged at t = {time:.6e} s (step {step}): fluid particle {particle} at ({x:.4e}, {y:.4e}) m has {field} = {value:.4e}; {cause}"
+)]
+pub struct Divergence {
+    /// Fluid particle index.
+    pub particle: usize,
+    /// The field that failed (`position`, `velocity`, `density`).
+    pub field: &'static str,
+    /// Its value (|v| for velocity).
+    pub value: f64,
+    /// Its position.
+    pub x: f64,
+    /// Its position.
+    pub y: f64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Step number.
+    pub step: u64,
+    /// The likely cause, in words.
+    pub cause: String,
+}
+
+/// Command-line or GUI overrides of a scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Overrides {
+    /// Particle spacing, m.
+    pub spacing: Option<f64>,
+    /// Scheme.
+    pub scheme: Option<Scheme>,
+    /// Kernel.
+    pub kernel: Option<Kernel>,
+}
+
+/// A change applied to a running simulation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Change {
+    /// Switch the scheme.
+    Scheme(Scheme),
+    /// Switch the kernel.
+    Kernel(Kernel),
+    /// Switch the support split.
+    Split(bool),
+}
+
+/// Particle arrays, fluid first, then walls.
+#[derive(Clone)]
+struct Particles {
+    n_fluid: usize,
+    x: Vec<Vector2<f64>>,
+    v: Vec<Vector2<f64>>,
+    rho: Vec<f64>,
+    p: Vec<f64>,
+    mass: Vec<f64>,
+    volume: Vec<f64>,
+    hs: Vec<f64>,
+    nb: Neighbours,
+}
+
+impl Particles {
+    fn fields(&self, kernel: Kernel) -> Fields<'_> {
+        Fields {
+            x: &self.x,
+            v: &self.v,
+            rho: &self.rho,
+            p: &self.p,
+            mass: &self.mass,
+            volume: &self.volume,
+            h: &self.hs,
+            n_fluid: self.n_fluid,
+            neighbours: &self.nb,
+            kernel,
+        }
+    }
+}
+
+/// The simulation state.
+#[derive(Clone)]
+pub struct Simulation {
+    scene: Scene,
+    approx: Approximation,
+    model: Model,
+    time: f64,
+    step: u64,
+    last: StepInfo,
+    dx: f64,
+    h: f64,
+    d: Particles,
+    acc: Vec<Vector2<f64>>,
+    drho: Vec<f64>,
+    v_half: Vec<Vector2<f64>>,
+    rho_half: Vec<f64>,
+    grad_c: Vec<Vector2<f64>>,
+    div_r: Vec<f64>,
+    surface: Vec<bool>,
+    surface_fresh: bool,
+    curvature: Vec<f64>,
+    fallbacks: usize,
+    curvature_diagnostic: bool,
+    walls: Arc<Vec<Vector2<f64>>>,
+    st_norm: f64,
+    times: TermTimes,
+}
+
+impl Simulation {
+    /// Build the initial state of a scene, with optional overrides.
+    pub fn new(scene: &Scene, over: Overrides) -> Simulation {
+        let mut scene = scene.clone();
+        if let Some(dx) = over.spacing {
+            scene.file.method.spacing = dx;
+        }
+        if let Some(s) = over.scheme {
+            scene.file.method.scheme = s;
+        }
+        if let Some(k) = over.kernel {
+            scene.file.method.kernel = k;
+        }
+        let f = &scene.file;
+        let dx = f.method.spacing;
+        let h = scene.h();
+        let c0 = scene.sound_speed();
+        let eos = Tait::new(f.material.density, c0);
+        let positive = |v: f64| (v > 0.0).then_some(v);
+        let model = Model {
+            eos,
+            gravity: f.physics.gravity.map(Vector2::from),
+            viscosity: positive(f.material.viscosity),
+            artificial_viscosity: positive(f.physics.artificial_viscosity),
+            density_diffusion: positive(f.physics.density_diffusion),
+            surface_tension: f.physics.surface_tension,
+            walls: f.walls.is_some(),
+            free_surface_pressure: f.physics.free_surface_pressure,
+        };
+        let approx = Approximation::new(f.method.scheme, f.method.kernel).with_split(f.method.split);
+        let layout = scene.layout();
+        let n_fluid = layout.fluid.len();
+        let n = n_fluid + layout.walls.len();
+        let rho0 = f.material.density;
+        let mut x = layout.fluid.clone();
+        x.extend_from_slice(&layout.walls);
+        let mut rho = vec![rho0; n];
+        // hydrostatic start under gravity: ρ from p = ρ0 |g| (top − y)
+        if let Some(g) = model.gravity {
+            let gn = g.norm();
+            if gn > 0.0 {
+                let (_, hi) = scene.fluid_bounds();
+                let up = -g / gn;
+                let top = up.dot(&hi).max(up.dot(&Vector2::new(0.0, hi.y)));
+                for i in 0..n_fluid {
+                    let depth = (top - up.dot(&x[i])).max(0.0);
+                    rho[i] = eos.density(rho0 * gn * depth);
+                }
+            }
+        }
+        let mut mass = vec![0.0; n];
+        let mut volume = vec![dx * dx; n];
+        for i in 0..n_fluid {
+            mass[i] = rho[i] * layout.area[i];
+            volume[i] = layout.area[i];
+        }
+        for i in n_fluid..n {
+            mass[i] = rho0 * dx * dx;
+        }
+        let p = rho.iter().map(|&r| eos.pressure(r)).collect();
+        let mut sim = Simulation {
+            st_norm: surface_tension::flat_surface_integral(approx.kernel, h, dx),
+            approx,
+            model,
+            time: 0.0,
+            step: 0,
+            last: StepInfo {
+                dt: 0.0,
+                limit: Limit::Acoustic,
+            },
+            dx,
+            h,
+            d: Particles {
+                n_fluid,
+                v: vec![Vector2::zeros(); n],
+                p,
+                mass,
+                volume,
+                hs: vec![h; n],
+                nb: Neighbours::default(),
+                x,
+                rho,
+            },
+            acc: vec![Vector2::zeros(); n_fluid],
+            drho: vec![0.0; n_fluid],
+            v_half: vec![Vector2::zeros(); n_fluid],
+            rho_half: vec![0.0; n_fluid],
+            grad_c: vec![Vector2::zeros(); n_fluid],
+            div_r: vec![0.0; n_fluid],
+            surface: vec![false; n_fluid],
+            surface_fresh: false,
+            curvature: vec![f64::NAN; n_fluid],
+            fallbacks: 0,
+            curvature_diagnostic: false,
+            walls: Arc::new(layout.walls),
+            times: TermTimes::default(),
+            scene,
+        };
+        sim.evaluate();
+        sim
+    }
+
+    /// The scene as run (with overrides applied).
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The approximation in use.
+    pub fn approximation(&self) -> Approximation {
+        self.approx
+    }
+
+    /// The physics model built for the scene.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Number of fluid particles.
+    pub fn fluid_particles(&self) -> usize {
+        self.d.n_fluid
+    }
+
+    /// Wall particle positions.
+    pub fn walls(&self) -> &Arc<Vec<Vector2<f64>>> {
+        &self.walls
+    }
+
+    /// Time spent per physics term so far.
+    pub fn term_times(&self) -> &TermTimes {
+        &self.times
+    }
+
+    /// Fluid positions.
+    pub fn positions(&self) -> &[Vector2<f64>] {
+        &self.d.x[..self.d.n_fluid]
+    }
+
+    /// Fluid pressures.
+    pub fn pressures(&self) -> &[f64] {
+        &self.d.p[..self.d.n_fluid]
+    }
+
+    /// Fluid densities.
+    pub fn densities(&self) -> &[f64] {
+        &self.d.rho[..self.d.n_fluid]
+    }
+
+    /// Fluid velocities.
+    pub fn velocities(&self) -> &[Vector2<f64>] {
+        &self.d.v[..self.d.n_fluid]
+    }
+
+    /// Fluid masses.
+    pub fn masses(&self) -> &[f64] {
+        &self.d.mass[..self.d.n_fluid]
+    }
+
+    /// Compute the curvature at frame time even when the scene has no surface tension.
+    pub fn set_curvature_diagnostic(&mut self, on: bool) {
+        self.curvature_diagnostic = on;
+    }
+
+    /// Apply a change; it takes effect from the next step on (the forces of the current
+    /// state are re-evaluated with it at once, so the next step is consistent).
+    pub fn apply(&mut self, change: Change) {
+        match change {
+            Change::Scheme(s) => self.approx.scheme = s,
+            Change::Kernel(k) => {
+                self.approx.kernel = k;
+                self.st_norm = surface_tension::flat_surface_integral(k, self.h, self.dx);
+            }
+            Change::Split(s) => self.approx.split = s,
+        }
+        self.scene.file.method.scheme = self.approx.scheme;
+        self.scene.file.method.kernel = self.approx.kernel;
+        self.scene.file.method.split = self.approx.split;
+        self.evaluate();
+    }
+
+    fn needs_surface(&self) -> bool {
+        self.model.surface_tension.is_some()
+            || (self.approx.scheme != Scheme::Sph && self.model.free_surface_pressure)
+    }
+
+    /// Evaluate accelerations and density rates at the current state.
+    fn evaluate(&mut self) {
+        let nf = self.d.n_fluid;
+        let kernel = self.approx.kernel;
+        let radius = vec![kernel.support(self.h); self.d.x.len()];
+        let x = &self.d.x;
+        let nb = self.times.time("neighbours", || Neighbours::search(x, &radius));
+        self.d.nb = nb;
+        let eos = self.model.eos;
+        {
+            let d = &mut self.d;
+            let (rho, p, volume, mass) = (&d.rho, &mut d.p, &mut d.volume, &d.mass);
+            self.times.time("eos", || {
+                p[..nf].par_iter_mut().zip(&rho[..nf]).for_each(|(p, &r)| *p = eos.pressure(r));
+                for i in 0..nf {
+                    volume[i] = mass[i] / rho[i];
+                }
+            });
+        }
+        if self.model.walls {
+            let f = self.d.fields(kernel);
+            let gravity = self.model.gravity;
+            let w = self.times.time("walls", || walls::update(&f, &eos, gravity));
+            for (k, (p, r)) in w.into_iter().enumerate() {
+                self.d.p[nf + k] = p;
+                self.d.rho[nf + k] = r;
+                self.d.mass[nf + k] = r * self.d.volume[nf + k];
+            }
+        }
+        self.surface_fresh = false;
+        if self.needs_surface() {
+            let f = self.d.fields(self.approx.kernel);
+            let (mut gc, mut dr, mut sf) = (
+                std::mem::take(&mut self.grad_c),
+                std::mem::take(&mut self.div_r),
+                std::mem::take(&mut self.surface),
+            );
+            self.times.time("free_surface", || free_surface::detect(&f, &mut gc, &mut dr, &mut sf));
+            self.grad_c = gc;
+            self.div_r = dr;
+            self.surface = sf;
+            self.surface_fresh = true;
+        }
+        let mut drho = std::mem::take(&mut self.drho);
+        let mut acc = std::mem::take(&mut self.acc);
+        let f = self.d.fields(self.approx.kernel);
+        let model = &self.model;
+        let c0 = model.eos.c0;
+        self.times.time("continuity", || {
+            continuity::rate(&f, model.density_diffusion, c0, model.eos.rho0, model.gravity, &mut drho)
+        });
+        acc.iter_mut().for_each(|a| *a = Vector2::zeros());
+        let surface_term = (self.model.free_surface_pressure && self.surface_fresh).then_some(self.surface.as_slice());
+        let approx = self.approx;
+        let mut fallbacks = self.times.time("pressure", || pressure::accelerate(&f, &approx, surface_term, &mut acc));
+        self.times.time("viscosity", || {
+            viscosity::accelerate(&f, model.viscosity, model.artificial_viscosity, c0, &mut acc)
+        });
+        if let Some(sigma) = model.surface_tension {
+            let s = sigma / self.st_norm;
+            let band = self.times.time("surface_tension", || {
+                surface_tension::curvature_and_force(&f, &approx, &self.grad_c, &self.surface, Some(s), Some(&mut acc))
+            });
+            fallbacks += band.fallbacks;
+            self.curvature = band.curvature;
+        }
+        if let Some(g) = model.gravity {
+            self.times.time("gravity", || gravity::apply(g, &mut acc));
+        }
+        self.fallbacks = fallbacks;
+        self.acc = acc;
+        self.drho = drho;
+    }
+
+    /// The time step the scene's limits allow now, and which limit set it.
+    pub fn time_step(&self) -> StepInfo {
+        let t = &self.scene.file.time;
+        if let Some(dt) = t.fixed_dt {
+            return StepInfo { dt, limit: Limit::Fixed };
+        }
+        self.limits()
+            .into_iter()
+            .fold(StepInfo { dt: f64::INFINITY, limit: Limit::Acoustic }, |best, (limit, dt)| {
+                if dt < best.dt { StepInfo { dt, limit } } else { best }
+            })
+    }
+
+    /// Every stability limit that applies, with its factor.
+    pub fn limits(&self) -> Vec<(Limit, f64)> {
+        let t = &self.scene.file.time;
+        let h = self.h;
+        let nf = self.d.n_fluid;
+        let vmax = self.d.v[..nf].iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let amax = self.acc.iter().map(|a| a.norm()).fold(0.0, f64::max);
+        let rho0 = self.model.eos.rho0;
+        let mut l = vec![(Limit::Acoustic, t.cfl * h / (self.model.eos.c0 + vmax))];
+        if let Some(mu) = self.model.viscosity {
+            l.push((Limit::Viscous, t.viscous * h * h * rho0 / mu));
+        }
+        if let Some(sigma) = self.model.surface_tension {
+            l.push((
+                Limit::SurfaceTension,
+                t.surface_tension * (rho0 * h * h * h / (2.0 * std::f64::consts::PI * sigma)).sqrt(),
+            ));
+        }
+        if amax > 0.0 {
+            l.push((Limit::BodyForce, t.body_force * (h / amax).sqrt()));
+        }
+        l
+    }
+
+    /// Advance one time step.
+    pub fn step(&mut self) -> Result<StepInfo, Divergence> {
+        let info = self.time_step();
+        let dt = info.dt;
+        let nf = self.d.n_fluid;
+        self.times.time("integration", || {
+            for i in 0..nf {
+                self.v_half[i] = self.d.v[i] + self.acc[i] * (0.5 * dt);
+                self.rho_half[i] = self.d.rho[i] + self.drho[i] * (0.5 * dt);
+                self.d.x[i] += self.v_half[i] * dt;
+                self.d.v[i] = self.v_half[i] + self.acc[i] * (0.5 * dt);
+                self.d.rho[i] = self.rho_half[i] + self.drho[i] * (0.5 * dt);
+            }
+        });
+        self.evaluate();
+        let eos = self.model.eos;
+        self.times.time("integration", || {
+            for i in 0..nf {
+                self.d.v[i] = self.v_half[i] + self.acc[i] * (0.5 * dt);
+                self.d.rho[i] = self.rho_half[i] + self.drho[i] * (0.5 * dt);
+                self.d.p[i] = eos.pressure(self.d.rho[i]);
+            }
+        });
+        self.time += dt;
+        self.step += 1;
+        self.last = info;
+        self.check()?;
+        Ok(info)
+    }
+
+    fn check(&self) -> Result<(), Divergence> {
+        let c0 = self.model.eos.c0;
+        let rho0 = self.model.eos.rho0;
+        for i in 0..self.d.n_fluid {
+            let (x, v, r) = (self.d.x[i], self.d.v[i], self.d.rho[i]);
+            let fail = if !(x.x.is_finite() && x.y.is_finite()) {
+                Some(("position", f64::NAN))
+            } else if !(v.x.is_finite() && v.y.is_finite()) {
+                Some(("velocity", f64::NAN))
+            } else if !r.is_finite() {
+                Some(("density", r))
+            } else if v.norm() > c0 {
+                Some(("speed", v.norm()))
+            } else if (r / rho0 - 1.0).abs() > DENSITY_LIMIT {
+                Some(("density", r))
+            } else {
+                None
+            };
+            if let Some((field, value)) = fail {
+                return Err(Divergence {
+                    particle: i,
+                    field,
+                    value,
+                    x: x.x,
+                    y: x.y,
+                    time: self.time,
+                    step: self.step,
+                    cause: self.likely_cause(field),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn likely_cause(&self, field: &str) -> String {
+        if self.last.limit == Limit::Fixed {
+            let over: Vec<String> = self
+                .limits()
+                .into_iter()
+                .filter(|(_, lim)| self.last.dt > *lim)
+                .map(|(l, lim)| format!("the {l} limit {lim:.3e} s"))
+                .collect();
+            if !over.is_empty() {
+                return format!(
+                    "likely cause: the fixed time step {:.3e} s exceeds {} (time.fixed_dt)",
+                    self.last.dt,
+                    over.join(" and ")
+                );
+            }
+        }
+        let c0 = self.model.eos.c0;
+        match field {
+            "speed" => format!(
+                "likely cause: the flow reached the sound speed c0 = {c0:.3e} m/s — raise material.sound_speed"
+            ),
+            "density" => format!(
+                "likely cause: compression beyond the weakly-compressible range (|ρ/ρ0 − 1| > {DENSITY_LIMIT}) — raise material.sound_speed (now {c0:.3e} m/s) or lower time.cfl"
+            ),
+            _ => format!(
+                "likely cause: a force became non-finite — lower the time-step factors (time.cfl = {}) or check the scene's scales",
+                self.scene.file.time.cfl
+            ),
+        }
+    }
+
+    /// A snapshot of the current state with per-particle consistency and the metrics.
+    pub fn frame(&mut self) -> Frame {
+        let nf = self.d.n_fluid;
+        if !self.surface_fresh {
+            let f = self.d.fields(self.approx.kernel);
+            let (mut gc, mut dr, mut sf) = (
+                std::mem::take(&mut self.grad_c),
+                std::mem::take(&mut self.div_r),
+                std::mem::take(&mut self.surface),
+            );
+            self.times.time("diagnostics", || free_surface::detect(&f, &mut gc, &mut dr, &mut sf));
+            self.grad_c = gc;
+            self.div_r = dr;
+            self.surface = sf;
+            self.surface_fresh = true;
+        }
+        if self.curvature_diagnostic && self.model.surface_tension.is_none() {
+            let f = self.d.fields(self.approx.kernel);
+            let approx = self.approx;
+            let band = self.times.time("diagnostics", || {
+                surface_tension::curvature_and_force(&f, &approx, &self.grad_c, &self.surface, None, None)
+            });
+            self.curvature = band.curvature;
+        }
+        let cloud = Cloud {
+            x: &self.d.x,
+            volume: &self.d.volume,
+            h: &self.d.hs,
+            neighbours: &self.d.nb,
+            interfaces: &[],
+        };
+        let approx = self.approx;
+        let cons: Vec<_> = self.times.time("diagnostics", || {
+            (0..nf).into_par_iter().map(|i| approx.consistency(&cloud, i)).collect()
+        });
+        let metrics = self.metrics();
+        Frame {
+            step: self.step,
+            time: self.time,
+            dt: self.last.dt,
+            approximation: self.approx,
+            spacing: self.dx,
+            h: self.h,
+            position: self.d.x[..nf].to_vec(),
+            velocity: self.d.v[..nf].to_vec(),
+            density: self.d.rho[..nf].to_vec(),
+            pressure: self.d.p[..nf].to_vec(),
+            curvature: self.curvature.clone(),
+            free_surface: self.surface.clone(),
+            zeroth_error: cons.iter().map(|c| c.zeroth).collect(),
+            first_error: cons.iter().map(|c| c.first_value.max(c.first_grad)).collect(),
+            condition: cons.iter().map(|c| c.cond).collect(),
+            fallback: cons.iter().map(|c| c.used != approx.scheme).collect(),
+            walls: self.walls.clone(),
+            metrics,
+        }
+    }
+
+    fn metrics(&self) -> Metrics {
+        let nf = self.d.n_fluid;
+        let f = &self.scene.file;
+        let mut m = Metrics {
+            kinetic_energy: (0..nf).map(|i| 0.5 * self.d.mass[i] * self.d.v[i].norm_squared()).sum(),
+            total_mass: self.d.mass[..nf].iter().sum(),
+            fallbacks: self.fallbacks,
+            ..Default::default()
+        };
+        let x = &self.d.x[..nf];
+        if let Some(w) = &f.walls {
+            let tol = 0.5 * self.dx;
+            m.escaped = x
+                .iter()
+                .filter(|p| p.x < w.min[0] - tol || p.x > w.max[0] + tol || p.y < w.min[1] - tol)
+                .count();
+        }
+        match f.validation {
+            Some(ValidationKind::DamBreak) => {
+                let w = f.walls.as_ref().expect("validated");
+                m.front_x = Some(diagnostics::front(x, self.dx) - w.min[0]);
+                m.column_height = Some(diagnostics::column_height(x, w.min[0], self.dx) - w.min[1]);
+            }
+            Some(ValidationKind::StaticDroplet) | Some(ValidationKind::OscillatingDroplet) => {
+                let d = diagnostics::droplet(
+                    x,
+                    &self.d.mass[..nf],
+                    &self.d.p[..nf],
+                    &self.surface,
+                    &self.curvature,
+                    self.scene.equivalent_radius(),
+                );
+                m.mean_surface_curvature = Some(d.mean_curvature);
+                m.surface_curvature_std = Some(d.curvature_std);
+                m.interior_pressure = Some(d.interior_pressure);
+                m.surface_energy = f.physics.surface_tension.map(|s| s * d.perimeter);
+                m.mode2_amplitude = Some(d.mode2_cos);
+                m.mode4_amplitude = Some(d.mode4);
+                m.mean_surface_radius = Some(d.mean_radius);
+            }
+            None => {}
+        }
+        m
+    }
+}

@@ -1,0 +1,248 @@
+//! Validation metrics: the simulated series against experiment and theory.
+//!
+//! - dam break against Martin & Moyce (1952), n² = 2 (`assets/reference/`);
+//! - a static drop against the Young–Laplace law (κ = 1/R, Δp = σ/R);
+//! - an oscillating drop against Lamb's (1932) small-amplitude theory in 2D:
+//!   ω² = n(n² − 1)σ/(ρR³), amplitude decay rate 2n(n − 1)ν/R².
+
+use std::collections::BTreeMap;
+
+/// A time series in SI units.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Series {
+    /// Times, s.
+    pub t: Vec<f64>,
+    /// Values.
+    pub value: Vec<f64>,
+}
+
+impl Series {
+    /// Append a point.
+    pub fn push(&mut self, t: f64, v: f64) {
+        self.t.push(t);
+        self.value.push(v);
+    }
+
+    /// Linear interpolation at t (None outside the series' range).
+    pub fn at(&self, t: f64) -> Option<f64> {
+        let k = self.t.partition_point(|&s| s < t);
+        if k == 0 {
+            return (self.t.first() == Some(&t)).then(|| self.value[0]);
+        }
+        if k >= self.t.len() {
+            return None;
+        }
+        let (t0, t1) = (self.t[k - 1], self.t[k]);
+        let w = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+        Some(self.value[k - 1] * (1.0 - w) + self.value[k] * w)
+    }
+}
+
+/// Martin & Moyce's tables: (T, Z) of the surge front and (τ, H) of the residual height.
+pub struct MartinMoyce {
+    /// Front: T = t√(2g/a), Z = x/a.
+    pub front: Vec<(f64, f64)>,
+    /// Height: τ = t√(g/a), H = y/(n²a).
+    pub height: Vec<(f64, f64)>,
+}
+
+fn parse_table(text: &str) -> Vec<(f64, f64)> {
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .skip(1)
+        .filter_map(|l| {
+            let mut it = l.split(',').map(|v| v.trim().parse::<f64>());
+            match (it.next(), it.next()) {
+                (Some(Ok(a)), Some(Ok(b))) => Some((a, b)),
+                _ => None,
+            }
+        })
+        .collect()
+}
+
+impl MartinMoyce {
+    /// The n² = 2 tables shipped in `assets/reference/`.
+    pub fn n2() -> Self {
+        MartinMoyce {
+            front: parse_table(include_str!("../assets/reference/martin_moyce_1952_front_n2.csv")),
+            height: parse_table(include_str!("../assets/reference/martin_moyce_1952_height_n2.csv")),
+        }
+    }
+}
+
+/// Deviation statistics of a simulated curve from reference points.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Deviation {
+    /// max |sim − ref| over the compared points.
+    pub max: f64,
+    /// RMS of sim − ref.
+    pub rms: f64,
+    /// Points compared (those inside the simulated time range).
+    pub points: usize,
+}
+
+fn deviation(points: &[(f64, f64)], sim: impl Fn(f64) -> Option<f64>) -> Deviation {
+    let d: Vec<f64> = points.iter().filter_map(|&(t, v)| sim(t).map(|s| s - v)).collect();
+    let n = d.len();
+    Deviation {
+        max: d.iter().map(|x| x.abs()).fold(0.0, f64::max),
+        rms: if n > 0 { (d.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt() } else { f64::NAN },
+        points: n,
+    }
+}
+
+/// Compare the dam-break series with Martin & Moyce. `a` is the column width, `height`
+/// its initial height (n²a), `g` gravity.
+pub fn dam_break(front_x: &Series, column_height: &Series, a: f64, height: f64, g: f64) -> (Deviation, Deviation) {
+    let mm = MartinMoyce::n2();
+    let tf = (2.0 * g / a).sqrt();
+    let th = (g / a).sqrt();
+    let front = deviation(&mm.front, |t_nd| front_x.at(t_nd / tf).map(|x| x / a));
+    let h = deviation(&mm.height, |tau| column_height.at(tau / th).map(|y| y / height));
+    (front, h)
+}
+
+/// Add the dam-break metrics to `out`.
+pub fn dam_break_metrics(front: Deviation, height: Deviation, out: &mut BTreeMap<String, f64>) {
+    out.insert("front_max_dz".into(), front.max);
+    out.insert("front_rms_dz".into(), front.rms);
+    out.insert("front_points".into(), front.points as f64);
+    out.insert("height_max_dh".into(), height.max);
+    out.insert("height_rms_dh".into(), height.rms);
+    out.insert("height_points".into(), height.points as f64);
+}
+
+/// Mean of a series over t ≥ t_from.
+pub fn tail_mean(s: &Series, t_from: f64) -> f64 {
+    let v: Vec<f64> = s
+        .t
+        .iter()
+        .zip(&s.value)
+        .filter(|(t, v)| **t >= t_from && v.is_finite())
+        .map(|(_, v)| *v)
+        .collect();
+    crate::diagnostics::mean_std(&v).0
+}
+
+/// Oscillation of a signal: the period from its mean-crossings and the decay rate from
+/// a least-squares fit of ln|extremum| against time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Oscillation {
+    /// Period, s (NaN with fewer than two crossings).
+    pub period: f64,
+    /// Amplitude decay rate, 1/s (NaN with fewer than two extrema).
+    pub decay_rate: f64,
+    /// Half-periods measured.
+    pub half_periods: usize,
+}
+
+/// Analyse a signal oscillating about `mean` (crossings interpolated linearly; extrema
+/// refined by a parabola through the three samples around each).
+pub fn oscillation(s: &Series, mean: f64) -> Oscillation {
+    let v: Vec<f64> = s.value.iter().map(|x| x - mean).collect();
+    let t = &s.t;
+    let mut crossings = Vec::new();
+    for k in 1..v.len() {
+        if v[k - 1] != 0.0 && v[k - 1].signum() != v[k].signum() {
+            let w = v[k - 1] / (v[k - 1] - v[k]);
+            crossings.push(t[k - 1] + w * (t[k] - t[k - 1]));
+        }
+    }
+    let half_periods = crossings.len().saturating_sub(1);
+    let period = if half_periods >= 1 {
+        2.0 * (crossings[crossings.len() - 1] - crossings[0]) / half_periods as f64
+    } else {
+        f64::NAN
+    };
+    // extrema between successive crossings
+    let mut ext = Vec::new();
+    for w in crossings.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let idx: Vec<usize> = (0..v.len()).filter(|&k| t[k] > a && t[k] < b).collect();
+        if let Some(&k) = idx.iter().max_by(|&&i, &&j| v[i].abs().total_cmp(&v[j].abs())) {
+            let (mut tk, mut vk) = (t[k], v[k].abs());
+            if k > 0 && k + 1 < v.len() {
+                let (y0, y1, y2) = (v[k - 1].abs(), v[k].abs(), v[k + 1].abs());
+                let den = y0 - 2.0 * y1 + y2;
+                if den < 0.0 {
+                    let off = 0.5 * (y0 - y2) / den;
+                    if off.abs() <= 1.0 {
+                        let dt = t[k + 1] - t[k];
+                        tk += off * dt;
+                        vk = y1 - 0.25 * (y0 - y2) * off;
+                    }
+                }
+            }
+            ext.push((tk, vk.ln()));
+        }
+    }
+    let decay_rate = if ext.len() >= 2 {
+        let n = ext.len() as f64;
+        let mt = ext.iter().map(|e| e.0).sum::<f64>() / n;
+        let ml = ext.iter().map(|e| e.1).sum::<f64>() / n;
+        let sxy: f64 = ext.iter().map(|e| (e.0 - mt) * (e.1 - ml)).sum();
+        let sxx: f64 = ext.iter().map(|e| (e.0 - mt) * (e.0 - mt)).sum();
+        -sxy / sxx
+    } else {
+        f64::NAN
+    };
+    Oscillation {
+        period,
+        decay_rate,
+        half_periods,
+    }
+}
+
+/// Lamb's 2D capillary frequency ω for mode n.
+pub fn capillary_omega(n: f64, sigma: f64, rho: f64, r: f64) -> f64 {
+    (n * (n * n - 1.0) * sigma / (rho * r * r * r)).sqrt()
+}
+
+/// The 2D viscous amplitude decay rate of mode n, 2n(n − 1)ν/R².
+pub fn capillary_decay(n: f64, nu: f64, r: f64) -> f64 {
+    2.0 * n * (n - 1.0) * nu / (r * r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_tables_load() {
+        let mm = MartinMoyce::n2();
+        assert_eq!(mm.front.len(), 15);
+        assert_eq!(mm.height.len(), 17);
+        assert_eq!(mm.front[0], (0.41, 1.11));
+        assert_eq!(mm.height[16], (7.40, 0.06));
+    }
+
+    #[test]
+    fn oscillation_of_a_known_damped_cosine() {
+        let (omega, lambda) = (2.0 * std::f64::consts::PI / 4e-3, 12.0);
+        let mut s = Series::default();
+        for k in 0..400 {
+            let t = k as f64 * 5e-5;
+            s.push(t, 0.3 + 0.01 * (-lambda * t).exp() * (omega * t).cos());
+        }
+        let o = oscillation(&s, 0.3);
+        assert!((o.period / 4e-3 - 1.0).abs() < 2e-3, "{o:?}");
+        assert!((o.decay_rate / lambda - 1.0).abs() < 0.02, "{o:?}");
+    }
+
+    #[test]
+    fn interpolation_and_deviation() {
+        let mut s = Series::default();
+        s.push(0.0, 1.0);
+        s.push(1.0, 3.0);
+        assert_eq!(s.at(0.5), Some(2.0));
+        assert_eq!(s.at(0.0), Some(1.0));
+        assert_eq!(s.at(1.5), None);
+        let d = deviation(&[(0.5, 2.5), (0.25, 1.5), (2.0, 0.0)], |t| s.at(t));
+        assert_eq!(d.points, 2);
+        assert!((d.max - 0.5).abs() < 1e-12);
+        // Lamb's mode-2 period for the oscillating-drop case is about 4.05 ms
+        let w = capillary_omega(2.0, 0.072, 1000.0, 0.5642e-3);
+        assert!((2.0 * std::f64::consts::PI / w - 4.05e-3).abs() < 0.01e-3);
+        assert!((1.0 / capillary_decay(4.0, 1e-6, 0.5642e-3) - 13.3e-3).abs() < 0.1e-3);
+    }
+}
