@@ -4,20 +4,39 @@
 
 use nalgebra::Vector2;
 
-/// The surge front: the rightmost fluid particle plus half a spacing (particles sit at
-/// the centres of their cells, so the fluid edge is Δx/2 beyond).
-pub fn front(x: &[Vector2<f64>], dx: f64) -> f64 {
-    x.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max) + 0.5 * dx
+/// The end of the contiguous run of sorted values starting at the first one: the walk
+/// stops at the first gap wider than 2.5 spacings (so spray ahead of the fluid, or a
+/// droplet above it, is not counted).
+fn contiguous_end(mut v: Vec<f64>, dx: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let Some(&first) = v.first() else {
+        return f64::NAN;
+    };
+    let mut end = first;
+    for &y in &v[1..] {
+        if y - end > 2.5 * dx {
+            break;
+        }
+        end = y;
+    }
+    end
 }
 
-/// The residual column height at the left wall: the highest particle within two
-/// spacings of the wall, plus half a spacing.
+/// The surge front: the leading edge of the fluid along the floor — the contiguous run
+/// of particles within four spacings of the floor, walked from the wall — plus
+/// half a spacing (particles sit at the centres of their cells, so the fluid edge is
+/// Δx/2 beyond). `floor_y` is the tank's floor.
+pub fn front(x: &[Vector2<f64>], floor_y: f64, dx: f64) -> f64 {
+    let v: Vec<f64> = x.iter().filter(|p| p.y < floor_y + 4.0 * dx).map(|p| p.x).collect();
+    contiguous_end(v, dx) + 0.5 * dx
+}
+
+/// The residual column height at the left wall: the top of the contiguous column of
+/// particles within two spacings of the wall, walked up from the floor, plus half a
+/// spacing.
 pub fn column_height(x: &[Vector2<f64>], wall_x: f64, dx: f64) -> f64 {
-    x.iter()
-        .filter(|p| p.x < wall_x + 2.0 * dx)
-        .map(|p| p.y)
-        .fold(f64::NEG_INFINITY, f64::max)
-        + 0.5 * dx
+    let v: Vec<f64> = x.iter().filter(|p| p.x < wall_x + 2.0 * dx).map(|p| p.y).collect();
+    contiguous_end(v, dx) + 0.5 * dx
 }
 
 /// Droplet diagnostics.
@@ -35,9 +54,9 @@ pub struct Droplet {
     pub perimeter: f64,
     /// Mean distance of the surface particles from the centre, m.
     pub mean_radius: f64,
-    /// (2/N) Σ r_k cos 2θ_k over the surface particles: the signed mode-2 amplitude, m.
+    /// (1/π)∫ r cos 2θ dθ over the surface particles: the signed mode-2 amplitude, m.
     pub mode2_cos: f64,
-    /// |(2/N) Σ r_k e^{−4iθ_k}|: the mode-4 amplitude, m.
+    /// |(1/π)∫ r e^{−4iθ} dθ|: the mode-4 amplitude, m.
     pub mode4: f64,
 }
 
@@ -74,13 +93,26 @@ pub fn droplet(
         })
         .collect();
     polar.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let n = polar.len() as f64;
-    let mean_radius = polar.iter().map(|q| q.1).sum::<f64>() / n.max(1.0);
+    let mean_radius = polar.iter().map(|q| q.1).sum::<f64>() / (polar.len().max(1) as f64);
+    // Fourier coefficients (1/π)∫ r(θ) e^{−ikθ} dθ by the trapezoid rule over the sorted
+    // angles: the surface particles are not evenly spaced in θ, so each is weighted by
+    // the angle it spans
+    let m = polar.len();
+    let span = |k: usize| {
+        if m < 3 {
+            return 2.0 * std::f64::consts::PI / m.max(1) as f64;
+        }
+        let prev = polar[(k + m - 1) % m].0;
+        let next = polar[(k + 1) % m].0;
+        let d = (next - prev).rem_euclid(2.0 * std::f64::consts::PI);
+        0.5 * d
+    };
     let mode = |k: f64| {
-        let (c, s) = polar.iter().fold((0.0, 0.0), |(c, s), (th, r)| {
-            (c + r * (k * th).cos(), s + r * (k * th).sin())
+        let (c, s) = polar.iter().enumerate().fold((0.0, 0.0), |(c, s), (q, (th, r))| {
+            let w = span(q);
+            (c + w * r * (k * th).cos(), s + w * r * (k * th).sin())
         });
-        (2.0 * c / n.max(1.0), 2.0 * s / n.max(1.0))
+        (c / std::f64::consts::PI, s / std::f64::consts::PI)
     };
     let mode2_cos = mode(2.0).0;
     let (c4, s4) = mode(4.0);
@@ -142,14 +174,22 @@ mod tests {
         assert!((d.mean_radius - r0).abs() < 1e-2);
         assert_eq!(d.mean_curvature, 0.5);
         assert_eq!(d.curvature_std, 0.0);
-        // perimeter of a near-circle: 2πR(1 + small) — within 1%
-        assert!((d.perimeter / (2.0 * PI * r0) - 1.0).abs() < 0.01, "{}", d.perimeter);
+        // perimeter of r = R(1 + Σ ε_n cos nθ): 2πR(1 + Σ (n² − 1) ε_n²/4 + O(ε⁴)) = 1.009 × 2πR;
+        // 0.5% covers the O(ε⁴) terms and the 720-gon
+        let want = 2.0 * PI * r0 * (1.0 + 3.0 * 0.01 / 4.0 + 15.0 * 0.0004 / 4.0);
+        assert!((d.perimeter / want - 1.0).abs() < 0.005, "{} vs {want}", d.perimeter);
     }
 
     #[test]
-    fn front_and_height() {
-        let x = vec![Vector2::new(0.005, 0.995), Vector2::new(0.7, 0.005), Vector2::new(0.05, 2.0)];
-        assert!((front(&x, 0.01) - 0.705).abs() < 1e-12);
-        assert!((column_height(&x, 0.0, 0.01) - 1.0).abs() < 1e-12);
+    fn front_and_height_ignore_spray() {
+        // a column of particles along the wall and a sheet along the floor to x = 0.7,
+        // plus a droplet far ahead and one high above the column
+        let dx = 0.01;
+        let mut x: Vec<Vector2<f64>> = (0..100).map(|k| Vector2::new(0.005, 0.005 + k as f64 * dx)).collect();
+        x.extend((0..70).map(|k| Vector2::new(0.005 + k as f64 * dx, 0.005)));
+        x.push(Vector2::new(1.5, 0.005));
+        x.push(Vector2::new(0.005, 1.6));
+        assert!((front(&x, 0.0, dx) - 0.70).abs() < 1e-12, "{}", front(&x, 0.0, dx));
+        assert!((column_height(&x, 0.0, dx) - 1.0).abs() < 1e-12);
     }
 }

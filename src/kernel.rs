@@ -86,7 +86,7 @@ impl Kernel {
     ///
     /// # Panics
     /// If `dim` is not 1, 2 or 3 (a programming error: dimensions are const generics).
-    #[inline]
+    #[inline(always)]
     pub fn sigma(self, h: f64, dim: usize) -> f64 {
         let c = match (self, dim) {
             (Kernel::CubicSpline, 1) => 1.0,
@@ -107,8 +107,8 @@ impl Kernel {
     }
 
     /// The shape f(R) and its derivative f′(R), without normalisation:
+    #[inline(always)]
     /// W = [`Kernel::sigma`] · f(r/h) and ∂W/∂r = sigma · f′(r/h) / h.
-    #[inline]
     pub fn shape(self, q: f64, dim: usize) -> (f64, f64) {
         // Written branch-free with truncated powers t₊ = max(t, 0): neighbour distances
         // are in random order, and a branch per spline piece mispredicts about half the

@@ -2,12 +2,15 @@
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use sphlab::study::consistency::{self, ConsistencyConfig, Distribution, Function, SplitChoice};
 use sphlab::run::{self, RunOptions};
+use sphlab::sink::Sink;
+use sphlab::sink::rerun::{self as rr, ColourBy, Colouring, RerunError, RerunSink, Target};
+use sphlab::study::consistency::{self, ConsistencyConfig, Distribution, Function, SplitChoice};
 use sphlab::{Kernel, Overrides, Scene, SceneError, Scheme, Simulation};
-use std::sync::atomic::AtomicBool;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Parser)]
 #[command(
@@ -84,6 +87,9 @@ struct ConsistencyArgs {
     /// Write no figures.
     #[arg(long = "no-plots")]
     no_plots: bool,
+    /// Also record the figures as a rerun recording (view with `rerun OUT.rrd`).
+    #[arg(long, value_name = "OUT.rrd")]
+    save: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -113,6 +119,29 @@ struct RunArgs {
     /// No progress line.
     #[arg(long, short)]
     quiet: bool,
+    /// Record the run to this rerun file. Without --save, --spawn or --connect the run is
+    /// recorded to out/<case>.rrd.
+    #[arg(long, value_name = "OUT.rrd")]
+    save: Option<PathBuf>,
+    /// Start a rerun viewer (`rerun` on PATH) and stream the run to it live.
+    #[arg(long)]
+    spawn: bool,
+    /// Stream the run live to a rerun viewer or server at this gRPC URL, e.g.
+    /// rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long, value_name = "URL")]
+    connect: Option<String>,
+    /// Record nothing.
+    #[arg(long = "no-record", conflicts_with_all = ["save", "spawn", "connect"])]
+    no_record: bool,
+    /// Hand every N-th frame to the recording (the summary still uses every frame).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    every: u32,
+    /// The field that colours the particles in the recording.
+    #[arg(long, value_enum, alias = "color", default_value_t = ColourBy::Pressure)]
+    colour: ColourBy,
+    /// Fixed colour range MIN,MAX in the field's units (default: each frame's min..max).
+    #[arg(long = "colour-range", alias = "color-range", value_name = "MIN,MAX", value_parser = parse_range)]
+    colour_range: Option<(f64, f64)>,
 }
 
 #[derive(Clone, Debug)]
@@ -139,6 +168,18 @@ fn parse_positive_list(s: &str) -> Result<PositiveList, String> {
         return Err("give at least one value".into());
     }
     Ok(PositiveList(v))
+}
+
+fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| "must be two numbers MIN,MAX".to_string())?;
+    match v[..] {
+        [lo, hi] if lo.is_finite() && hi.is_finite() && lo < hi => Ok((lo, hi)),
+        _ => Err("must be two finite numbers MIN,MAX with MIN < MAX".into()),
+    }
 }
 
 fn parse_particles(s: &str) -> Result<usize, String> {
@@ -237,7 +278,24 @@ fn run_consistency(a: ConsistencyArgs) -> anyhow::Result<()> {
             .with_context(|| format!("--plots: cannot write figures into {}", a.plots.display()))?;
         println!("wrote {} figures into {}", paths.len(), a.plots.display());
     }
+    if let Some(path) = a.save {
+        let target = Target {
+            save: Some(path.clone()),
+            ..Default::default()
+        };
+        rr::save_consistency(&report, &target).map_err(rerun_input)?;
+        println!(
+            "wrote {} (view with: rerun {})",
+            path.display(),
+            path.display()
+        );
+    }
     Ok(())
+}
+
+/// A recording that cannot be opened is the user's input: name the option.
+fn rerun_input(e: RerunError) -> anyhow::Error {
+    anyhow::anyhow!("{}: {e}", e.option())
 }
 
 /// A case by path, or by built-in name when no such file exists.
@@ -249,6 +307,13 @@ fn load_case(case: &str) -> Result<Scene, SceneError> {
         return Ok(s);
     }
     Scene::load(path)
+}
+
+/// How a run that did not fail ended.
+enum Outcome {
+    Done,
+    /// Stopped by Ctrl-C: exit code 130, as a shell reports SIGINT.
+    Interrupted,
 }
 
 /// Errors that are the user's input (exit 2) or a run that failed (exit 1).
@@ -263,7 +328,39 @@ impl<E: Into<anyhow::Error>> From<E> for Failure {
     }
 }
 
-fn run_case(a: RunArgs) -> Result<(), Failure> {
+/// Where the run is recorded (None: --no-record): the default is `out/<case>.rrd`.
+fn record_target(a: &RunArgs, case: &str) -> Result<Option<Target>, Failure> {
+    if a.no_record {
+        return Ok(None);
+    }
+    let mut target = Target {
+        save: a.save.clone(),
+        spawn: a.spawn,
+        connect: a.connect.clone(),
+    };
+    if target == Target::default() {
+        let dir = PathBuf::from("out");
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("--save: cannot create the directory {}", dir.display()))?;
+        target.save = Some(dir.join(format!("{case}.rrd")));
+    }
+    Ok(Some(target))
+}
+
+/// Ctrl-C sets the returned flag, which ends the run cleanly; a second Ctrl-C exits at once.
+fn interrupt_flag() -> Result<Arc<AtomicBool>, Failure> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    })
+    .map_err(|e| Failure::Run(anyhow::anyhow!("cannot install the Ctrl-C handler: {e}")))?;
+    Ok(stop)
+}
+
+fn run_case(a: RunArgs) -> Result<Outcome, Failure> {
     let scene = load_case(&a.case)?;
     if let Some(dx) = a.spacing {
         // re-validate with the new spacing (particle count, geometry)
@@ -281,20 +378,45 @@ fn run_case(a: RunArgs) -> Result<(), Failure> {
     let opts = RunOptions {
         until: a.until,
         progress: !a.quiet,
-        every: 1,
+        every: a.every,
     };
-    let stop = AtomicBool::new(false);
-    let (summary, divergence) = run::run(&mut sim, &opts, &mut [], &stop).map_err(|e| Failure::Run(e.into()))?;
+    let target = record_target(&a, &sim.scene().file.name)?;
+    let colouring = Colouring {
+        by: a.colour,
+        range: a.colour_range,
+    };
+    let mut recorder = match &target {
+        Some(t) => Some(RerunSink::new(t, &sim.scene().file.name, colouring).map_err(rerun_input)?),
+        None => None,
+    };
+    let stop = interrupt_flag()?;
+    let mut sinks: Vec<&mut dyn Sink> = recorder.iter_mut().map(|s| s as &mut dyn Sink).collect();
+    let (summary, divergence) =
+        run::run(&mut sim, &opts, &mut sinks, &stop).map_err(|e| Failure::Run(e.into()))?;
     print!("{}", summary.report());
+    if let (Some(rec), Some(path)) = (&recorder, target.as_ref().and_then(|t| t.save.as_ref())) {
+        let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        println!(
+            "wrote {} ({} frames, {:.1} kB per frame; view with: rerun {})",
+            path.display(),
+            rec.frames(),
+            bytes as f64 / 1e3 / rec.frames().max(1) as f64,
+            path.display()
+        );
+    }
     if let Some(path) = &a.summary {
         let json = serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.into()))?;
-        std::fs::write(path, json).with_context(|| format!("--summary: cannot write {}", path.display()))?;
+        std::fs::write(path, json)
+            .with_context(|| format!("--summary: cannot write {}", path.display()))?;
         println!("wrote {}", path.display());
     }
     if let Some(d) = divergence {
         return Err(Failure::Run(anyhow::anyhow!(d)));
     }
-    Ok(())
+    if stop.load(Ordering::SeqCst) {
+        return Ok(Outcome::Interrupted);
+    }
+    Ok(Outcome::Done)
 }
 
 fn check(files: Vec<PathBuf>) -> anyhow::Result<()> {
@@ -317,7 +439,11 @@ fn check(files: Vec<PathBuf>) -> anyhow::Result<()> {
             sim.approximation().kernel,
             m.term_names().join(", ")
         );
-        let lim: Vec<String> = sim.limits().iter().map(|(l, v)| format!("{l} {v:.3e} s")).collect();
+        let lim: Vec<String> = sim
+            .limits()
+            .iter()
+            .map(|(l, v)| format!("{l} {v:.3e} s"))
+            .collect();
         println!("  time-step limits: {}", lim.join(", "));
     }
     Ok(())
@@ -326,12 +452,15 @@ fn check(files: Vec<PathBuf>) -> anyhow::Result<()> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Consistency(a) => run_consistency(a).map_err(Failure::Input),
+        Command::Consistency(a) => run_consistency(a)
+            .map(|_| Outcome::Done)
+            .map_err(Failure::Input),
         Command::Run(a) => run_case(a),
-        Command::Check { files } => check(files).map_err(Failure::Input),
+        Command::Check { files } => check(files).map(|_| Outcome::Done).map_err(Failure::Input),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(Outcome::Done) => ExitCode::SUCCESS,
+        Ok(Outcome::Interrupted) => ExitCode::from(130),
         Err(Failure::Input(e)) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)

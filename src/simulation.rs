@@ -37,6 +37,9 @@ use nalgebra::Vector2;
 use rayon::prelude::*;
 use std::sync::Arc;
 
+/// Verlet skin of the neighbour lists, in units of h.
+pub const SKIN: f64 = 0.2;
+
 /// Largest accepted |ρ/ρ0 − 1| before a run is declared diverged.
 pub const DENSITY_LIMIT: f64 = 0.2;
 
@@ -180,6 +183,8 @@ pub struct Simulation {
     walls: Arc<Vec<Vector2<f64>>>,
     st_norm: f64,
     times: TermTimes,
+    built_at: Vec<Vector2<f64>>,
+    built_kernel: Option<Kernel>,
 }
 
 impl Simulation {
@@ -278,6 +283,8 @@ impl Simulation {
             curvature_diagnostic: false,
             walls: Arc::new(layout.walls),
             times: TermTimes::default(),
+            built_at: Vec::new(),
+            built_kernel: None,
             scene,
         };
         sim.evaluate();
@@ -380,10 +387,23 @@ impl Simulation {
     fn evaluate(&mut self) {
         let nf = self.d.n_fluid;
         let kernel = self.approx.kernel;
-        let radius = vec![kernel.support(self.h); self.d.x.len()];
-        let x = &self.d.x;
-        let nb = self.times.time("neighbours", || Neighbours::search(x, &radius));
-        self.d.nb = nb;
+        // Verlet lists: search within κh + skin and rebuild only once some particle has
+        // moved more than skin/2 since the last search (or the kernel changed), so every
+        // pair within κh is always in the lists; pairs beyond κh contribute W = ∇W = 0.
+        let skin = SKIN * self.h;
+        let moved = self.built_at.len() != nf
+            || self.d.x[..nf]
+                .iter()
+                .zip(&self.built_at)
+                .any(|(x, x0)| (x - x0).norm_squared() > 0.25 * skin * skin);
+        if moved || self.built_kernel != Some(kernel) {
+            let radius = vec![kernel.support(self.h) + skin; self.d.x.len()];
+            let x = &self.d.x;
+            let nb = self.times.time("neighbours", || Neighbours::search(x, &radius));
+            self.d.nb = nb;
+            self.built_at = self.d.x[..nf].to_vec();
+            self.built_kernel = Some(kernel);
+        }
         let eos = self.model.eos;
         {
             let d = &mut self.d;
@@ -428,7 +448,9 @@ impl Simulation {
             continuity::rate(&f, model.density_diffusion, c0, model.eos.rho0, model.gravity, &mut drho)
         });
         acc.iter_mut().for_each(|a| *a = Vector2::zeros());
-        let surface_term = (self.model.free_surface_pressure && self.surface_fresh).then_some(self.surface.as_slice());
+        let near = (self.model.free_surface_pressure && self.surface_fresh && self.approx.scheme != Scheme::Sph)
+            .then(|| near_surface(&f, &self.surface));
+        let surface_term = near.as_deref();
         let approx = self.approx;
         let mut fallbacks = self.times.time("pressure", || pressure::accelerate(&f, &approx, surface_term, &mut acc));
         self.times.time("viscosity", || {
@@ -660,7 +682,7 @@ impl Simulation {
         match f.validation {
             Some(ValidationKind::DamBreak) => {
                 let w = f.walls.as_ref().expect("validated");
-                m.front_x = Some(diagnostics::front(x, self.dx) - w.min[0]);
+                m.front_x = Some(diagnostics::front(x, w.min[1], self.dx) - w.min[0]);
                 m.column_height = Some(diagnostics::column_height(x, w.min[0], self.dx) - w.min[1]);
             }
             Some(ValidationKind::StaticDroplet) | Some(ValidationKind::OscillatingDroplet) => {
@@ -684,4 +706,20 @@ impl Simulation {
         }
         m
     }
+}
+
+/// Free-surface particles and their fluid neighbours.
+fn near_surface(f: &Fields<'_>, surface: &[bool]) -> Vec<bool> {
+    let nf = f.n_fluid;
+    let mut near = surface[..nf].to_vec();
+    for i in 0..nf {
+        if surface[i] {
+            for &j in f.neighbours.of(i) {
+                if (j as usize) < nf {
+                    near[j as usize] = true;
+                }
+            }
+        }
+    }
+    near
 }

@@ -33,7 +33,10 @@ impl Tait {
     /// p(ρ).
     #[inline]
     pub fn pressure(&self, rho: f64) -> f64 {
-        self.b() * ((rho / self.rho0).powf(self.gamma) - 1.0)
+        let r = rho / self.rho0;
+        // γ = 7 is the common case: an integer power is several times cheaper than powf
+        let rg = if self.gamma == 7.0 { r.powi(7) } else { r.powf(self.gamma) };
+        self.b() * (rg - 1.0)
     }
 
     /// ρ(p), the inverse; pressures below −B (tension beyond the model) give ρ → 0⁺.

@@ -9,9 +9,11 @@
 //!   the missing neighbours at a free surface: nothing ties the surface pressure to 0, and
 //!   a compressed surface particle is pushed *further* inward by the one-sided gradient
 //!   — the run blows up within a few hundred steps (measured: dam break and droplets).
-//!   With `free_surface_pressure` on (the default), particles flagged free-surface (see
-//!   [`super::free_surface`]) take the symmetric SPH form instead, whose missing-neighbour
-//!   term is the condition p = 0 beyond the surface. This follows the common practice of
+//!   With `free_surface_pressure` on (the default), particles in the surface band — those
+//!   flagged free-surface (see [`super::free_surface`]) and their fluid neighbours — take
+//!   the symmetric SPH form instead, whose missing-neighbour term is the condition p = 0
+//!   beyond the surface. (Switching only the flagged layer is not enough: the layer below
+//!   then carries the same one-sided instability; measured on the droplets.) This follows the common practice of
 //!   switching gradient corrections off at the free surface (Oger et al. 2007; the
 //!   free-surface-aware correction of SPHinXsys). Everywhere else the scheme's gradient is
 //!   used, and the frames flag those surface particles so a user sees where.
@@ -26,7 +28,7 @@ use rayon::prelude::*;
 pub fn accelerate(
     f: &Fields<'_>,
     approx: &Approximation,
-    surface: Option<&[bool]>,
+    near_surface: Option<&[bool]>,
     acc: &mut [Vector2<f64>],
 ) -> usize {
     let cloud = Cloud {
@@ -40,7 +42,7 @@ pub fn accelerate(
         .par_iter_mut()
         .enumerate()
         .map(|(i, a)| {
-            let symmetric = approx.scheme == Scheme::Sph || surface.is_some_and(|s| s[i]);
+            let symmetric = approx.scheme == Scheme::Sph || near_surface.is_some_and(|s| s[i]);
             if symmetric {
                 *a -= symmetric_sph(f, i);
                 0
@@ -54,9 +56,13 @@ pub fn accelerate(
 }
 
 /// Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇ᵢW_ij: the symmetric SPH pressure term (= ∇p/ρ).
+/// Against a wall particle a negative fluid pressure is taken as 0: a wall pushes, it
+/// never pulls fluid into itself (without this, splash particles in tension were
+/// drawn through the wall in the dam break; measured).
 #[inline]
 fn symmetric_sph(f: &Fields<'_>, i: usize) -> Vector2<f64> {
     let pi = f.p[i] / (f.rho[i] * f.rho[i]);
+    let pi_wall = pi.max(0.0);
     let mut s = Vector2::zeros();
     for &j in f.neighbours.of(i) {
         let j = j as usize;
@@ -64,7 +70,8 @@ fn symmetric_sph(f: &Fields<'_>, i: usize) -> Vector2<f64> {
             continue;
         }
         let (_, _, gw) = f.grad_w(i, j);
-        s += gw * (f.mass[j] * (pi + f.p[j] / (f.rho[j] * f.rho[j])));
+        let own = if f.is_fluid(j) { pi } else { pi_wall };
+        s += gw * (f.mass[j] * (own + f.p[j] / (f.rho[j] * f.rho[j])));
     }
     s
 }

@@ -158,6 +158,26 @@ pub fn curvature_and_force(
         curvature[i] = res[k].0;
         fallbacks += usize::from(res[k].1);
     }
+    // one Shepard filter of κ over the band (W V weights), for the same reason as the
+    // normals: the force then follows the smooth part of the curvature field
+    let smooth_k: Vec<f64> = members
+        .par_iter()
+        .map(|&i| {
+            let (mut s, mut w) = (0.0, 0.0);
+            for &j in f.neighbours.of(i) {
+                let j = j as usize;
+                if j < nf && local[j] != u32::MAX {
+                    let wk = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
+                    s += curvature[j] * wk;
+                    w += wk;
+                }
+            }
+            s / w
+        })
+        .collect();
+    for (k, &i) in members.iter().enumerate() {
+        curvature[i] = smooth_k[k];
+    }
     if let (Some(s), Some(acc)) = (sigma_over_s, acc) {
         for &i in &members {
             acc[i] += grad_c[i] * (s * curvature[i] / f.rho[i]);

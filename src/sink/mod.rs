@@ -1,6 +1,9 @@
 //! Sinks: where frames go. The core never depends on a sink; a run hands each frame
 //! to every sink it was given.
 
+/// The rerun sink: `.rrd` files and live viewers.
+pub mod rerun;
+
 use crate::frame::Frame;
 use crate::simulation::Simulation;
 

@@ -1,0 +1,200 @@
+//! The stepping engine against theory and experiment, at spacings that fit CI.
+//! (The default-spacing numbers come from `sphlab run` and are reported in the README.)
+
+use sphlab::run::{self, RunOptions};
+use sphlab::scene::{Scene, Source};
+use sphlab::simulation::{Change, Limit};
+use sphlab::{Kernel, Overrides, Scheme, Simulation};
+use std::sync::atomic::AtomicBool;
+
+fn scene(text: &str) -> Scene {
+    Scene::parse(text, Source::Builtin("test")).expect("valid test scene")
+}
+
+/// A 0.4 m × 0.4 m water column at rest in a tank of the same width.
+fn column(scheme: &str) -> Scene {
+    scene(&format!(
+        r#"
+name = "column"
+[[fluid]]
+shape = "rectangle"
+min = [0.0, 0.0]
+max = [0.4, 0.4]
+[walls]
+min = [0.0, 0.0]
+max = [0.4, 0.8]
+[material]
+density = 1000.0
+viscosity = 0.001
+[physics]
+gravity = [0.0, -9.81]
+[method]
+scheme = "{scheme}"
+spacing = 0.02
+[time]
+end = 0.5
+[output]
+frame_interval = 0.05
+"#
+    ))
+}
+
+#[test]
+fn a_resting_column_stays_hydrostatic() {
+    // Theory: p = ρ0 g (H − y), v = 0. The start is hydrostatic, the walls extrapolate
+    // the hydrostatic pressure (Adami et al. 2012) and fpm reproduces a linear pressure
+    // exactly, so what remains is the weak compressibility and the wall sampling.
+    // Tolerances: spurious speeds below 2% of √(gH) = 1.98 m/s (WCSPH columns settle to
+    // ~1% with α = 0.01); pressure within 3% of ρ0 g H RMS over the particles (the
+    // particle layer spacing Δx/H = 5% bounds the discrete error of the surface position).
+    for scheme in ["sph", "fpm"] {
+        let s = column(scheme);
+        let mut sim = Simulation::new(&s, Overrides::default());
+        while sim.time() < 0.5 {
+            sim.step().expect("a resting column does not diverge");
+        }
+        let f = sim.frame();
+        let rho_g_h = 1000.0 * 9.81 * 0.4;
+        let vmax = f.velocity.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        assert!(vmax < 0.02 * (9.81f64 * 0.4).sqrt(), "{scheme}: spurious speed {vmax}");
+        let rms = (f
+            .position
+            .iter()
+            .zip(&f.pressure)
+            .map(|(x, p)| (p - 1000.0 * 9.81 * (0.4 - x.y)).powi(2))
+            .sum::<f64>()
+            / f.len() as f64)
+            .sqrt();
+        assert!(rms < 0.03 * rho_g_h, "{scheme}: hydrostatic RMS error {rms} Pa");
+        assert_eq!(f.metrics.escaped, 0);
+    }
+}
+
+#[test]
+fn dam_break_at_coarse_spacing() {
+    // Δx = 0.04 m: 300 particles, 0.6 s. What must hold at any resolution: mass is
+    // exact (particles carry fixed masses), no particle crosses a wall, and the front
+    // is never faster than Ritter's inviscid shallow-water front x = a + 2√(gH) t
+    // (an upper bound: vertical acceleration and wall effects only slow it), plus one
+    // spacing for the particle-edge definition. The residual height is a bulk quantity
+    // that is resolved even here: within the issue's 0.05 of Martin & Moyce.
+    let s = Scene::builtin("dam_break").unwrap();
+    for scheme in [Scheme::Sph, Scheme::Fpm] {
+        let mut sim = Simulation::new(
+            &s,
+            Overrides {
+                spacing: Some(0.04),
+                scheme: Some(scheme),
+                ..Default::default()
+            },
+        );
+        let opts = RunOptions {
+            until: Some(0.6),
+            ..Default::default()
+        };
+        let (sum, div) = run::run(&mut sim, &opts, &mut [], &AtomicBool::new(false)).unwrap();
+        assert!(div.is_none(), "{scheme}: {div:?}");
+        assert_eq!(sum.validation["mass_relative_change"], 0.0);
+        assert_eq!(sum.validation["escaped_max"], 0.0);
+        let front = &sum.series["front_x"];
+        let ritter = 2.0 * (9.81f64 * 1.0).sqrt();
+        for (t, x) in front.t.iter().zip(&front.value) {
+            assert!(*x <= 0.5 + ritter * t + 0.04, "{scheme}: front {x} m at {t} s beats Ritter");
+        }
+        assert!(front.value.last().unwrap() > &1.5, "{scheme}: the column did not collapse");
+        assert!(sum.validation["height_max_dh"] <= 0.05, "{scheme}: {:?}", sum.validation);
+        assert!(sum.validation["height_points"] >= 5.0);
+        // only the terms a dam break needs were built
+        assert!(sum.term_seconds.contains_key("gravity") && sum.term_seconds.contains_key("walls"));
+        assert!(!sum.term_seconds.contains_key("surface_tension"));
+    }
+}
+
+#[test]
+fn oscillating_droplet_has_lambs_period_at_coarse_spacing() {
+    // Δx = R/11 (about 400 particles), two periods. Lamb's 2D mode-2 period
+    // 2π/ω, ω² = n(n²−1)σ/(ρR³), is 4.055 ms; the issue's tolerance is 5%.
+    let s = Scene::builtin("oscillating_droplet").unwrap();
+    let mut sim = Simulation::new(
+        &s,
+        Overrides {
+            spacing: Some(5.0e-5),
+            ..Default::default()
+        },
+    );
+    let opts = RunOptions {
+        until: Some(0.009),
+        ..Default::default()
+    };
+    let (sum, div) = run::run(&mut sim, &opts, &mut [], &AtomicBool::new(false)).unwrap();
+    assert!(div.is_none(), "{div:?}");
+    let v = &sum.validation;
+    assert!(v["half_periods"] >= 3.0, "{v:?}");
+    assert!(v["period_relative_error"].abs() <= 0.05, "{v:?}");
+    // without forcing, kinetic + surface energy does not grow: the perimeter estimate of
+    // the surface polygon is good to ~0.5% at this resolution
+    assert!(v["energy_relative_growth"] <= 0.005, "{v:?}");
+    assert!(!sum.term_seconds.contains_key("gravity") && sum.term_seconds.contains_key("surface_tension"));
+}
+
+#[test]
+fn divergence_names_particle_field_time_and_cause() {
+    let mut s = Scene::builtin("dam_break").unwrap();
+    s.file.time.fixed_dt = Some(0.01);
+    let mut sim = Simulation::new(
+        &s,
+        Overrides {
+            spacing: Some(0.05),
+            ..Default::default()
+        },
+    );
+    let mut err = None;
+    for _ in 0..200 {
+        if let Err(e) = sim.step() {
+            err = Some(e);
+            break;
+        }
+    }
+    let e = err.expect("a 10 ms step is ~30× the acoustic limit: it must diverge");
+    let msg = e.to_string();
+    assert!(msg.contains(&format!("fluid particle {}", e.particle)), "{msg}");
+    assert!(msg.contains(e.field) && msg.contains("t = "), "{msg}");
+    assert!(msg.contains("time.fixed_dt") && msg.contains("acoustic"), "{msg}");
+}
+
+#[test]
+fn scheme_and_kernel_switch_while_running() {
+    let s = Scene::builtin("dam_break").unwrap();
+    let mut sim = Simulation::new(
+        &s,
+        Overrides {
+            spacing: Some(0.05),
+            scheme: Some(Scheme::Sph),
+            ..Default::default()
+        },
+    );
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    let f = sim.frame();
+    let interior = (0..f.len())
+        .filter(|&i| !f.free_surface[i])
+        .map(|i| f.first_error[i])
+        .fold(0.0, f64::max);
+    assert!(interior > 1e-3, "sph is not first-order consistent: {interior}");
+    sim.apply(Change::Scheme(Scheme::Fpm));
+    sim.apply(Change::Kernel(Kernel::QuinticSpline));
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    let f = sim.frame();
+    assert_eq!(f.approximation.scheme, Scheme::Fpm);
+    assert_eq!(f.approximation.kernel, Kernel::QuinticSpline);
+    // fpm is exactly first-order consistent wherever it did not fall back
+    for i in 0..f.len() {
+        if !f.fallback[i] {
+            assert!(f.first_error[i] < 1e-9 && f.zeroth_error[i] < 1e-9, "particle {i}");
+        }
+    }
+    assert!(sim.time_step().limit == Limit::Acoustic || sim.time_step().limit == Limit::BodyForce);
+}

@@ -1,0 +1,542 @@
+//! The rerun sink end to end: runs written to `.rrd` files and read back with rerun's own
+//! decoder — a normal run, a diverging run, a run stopped by SIGINT — and the CLI's
+//! recording options. Coarse spacing (Δx = 0.05 m) keeps each run to a second or so.
+
+use rerun::external::arrow::array::{Array, BooleanArray, Float64Array};
+use rerun::external::re_log_encoding::DecoderApp;
+use rerun::log::{Chunk, LogMsg};
+use rerun::{ComponentIdentifier, StoreKind, TimelineName};
+use sphlab::run::{self, RunOptions};
+use sphlab::sink::rerun::{Colouring, PARTICLES, RerunSink, Target};
+use sphlab::sink::{Sink, SinkError};
+use sphlab::{Frame, Overrides, Scene, Simulation};
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+/// A fresh scratch directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sphlab-rerun-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Every chunk of the recording (not of its blueprint) in the file, or the first decoding
+/// error (a truncated file fails here). Also checks that the file carries a blueprint.
+fn read_chunks(path: &Path) -> Result<Vec<Chunk>, String> {
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let mut chunks = Vec::new();
+    let mut blueprint = false;
+    for msg in DecoderApp::decode_lazy(BufReader::new(file)) {
+        match msg.map_err(|e| e.to_string())? {
+            LogMsg::ArrowMsg(store, arrow) if store.kind() == StoreKind::Recording => {
+                chunks.push(Chunk::from_arrow_msg(&arrow).map_err(|e| e.to_string())?)
+            }
+            LogMsg::ArrowMsg(..) => blueprint = true,
+            LogMsg::SetStoreInfo(_) | LogMsg::BlueprintActivationCommand(_) => {}
+        }
+    }
+    if !blueprint {
+        return Err(format!("{} has no blueprint", path.display()));
+    }
+    Ok(chunks)
+}
+
+/// One logged row of `fluid/particles`.
+#[derive(Debug)]
+struct Row {
+    step: i64,
+    sim_time_ns: i64,
+    points: usize,
+    pressure: Vec<f64>,
+    free_surface: Vec<bool>,
+}
+
+/// The temporal rows of `fluid/particles`, ordered by step.
+fn particle_rows(chunks: &[Chunk]) -> Vec<Row> {
+    let mut rows = Vec::new();
+    let positions = ComponentIdentifier::from("Points2D:positions");
+    let pressure = ComponentIdentifier::from("pressure");
+    let free_surface = ComponentIdentifier::from("free_surface");
+    for c in chunks
+        .iter()
+        .filter(|c| c.entity_path().to_string() == format!("/{PARTICLES}") && !c.is_static())
+    {
+        let step = c.timelines()[&TimelineName::from_static_str("step")].times_raw();
+        let time = c.timelines()[&TimelineName::from_static_str("sim_time")].times_raw();
+        let pos = c.components().get_array(positions).expect("positions");
+        let p = c.components().get_array(pressure).expect("pressure");
+        let fs = c
+            .components()
+            .get_array(free_surface)
+            .expect("free_surface");
+        for i in 0..c.num_rows() {
+            let pv = p.value(i);
+            let pv = pv
+                .as_any()
+                .downcast_ref::<Float64Array>()
+                .expect("f64 pressure");
+            let fv = fs.value(i);
+            let fv = fv
+                .as_any()
+                .downcast_ref::<BooleanArray>()
+                .expect("bool flags");
+            rows.push(Row {
+                step: step[i],
+                sim_time_ns: time[i],
+                points: pos.value(i).len(),
+                pressure: pv.values().to_vec(),
+                free_surface: fv.iter().map(|b| b.unwrap()).collect(),
+            });
+        }
+    }
+    rows.sort_by_key(|r| r.step);
+    rows
+}
+
+fn entities(chunks: &[Chunk]) -> Vec<String> {
+    let mut e: Vec<String> = chunks.iter().map(|c| c.entity_path().to_string()).collect();
+    e.sort();
+    e.dedup();
+    e
+}
+
+/// The texts logged at `events`.
+fn events(chunks: &[Chunk]) -> Vec<String> {
+    let text = ComponentIdentifier::from("TextLog:text");
+    let mut out = Vec::new();
+    for c in chunks
+        .iter()
+        .filter(|c| c.entity_path().to_string() == "/events")
+    {
+        let a = c.components().get_array(text).expect("text");
+        for i in 0..c.num_rows() {
+            let v = a.value(i);
+            let s = v
+                .as_any()
+                .downcast_ref::<rerun::external::arrow::array::StringArray>()
+                .expect("utf8");
+            out.extend(s.iter().flatten().map(str::to_string));
+        }
+    }
+    out
+}
+
+/// `rerun rrd verify FILE` when the rerun CLI is on PATH (it checks every chunk against
+/// the schema); a printed note otherwise. The Rust read-back runs regardless.
+fn verify_with_cli(path: &Path) {
+    match Command::new("rerun")
+        .args(["rrd", "verify"])
+        .arg(path)
+        .output()
+    {
+        Ok(out) => assert!(
+            out.status.success(),
+            "rerun rrd verify {}: {}{}",
+            path.display(),
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+        Err(_) => eprintln!(
+            "note: `rerun` is not on PATH; skipped `rerun rrd verify` (pip install rerun-sdk==0.36.3)"
+        ),
+    }
+}
+
+/// Keeps what the engine handed to the sinks, to compare with what the file holds.
+#[derive(Default)]
+struct Collect {
+    frames: Vec<Frame>,
+}
+
+impl Sink for Collect {
+    fn frame(&mut self, frame: &Frame) -> Result<(), SinkError> {
+        self.frames.push(frame.clone());
+        Ok(())
+    }
+}
+
+fn coarse_dam_break() -> Simulation {
+    let scene = Scene::builtin("dam_break").expect("built-in dam break");
+    Simulation::new(
+        &scene,
+        Overrides {
+            spacing: Some(0.05),
+            ..Default::default()
+        },
+    )
+}
+
+fn record(
+    sim: &mut Simulation,
+    path: &Path,
+    until: f64,
+) -> (Collect, run::Summary, Option<sphlab::Divergence>) {
+    let target = Target {
+        save: Some(path.to_path_buf()),
+        ..Default::default()
+    };
+    let mut rec = RerunSink::new(&target, "test", Colouring::default()).unwrap();
+    let mut collect = Collect::default();
+    let opts = RunOptions {
+        until: Some(until),
+        ..Default::default()
+    };
+    let stop = AtomicBool::new(false);
+    let (summary, divergence) = run::run(sim, &opts, &mut [&mut rec, &mut collect], &stop).unwrap();
+    drop(rec);
+    (collect, summary, divergence)
+}
+
+#[test]
+fn a_short_run_reads_back_with_the_engines_values() {
+    let dir = scratch("short");
+    let path = dir.join("short.rrd");
+    let mut sim = coarse_dam_break();
+    let (collect, summary, divergence) = record(&mut sim, &path, 0.05);
+    assert!(divergence.is_none());
+    assert_eq!(summary.ending, "completed");
+    // t = 0, 0.01, …, 0.05
+    assert_eq!(collect.frames.len(), 6);
+
+    let chunks = read_chunks(&path).unwrap();
+    let e = entities(&chunks);
+    for want in [
+        "/info",
+        "/fluid/walls",
+        "/fluid/particles",
+        "/events",
+        "/plots/kinetic_energy",
+        "/plots/total_mass",
+        "/plots/fallbacks",
+        "/plots/steps_per_second",
+        "/plots/colour_range/min",
+        "/plots/colour_range/max",
+        "/plots/surge_front/simulation",
+        "/plots/surge_front/martin_moyce",
+        "/plots/residual_height/simulation",
+        "/plots/residual_height/martin_moyce",
+    ] {
+        assert!(e.iter().any(|x| x == want), "{want} missing from {e:?}");
+    }
+    // no droplet plots on a dam break
+    assert!(
+        !e.iter().any(|x| x.starts_with("/plots/surface_curvature")),
+        "{e:?}"
+    );
+    // only the sink's own timelines: no wall-clock log_time
+    for c in &chunks {
+        for t in c.timelines().keys() {
+            assert!(
+                t.as_str() == "step" || t.as_str() == "sim_time",
+                "timeline {t} on {}",
+                c.entity_path()
+            );
+        }
+    }
+
+    let rows = particle_rows(&chunks);
+    assert_eq!(
+        rows.len(),
+        collect.frames.len(),
+        "one row per frame handed to the sinks"
+    );
+    for (row, f) in rows.iter().zip(&collect.frames) {
+        assert_eq!(row.step, f.step as i64);
+        assert_eq!(row.sim_time_ns, (f.time * 1e9).round() as i64);
+        assert_eq!(row.points, f.len());
+        assert_eq!(row.pressure.len(), f.pressure.len());
+        for (a, b) in row.pressure.iter().zip(&f.pressure) {
+            assert_eq!(
+                a.to_bits(),
+                b.to_bits(),
+                "logged pressure differs from the frame's"
+            );
+        }
+        assert_eq!(row.free_surface, f.free_surface);
+    }
+    // and the last one is the engine's current state
+    let now = sim.frame();
+    assert_eq!(rows.last().unwrap().pressure, now.pressure);
+    assert!(
+        now.pressure.iter().any(|&p| p != 0.0),
+        "a trivial pressure field proves nothing"
+    );
+
+    assert!(events(&chunks).iter().any(|t| t == "run completed"));
+    verify_with_cli(&path);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_diverging_run_leaves_every_frame_up_to_the_divergence() {
+    let dir = scratch("diverge");
+    // the dam break with a fixed step ~30× above its acoustic limit
+    let mut text = String::from(include_str!("../cases/dam_break.toml"));
+    text = text.replace("[time]", "[time]\nfixed_dt = 1.0e-2");
+    let case = dir.join("diverge.toml");
+    std::fs::write(&case, text).unwrap();
+    let scene = Scene::load(&case).unwrap();
+    assert_eq!(scene.file.time.fixed_dt, Some(1.0e-2));
+    let mut sim = Simulation::new(
+        &scene,
+        Overrides {
+            spacing: Some(0.05),
+            ..Default::default()
+        },
+    );
+    let path = dir.join("diverge.rrd");
+    let (collect, summary, divergence) = record(&mut sim, &path, 1.0);
+    let d = divergence.expect("fixed_dt = 1e-2 diverges");
+    assert_eq!(summary.ending, "diverged");
+
+    let chunks = read_chunks(&path).unwrap();
+    let rows = particle_rows(&chunks);
+    assert!(rows.len() >= 2, "{rows:?}");
+    assert_eq!(rows.len(), collect.frames.len());
+    let steps: Vec<i64> = rows.iter().map(|r| r.step).collect();
+    let expected: Vec<i64> = collect.frames.iter().map(|f| f.step as i64).collect();
+    assert_eq!(steps, expected);
+    // the frame of the diverged state itself is the last one
+    assert_eq!(*steps.last().unwrap(), d.step as i64);
+    let ev = events(&chunks);
+    assert!(ev.iter().any(|t| *t == d.to_string()), "{ev:?}");
+    assert!(
+        ev.iter().any(|t| t.starts_with("run ended: diverged")),
+        "{ev:?}"
+    );
+    verify_with_cli(&path);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+fn sphlab(dir: &Path, args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("the binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn sigint_ends_the_run_cleanly_with_a_complete_file() {
+    let dir = scratch("sigint");
+    let path = dir.join("long.rrd");
+    // Δx = 0.02 m to t = 1.7 s: far longer than the test waits
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args(["run", "dam_break", "--spacing", "0.02", "-q", "--save"])
+        .arg(&path)
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    // wait until frames reach the file (a partly written file decodes up to its tail)
+    loop {
+        let frames = std::fs::File::open(&path)
+            .map(|f| {
+                DecoderApp::decode_lazy(BufReader::new(f))
+                    .map_while(Result::ok)
+                    .filter_map(|m| match m {
+                        LogMsg::ArrowMsg(s, a) if s.kind() == StoreKind::Recording => {
+                            Chunk::from_arrow_msg(&a).ok()
+                        }
+                        _ => None,
+                    })
+                    .filter(|c| c.entity_path().to_string() == "/fluid/particles")
+                    .map(|c| c.num_rows())
+                    .sum::<usize>()
+            })
+            .unwrap_or(0);
+        if frames >= 2 {
+            break;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it was interrupted"
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(180),
+            "no frames in the file after 180 s"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stdout}\n{stderr}");
+    assert!(stdout.contains("interrupted"), "{stdout}");
+    assert!(
+        stdout.contains(&format!("wrote {}", path.display())),
+        "{stdout}"
+    );
+
+    let chunks = read_chunks(&path).expect("the interrupted file is complete");
+    let rows = particle_rows(&chunks);
+    assert!(rows.len() >= 2);
+    // the frames are consecutive output frames: the stepping never skipped one
+    assert!(rows.windows(2).all(|w| w[1].step > w[0].step));
+    assert!(events(&chunks).iter().any(|t| t == "run interrupted"));
+    verify_with_cli(&path);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn the_cli_records_by_default_and_rejects_bad_targets_in_one_line() {
+    let dir = scratch("cli");
+    // no recording option: out/<case>.rrd, and the path is printed
+    let (code, out, err) = sphlab(
+        &dir,
+        &[
+            "run",
+            "dam_break",
+            "--spacing",
+            "0.05",
+            "--until",
+            "0.02",
+            "-q",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let default = dir.join("out").join("dam_break.rrd");
+    assert!(out.contains("wrote out/dam_break.rrd (3 frames"), "{out}");
+    assert_eq!(particle_rows(&read_chunks(&default).unwrap()).len(), 3);
+    // --every 2 hands frames 0 and 2 of t = 0, 0.01, …, 0.04 to the sink
+    let every = dir.join("every.rrd");
+    let (code, out, err) = sphlab(
+        &dir,
+        &[
+            "run",
+            "dam_break",
+            "--spacing",
+            "0.05",
+            "--until",
+            "0.04",
+            "-q",
+            "--every",
+            "2",
+            "--save",
+            "every.rrd",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("(3 frames"), "{out}");
+    assert_eq!(particle_rows(&read_chunks(&every).unwrap()).len(), 3);
+    // --no-record writes nothing
+    let (code, out, err) = sphlab(
+        &dir,
+        &[
+            "run",
+            "dam_break",
+            "--spacing",
+            "0.05",
+            "--until",
+            "0.01",
+            "-q",
+            "--no-record",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(!out.contains("wrote"), "{out}");
+
+    let bad: &[(&[&str], &str)] = &[
+        (
+            &["--save", "/nonexistent-dir/x.rrd"],
+            "error: --save: cannot create /nonexistent-dir/x.rrd",
+        ),
+        (
+            &["--connect", "not-a-url"],
+            "error: --connect: 'not-a-url' is not a rerun gRPC proxy URL",
+        ),
+        (&["--every", "0"], "error:"),
+        (&["--no-record", "--save", "x.rrd"], "error:"),
+        (&["--colour", "temperature"], "error:"),
+        (&["--colour-range", "3,1"], "error:"),
+    ];
+    for (args, message) in bad {
+        let mut a = vec![
+            "run",
+            "dam_break",
+            "--spacing",
+            "0.05",
+            "--until",
+            "0.01",
+            "-q",
+        ];
+        a.extend_from_slice(args);
+        let (code, _, err) = sphlab(&dir, &a);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.starts_with(message), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // --spawn without the viewer on PATH says how to get it, in one line
+    let out = Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args([
+            "run",
+            "dam_break",
+            "--spacing",
+            "0.05",
+            "--until",
+            "0.01",
+            "-q",
+            "--spawn",
+        ])
+        .current_dir(&dir)
+        .env("PATH", "")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("error: --spawn:") && err.contains("pip install rerun-sdk==0.36.3"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+
+    // the consistency study as a recording
+    let (code, out, err) = sphlab(
+        &dir,
+        &[
+            "consistency",
+            "--no-plots",
+            "--kernel",
+            "cubic_spline",
+            "--save",
+            "c.rrd",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("wrote c.rrd"), "{out}");
+    let chunks = read_chunks(&dir.join("c.rrd")).unwrap();
+    let e = entities(&chunks);
+    for want in [
+        "/consistency/table",
+        "/consistency/c0/uniform/h1/cubic_spline/f/exact",
+        "/consistency/c0/uniform/h1/cubic_spline/f/sph",
+        "/consistency/c1/nonuniform/h1.2/cubic_spline/df/fpm",
+        "/consistency/c1/nonuniform/h1.2/cubic_spline/df/exact",
+    ] {
+        assert!(e.iter().any(|x| x == want), "{want} missing from {e:?}");
+    }
+    // 2 functions × 2 distributions × 2 h × 1 kernel × (4 schemes + exact) × {f, df}
+    assert_eq!(
+        e.iter().filter(|x| x.starts_with("/consistency/c")).count(),
+        80,
+        "{e:?}"
+    );
+    verify_with_cli(&dir.join("c.rrd"));
+    std::fs::remove_dir_all(dir).unwrap();
+}
