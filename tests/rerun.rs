@@ -271,6 +271,74 @@ fn a_short_run_reads_back_with_the_engines_values() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// The values logged at a `Scalars` entity, in order.
+fn scalars(chunks: &[Chunk], entity: &str) -> Vec<f64> {
+    let id = ComponentIdentifier::from("Scalars:scalars");
+    let mut out = Vec::new();
+    for c in chunks
+        .iter()
+        .filter(|c| c.entity_path().to_string() == entity && !c.is_static())
+    {
+        let Some(a) = c.components().get_array(id) else {
+            continue;
+        };
+        for i in 0..c.num_rows() {
+            let v = a.value(i);
+            let v = v
+                .as_any()
+                .downcast_ref::<Float64Array>()
+                .expect("f64 scalars");
+            out.extend(v.values().iter().copied());
+        }
+    }
+    out
+}
+
+#[test]
+fn a_droplet_recording_has_the_young_laplace_references() {
+    let dir = scratch("droplet");
+    let path = dir.join("drop.rrd");
+    let scene = Scene::builtin("square_droplet").expect("built-in droplet");
+    let mut sim = Simulation::new(
+        &scene,
+        Overrides {
+            spacing: Some(1e-4),
+            ..Default::default()
+        },
+    );
+    let (collect, _, divergence) = record(&mut sim, &path, 2e-3);
+    assert!(divergence.is_none());
+    let chunks = read_chunks(&path).unwrap();
+    let e = entities(&chunks);
+    assert!(
+        !e.iter()
+            .any(|x| x.starts_with("/plots/surge_front") || x == "/fluid/walls"),
+        "{e:?}"
+    );
+    let r = sim.scene().equivalent_radius();
+    let sigma = sim.scene().file.physics.surface_tension.unwrap();
+    let n = collect.frames.len();
+    assert_eq!(
+        scalars(&chunks, "/plots/surface_curvature/young_laplace"),
+        vec![1.0 / r; n]
+    );
+    assert_eq!(
+        scalars(&chunks, "/plots/interior_pressure/laplace"),
+        vec![sigma / r; n]
+    );
+    let kappa: Vec<f64> = collect
+        .frames
+        .iter()
+        .map(|f| f.metrics.mean_surface_curvature.unwrap())
+        .collect();
+    assert_eq!(
+        scalars(&chunks, "/plots/surface_curvature/simulation"),
+        kappa
+    );
+    verify_with_cli(&path);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 #[test]
 fn a_diverging_run_leaves_every_frame_up_to_the_divergence() {
     let dir = scratch("diverge");
@@ -458,6 +526,10 @@ fn the_cli_records_by_default_and_rejects_bad_targets_in_one_line() {
             "error: --save: cannot create /nonexistent-dir/x.rrd",
         ),
         (
+            &["--connect", "rerun+http://127.0.0.1:1/proxy"],
+            "error: --connect: no rerun viewer or server is listening at rerun+http://127.0.0.1:1/proxy",
+        ),
+        (
             &["--connect", "not-a-url"],
             "error: --connect: 'not-a-url' is not a rerun gRPC proxy URL",
         ),
@@ -531,12 +603,14 @@ fn the_cli_records_by_default_and_rejects_bad_targets_in_one_line() {
     ] {
         assert!(e.iter().any(|x| x == want), "{want} missing from {e:?}");
     }
-    // 2 functions × 2 distributions × 2 h × 1 kernel × (4 schemes + exact) × {f, df}
-    assert_eq!(
-        e.iter().filter(|x| x.starts_with("/consistency/c")).count(),
-        80,
-        "{e:?}"
-    );
+    // 2 functions × 2 distributions × 2 h × 1 kernel × {f, df} × (4 schemes + exact)
+    let curves = e.iter().filter(|x| {
+        x.starts_with("/consistency/c")
+            && ["exact", "sph", "dsph", "fpm", "kgf"]
+                .iter()
+                .any(|s| x.ends_with(&format!("/{s}")))
+    });
+    assert_eq!(curves.count(), 80, "{e:?}");
     verify_with_cli(&dir.join("c.rrd"));
     std::fs::remove_dir_all(dir).unwrap();
 }

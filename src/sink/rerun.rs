@@ -6,6 +6,7 @@
 //! | entity | what | when |
 //! | --- | --- | --- |
 //! | `info` | markdown: case, scheme, kernel, Δx, h, c0, physics terms, colouring | static |
+//! | `fluid` | a transform that flips y (rerun's 2D views draw y downwards) | static |
 //! | `fluid/walls` | wall particles, grey points of radius Δx/2 | static |
 //! | `fluid/particles` | fluid particles, radius Δx/2, coloured by one field through a viridis-like map; per particle also `pressure` (Pa), `density` (kg/m³), `speed` (m/s), `curvature` (1/m), `zeroth_error`, `first_error`, `condition`, `free_surface`, `fallback` — click a particle to see them | every frame |
 //! | `events` | text log: live scheme/kernel changes, divergence, how the run ended | at the step |
@@ -18,10 +19,13 @@
 //!
 //! Timelines: `step` (sequence: steps taken) and `sim_time` (duration: simulated seconds).
 //! rerun's wall-clock `log_time` timeline is switched off so that the data of a recording
-//! depends only on the run (the recording id and its start-time property still differ).
+//! depends only on the run (the recording id, its start-time property, the blueprint's ids
+//! and the `steps_per_second` plot still differ between two recordings of the same run).
+//! A blueprint lays out the viewer: the particles large, the events and info below them,
+//! each simulated curve in one plot with its reference.
 //!
 //! [`record_consistency`] writes the 1D consistency study (the paper's figures 4–12) as 2D
-//! line strips and points, one entity per case.
+//! line strips and points, one entity per case, one viewer tab per figure.
 
 use crate::frame::Frame;
 use crate::scene::{FluidShape, ValidationKind};
@@ -51,7 +55,7 @@ pub const STEP_TIMELINE: &str = "step";
 pub const SIM_TIME_TIMELINE: &str = "sim_time";
 /// The application id recordings are filed under in the viewer.
 pub const APPLICATION_ID: &str = "sphlab";
-/// The URL `--connect` uses when given no URL: a viewer on this machine's default port.
+/// The URL of a viewer on this machine's default port, e.g. for `--connect`.
 pub const DEFAULT_CONNECT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
 /// The entity of the fluid particles.
 pub const PARTICLES: &str = "fluid/particles";
@@ -84,6 +88,14 @@ pub enum RerunError {
         /// Why not.
         reason: String,
     },
+    /// Nothing listens at the URL.
+    #[error(
+        "no rerun viewer or server is listening at {url}; start one with `rerun`, or use --spawn"
+    )]
+    Unreachable {
+        /// The URL given.
+        url: String,
+    },
     /// `rerun` is not on PATH.
     #[error(
         "the rerun viewer executable `{VIEWER}` is not on PATH; `pip install rerun-sdk==0.36.3` provides it"
@@ -106,7 +118,7 @@ impl RerunError {
     pub fn option(&self) -> &'static str {
         match self {
             RerunError::Save { .. } => "--save",
-            RerunError::Url { .. } => "--connect",
+            RerunError::Url { .. } | RerunError::Unreachable { .. } => "--connect",
             RerunError::ViewerNotFound | RerunError::Spawn(_) => "--spawn",
             RerunError::NoTarget | RerunError::Stream(_) => "rerun",
         }
@@ -140,7 +152,11 @@ pub struct Target {
 pub fn open(target: &Target, name: &str) -> Result<RecordingStream, RerunError> {
     let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
     if let Some(url) = &target.connect {
-        sinks.push(Box::new(GrpcSink::new(parse_url(url)?)));
+        let uri = parse_url(url)?;
+        if !listening(&uri) {
+            return Err(RerunError::Unreachable { url: url.clone() });
+        }
+        sinks.push(Box::new(GrpcSink::new(uri)));
     }
     if target.spawn {
         sinks.push(Box::new(spawn_viewer()?));
@@ -181,6 +197,19 @@ fn parse_url(url: &str) -> Result<ProxyUri, RerunError> {
     })
 }
 
+/// True when something accepts TCP connections at the URL's host and port (within 2 s):
+/// a URL nobody listens at fails at once instead of after the run.
+fn listening(uri: &ProxyUri) -> bool {
+    use std::net::ToSocketAddrs;
+    let host = uri.origin.format_host();
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    (host, uri.origin.port)
+        .to_socket_addrs()
+        .is_ok_and(|mut addrs| {
+            addrs.any(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_secs(2)).is_ok())
+        })
+}
+
 /// The innermost cause of a file-sink error (the OS message), on one line.
 fn io_reason(e: &dyn std::error::Error) -> String {
     let mut cause = e;
@@ -218,11 +247,22 @@ fn spawn_viewer() -> Result<GrpcSink, RerunError> {
     if !on_path(VIEWER) {
         return Err(RerunError::ViewerNotFound);
     }
-    let info = rerun::spawn(&rerun::SpawnOptions::default()).map_err(|e| match e {
+    let opts = rerun::SpawnOptions {
+        wait_for_bind: true,
+        ..Default::default()
+    };
+    let info = rerun::spawn(&opts).map_err(|e| match e {
         rerun::SpawnError::ExecutableNotFoundInPath { .. } => RerunError::ViewerNotFound,
         e => RerunError::Spawn(e.to_string().replace('\n', " ")),
     })?;
-    parse_url(&format!("rerun+http://127.0.0.1:{}/proxy", info.port)).map(GrpcSink::new)
+    let uri = parse_url(&format!("rerun+http://127.0.0.1:{}/proxy", info.port))?;
+    if !listening(&uri) {
+        return Err(RerunError::Spawn(format!(
+            "the viewer did not start listening on port {}; it needs a display (see its messages above)",
+            info.port
+        )));
+    }
+    Ok(GrpcSink::new(uri))
 }
 
 // ---------------------------------------------------------------------------------------
@@ -230,6 +270,7 @@ fn spawn_viewer() -> Result<GrpcSink, RerunError> {
 
 /// The per-particle field that colours `fluid/particles`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[value(rename_all = "snake_case")]
 pub enum ColourBy {
     /// Pressure, Pa.
     #[default]
@@ -914,11 +955,19 @@ fn strips(points: &[(f64, f64)], xd: f64) -> Vec<Vec<[f32; 2]>> {
     out
 }
 
-/// Record the 1D consistency study: per (function, distribution, h, kernel) the exact f and
-/// f′ as black line strips at `.../f/exact` and `.../df/exact`, and per scheme its
-/// approximation as line strips plus points at `.../f/<scheme>` and `.../df/<scheme>`
-/// (x horizontal, the value vertical; a gap at the jump), all static; the findings table
-/// at `consistency/table`. The paper's figures 4–12 are these groups.
+/// Record the 1D consistency study, all static. Per (function, distribution, h, kernel) —
+/// one panel of the paper's figures 4–12 — and per curve (`f` and `df` for f′):
+///
+/// - `.../<f|df>/exact`: the exact curve, light line strips with a gap at the jump;
+/// - `.../<f|df>/<scheme>`: the scheme's values at the particles, line strips plus points
+///   in the scheme's colour;
+/// - `.../<f|df>/legend`: the scheme names beside the plot, and `.../<f|df>/axes`: the line
+///   y = 0 with the y range written at its ends.
+///
+/// rerun's 2D views keep a 1:1 aspect ratio and draw y downwards, so each curve's parent
+/// entity gets a transform that flips y and scales it to a 2:1 panel; the logged values stay
+/// the real ones (hover a point to read x and f). The findings table goes to
+/// `consistency/table`.
 pub fn record_consistency(
     rec: &RecordingStream,
     report: &ConsistencyReport,
@@ -937,77 +986,136 @@ pub fn record_consistency(
         )),
     )
     .map_err(err)?;
-    let line_radius = 0.003;
-    let point_radius = 0.008;
-    let mut done_exact: Vec<EntityPath> = Vec::new();
-    let mut colour_of: Vec<String> = Vec::new();
+    let line = rerun::components::Radius::new_ui_points(1.0);
+    let dot = rerun::components::Radius::new_ui_points(3.0);
+    let rgb = |c: [u8; 3]| Color::from_rgb(c[0], c[1], c[2]);
+    // the schemes' colours, in order of first appearance
+    let mut labels: Vec<String> = Vec::new();
     for c in &report.cases {
-        let (_, _, length) = report.config.particles_of(c.distribution);
+        if !labels.contains(&c.label()) {
+            labels.push(c.label());
+        }
+    }
+    let colour = |label: &str| {
+        let k = labels.iter().position(|l| l == label).unwrap_or(0);
+        rgb(SCHEME_COLOURS[k % SCHEME_COLOURS.len()])
+    };
+    for group in consistency_groups(report) {
+        let c0 = group[0];
+        let (_, _, length) = report.config.particles_of(c0.distribution);
         for which in ["f", "df"] {
-            let exact = consistency_entity(c, which, "exact");
-            if !done_exact.contains(&exact) {
-                let n = 400;
-                let pts: Vec<(f64, f64)> = (0..=n)
-                    .map(|k| {
-                        let x = length * k as f64 / n as f64;
-                        let (f, d) = c.function.eval(x, xd);
-                        (x, if which == "f" { f } else { d })
-                    })
-                    .collect();
-                rec.log_static(
-                    exact.clone(),
-                    &LineStrips2D::new(strips(&pts, xd))
-                        .with_radii([line_radius])
-                        .with_colors([Color::from_rgb(EXACT[0], EXACT[1], EXACT[2])])
-                        .with_labels(["exact"]),
-                )
-                .map_err(err)?;
-                done_exact.push(exact);
-            }
-            let label = c.label();
-            let k = match colour_of.iter().position(|l| *l == label) {
-                Some(k) => k,
-                None => {
-                    colour_of.push(label.clone());
-                    colour_of.len() - 1
-                }
-            };
-            let [r, g, b] = SCHEME_COLOURS[k % SCHEME_COLOURS.len()];
-            let colour = Color::from_rgb(r, g, b);
-            let pts: Vec<(f64, f64)> = c
-                .samples
-                .iter()
-                .map(|s| {
-                    (
-                        s.x,
-                        if which == "f" {
-                            s.f_approx
-                        } else {
-                            s.df_approx
-                        },
-                    )
+            let value = |f: f64, d: f64| if which == "f" { f } else { d };
+            let n = 400;
+            let exact: Vec<(f64, f64)> = (0..=n)
+                .map(|k| {
+                    let x = length * k as f64 / n as f64;
+                    let (f, d) = c0.function.eval(x, xd);
+                    (x, value(f, d))
                 })
                 .collect();
-            let lines = LineStrips2D::new(strips(&pts, xd))
-                .with_radii([line_radius])
-                .with_colors([colour])
-                .with_labels([label.clone()]);
-            let points = Points2D::new(
-                pts.iter()
-                    .filter(|p| p.1.is_finite())
-                    .map(|&(x, y)| [x as f32, y as f32]),
-            )
-            .with_radii([point_radius])
-            .with_colors([colour]);
+            let curves: Vec<(String, Vec<(f64, f64)>)> = group
+                .iter()
+                .map(|c| {
+                    let pts = c
+                        .samples
+                        .iter()
+                        .map(|s| (s.x, value(s.f_approx, s.df_approx)))
+                        .collect();
+                    (c.label(), pts)
+                })
+                .collect();
+            let ys: Vec<f64> = exact
+                .iter()
+                .chain(curves.iter().flat_map(|c| c.1.iter()))
+                .map(|p| p.1)
+                .chain([0.0])
+                .collect();
+            let (lo, hi) = finite_range(&ys).unwrap_or((0.0, 1.0));
+            let scale = (0.5 * length / (hi - lo)) as f32;
+            let parent = consistency_group(c0, which);
+            let child = |name: &str| parent.join(&path(&[name]));
+            rec.log_static(parent.clone(), &Transform3D::from_scale([1.0, -scale, 1.0]))
+                .map_err(err)?;
             rec.log_static(
-                consistency_entity(c, which, &label),
-                &[&lines as &dyn AsComponents, &points],
+                child("exact"),
+                &LineStrips2D::new(strips(&exact, xd))
+                    .with_radii([line])
+                    .with_colors([rgb(EXACT)]),
+            )
+            .map_err(err)?;
+            for (label, pts) in &curves {
+                let lines = LineStrips2D::new(strips(pts, xd))
+                    .with_radii([line])
+                    .with_colors([colour(label)]);
+                let points = Points2D::new(
+                    pts.iter()
+                        .filter(|p| p.1.is_finite())
+                        .map(|&(x, y)| [x as f32, y as f32]),
+                )
+                .with_radii([dot])
+                .with_colors([colour(label)]);
+                rec.log_static(child(label), &[&lines as &dyn AsComponents, &points])
+                    .map_err(err)?;
+            }
+            // legend: the names in a column right of the plot, top to bottom
+            let names: Vec<String> = std::iter::once("exact".to_string())
+                .chain(curves.iter().map(|c| c.0.clone()))
+                .collect();
+            let step = (hi - lo) / names.len().max(4) as f64;
+            rec.log_static(
+                child("legend"),
+                &Points2D::new(
+                    (0..names.len())
+                        .map(|k| [(1.08 * length) as f32, (hi - step * k as f64) as f32]),
+                )
+                .with_radii([dot])
+                .with_colors(
+                    names
+                        .iter()
+                        .map(|n| if n == "exact" { rgb(EXACT) } else { colour(n) }),
+                )
+                .with_labels(names.clone())
+                .with_show_labels(true),
+            )
+            .map_err(err)?;
+            let axis_name = if which == "f" { "f" } else { "f′" };
+            rec.log_static(
+                child("axes"),
+                &[
+                    &LineStrips2D::new([[[0.0, 0.0], [length as f32, 0.0]]])
+                        .with_radii([rerun::components::Radius::new_ui_points(0.5)])
+                        .with_colors([rgb(GREY)]) as &dyn AsComponents,
+                    &Points2D::new([[0.0f32, lo as f32], [0.0, hi as f32]])
+                        .with_radii([rerun::components::Radius::new_ui_points(0.5)])
+                        .with_colors([rgb(GREY)])
+                        .with_labels([
+                            format!("{axis_name} = {lo:.3}"),
+                            format!("{axis_name} = {hi:.3}"),
+                        ])
+                        .with_show_labels(true),
+                ],
             )
             .map_err(err)?;
         }
     }
-    rec.log_static("consistency", &y_up()).map_err(err)?;
     send_blueprint(rec, consistency_blueprint(report), None).map_err(err)
+}
+
+/// The cases grouped by (function, distribution, h, kernel), in the report's order.
+fn consistency_groups(report: &ConsistencyReport) -> Vec<Vec<&Case>> {
+    let mut groups: Vec<Vec<&Case>> = Vec::new();
+    for c in &report.cases {
+        match groups.iter_mut().find(|g| {
+            g[0].function == c.function
+                && g[0].distribution == c.distribution
+                && g[0].h_factor == c.h_factor
+                && g[0].kernel == c.kernel
+        }) {
+            Some(g) => g.push(c),
+            None => groups.push(vec![c]),
+        }
+    }
+    groups
 }
 
 /// One tab per (function, distribution, h) — a figure of the paper — holding a grid of the
@@ -1073,6 +1181,14 @@ mod tests {
             let l = luma(viridis(k as f64 / 100.0));
             assert!(l >= prev, "luma falls at {k}: {l} < {prev}");
             prev = l;
+        }
+    }
+
+    #[test]
+    fn colour_names_on_the_command_line_are_the_component_names() {
+        use clap::ValueEnum;
+        for c in ColourBy::value_variants() {
+            assert_eq!(c.to_possible_value().unwrap().get_name(), c.name());
         }
     }
 
