@@ -27,7 +27,11 @@ fn contiguous_end(mut v: Vec<f64>, dx: f64) -> f64 {
 /// half a spacing (particles sit at the centres of their cells, so the fluid edge is
 /// Δx/2 beyond). `floor_y` is the tank's floor.
 pub fn front(x: &[Vector2<f64>], floor_y: f64, dx: f64) -> f64 {
-    let v: Vec<f64> = x.iter().filter(|p| p.y < floor_y + 4.0 * dx).map(|p| p.x).collect();
+    let v: Vec<f64> = x
+        .iter()
+        .filter(|p| p.y < floor_y + 4.0 * dx)
+        .map(|p| p.x)
+        .collect();
     contiguous_end(v, dx) + 0.5 * dx
 }
 
@@ -35,7 +39,11 @@ pub fn front(x: &[Vector2<f64>], floor_y: f64, dx: f64) -> f64 {
 /// particles within two spacings of the wall, walked up from the floor, plus half a
 /// spacing.
 pub fn column_height(x: &[Vector2<f64>], wall_x: f64, dx: f64) -> f64 {
-    let v: Vec<f64> = x.iter().filter(|p| p.x < wall_x + 2.0 * dx).map(|p| p.y).collect();
+    let v: Vec<f64> = x
+        .iter()
+        .filter(|p| p.x < wall_x + 2.0 * dx)
+        .map(|p| p.y)
+        .collect();
     contiguous_end(v, dx) + 0.5 * dx
 }
 
@@ -108,10 +116,13 @@ pub fn droplet(
         0.5 * d
     };
     let mode = |k: f64| {
-        let (c, s) = polar.iter().enumerate().fold((0.0, 0.0), |(c, s), (q, (th, r))| {
-            let w = span(q);
-            (c + w * r * (k * th).cos(), s + w * r * (k * th).sin())
-        });
+        let (c, s) = polar
+            .iter()
+            .enumerate()
+            .fold((0.0, 0.0), |(c, s), (q, (th, r))| {
+                let w = span(q);
+                (c + w * r * (k * th).cos(), s + w * r * (k * th).sin())
+            });
         (c / std::f64::consts::PI, s / std::f64::consts::PI)
     };
     let mode2_cos = mode(2.0).0;
@@ -177,7 +188,11 @@ mod tests {
         // perimeter of r = R(1 + Σ ε_n cos nθ): 2πR(1 + Σ (n² − 1) ε_n²/4 + O(ε⁴)) = 1.009 × 2πR;
         // 0.5% covers the O(ε⁴) terms and the 720-gon
         let want = 2.0 * PI * r0 * (1.0 + 3.0 * 0.01 / 4.0 + 15.0 * 0.0004 / 4.0);
-        assert!((d.perimeter / want - 1.0).abs() < 0.005, "{} vs {want}", d.perimeter);
+        assert!(
+            (d.perimeter / want - 1.0).abs() < 0.005,
+            "{} vs {want}",
+            d.perimeter
+        );
     }
 
     #[test]
@@ -185,11 +200,17 @@ mod tests {
         // a column of particles along the wall and a sheet along the floor to x = 0.7,
         // plus a droplet far ahead and one high above the column
         let dx = 0.01;
-        let mut x: Vec<Vector2<f64>> = (0..100).map(|k| Vector2::new(0.005, 0.005 + k as f64 * dx)).collect();
+        let mut x: Vec<Vector2<f64>> = (0..100)
+            .map(|k| Vector2::new(0.005, 0.005 + k as f64 * dx))
+            .collect();
         x.extend((0..70).map(|k| Vector2::new(0.005 + k as f64 * dx, 0.005)));
         x.push(Vector2::new(1.5, 0.005));
         x.push(Vector2::new(0.005, 1.6));
-        assert!((front(&x, 0.0, dx) - 0.70).abs() < 1e-12, "{}", front(&x, 0.0, dx));
+        assert!(
+            (front(&x, 0.0, dx) - 0.70).abs() < 1e-12,
+            "{}",
+            front(&x, 0.0, dx)
+        );
         assert!((column_height(&x, 0.0, dx) - 1.0).abs() < 1e-12);
     }
 }

@@ -33,9 +33,9 @@ pub mod sink;
 pub mod study;
 pub mod validation;
 
+pub use frame::{Frame, Metrics};
 pub use kernel::Kernel;
 pub use neighbours::Neighbours;
-pub use frame::{Frame, Metrics};
 pub use scene::{Scene, SceneError};
 pub use scheme::{Approx, Approximation, Cloud, Consistency, Interface, Scheme};
 pub use simulation::{Change, Divergence, Overrides, Simulation};

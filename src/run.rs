@@ -102,7 +102,11 @@ pub fn run(
     let mut sink_time = TermTimes::default();
     let start = Instant::now();
     let mut frame_no: u64 = 0;
-    let mut emit = |sim: &mut Simulation, frame_no: &mut u64, sinks: &mut [&mut dyn Sink], force: bool| -> Result<(), SinkError> {
+    let mut emit = |sim: &mut Simulation,
+                    frame_no: &mut u64,
+                    sinks: &mut [&mut dyn Sink],
+                    force: bool|
+     -> Result<(), SinkError> {
         let f = sim.frame();
         record(&f, sim, &mut series);
         if force || (*frame_no).is_multiple_of(opts.every.max(1) as u64) {
@@ -145,8 +149,15 @@ pub fn run(
         (None, true) => Ending::Interrupted,
         (None, false) => Ending::Completed,
     };
+    // every sink is finished, whatever another one reported; the first error is kept
+    let mut sink_error = None;
     for s in sinks.iter_mut() {
-        s.finish(&ending)?;
+        if let Err(e) = s.finish(&ending) {
+            sink_error.get_or_insert(e);
+        }
+    }
+    if let Some(e) = sink_error {
+        return Err(e);
     }
     let mut term_seconds = sim.term_times().seconds();
     term_seconds.extend(sink_time.seconds());
@@ -160,7 +171,8 @@ pub fn run(
         steps: sim.steps(),
         end_time: sim.time(),
         wall_seconds: wall,
-        particle_steps_per_second: sim.fluid_particles() as f64 * sim.steps() as f64 / wall.max(1e-12),
+        particle_steps_per_second: sim.fluid_particles() as f64 * sim.steps() as f64
+            / wall.max(1e-12),
         wall_seconds_per_simulated_second: wall / sim.time().max(1e-300),
         term_seconds,
         validation: validate(sim, &series),
@@ -216,7 +228,10 @@ pub fn validate(sim: &Simulation, series: &BTreeMap<String, Series>) -> BTreeMap
         out.insert("mass_relative_change".into(), (m1 - m0) / m0);
     }
     if let Some(e) = series.get("escaped") {
-        out.insert("escaped_max".into(), e.value.iter().cloned().fold(0.0, f64::max));
+        out.insert(
+            "escaped_max".into(),
+            e.value.iter().cloned().fold(0.0, f64::max),
+        );
     }
     match f.validation {
         Some(ValidationKind::DamBreak) => {
@@ -224,7 +239,8 @@ pub fn validate(sim: &Simulation, series: &BTreeMap<String, Series>) -> BTreeMap
                 let a = max[0] - min[0];
                 let height = max[1] - min[1];
                 let g = nalgebra::Vector2::from(f.physics.gravity.unwrap_or([0.0, -9.81])).norm();
-                let (fr, h) = validation::dam_break(&get("front_x"), &get("column_height"), a, height, g);
+                let (fr, h) =
+                    validation::dam_break(&get("front_x"), &get("column_height"), a, height, g);
                 validation::dam_break_metrics(fr, h, &mut out);
             }
         }
@@ -258,7 +274,8 @@ pub fn validate(sim: &Simulation, series: &BTreeMap<String, Series>) -> BTreeMap
                 _ => 2.0,
             };
             let osc = validation::oscillation(&get("mode2_amplitude"), 0.0);
-            let period = 2.0 * std::f64::consts::PI / validation::capillary_omega(mode, sigma, rho, r);
+            let period =
+                2.0 * std::f64::consts::PI / validation::capillary_omega(mode, sigma, rho, r);
             let decay = validation::capillary_decay(mode, nu, r);
             out.insert("period".into(), osc.period);
             out.insert("period_theory".into(), period);
@@ -308,7 +325,8 @@ impl Progress {
         let now = Instant::now();
         let frac = (sim.time() / self.end).min(1.0);
         let due = if self.tty {
-            self.last.is_none_or(|l| now.duration_since(l).as_secs_f64() > 0.2)
+            self.last
+                .is_none_or(|l| now.duration_since(l).as_secs_f64() > 0.2)
         } else {
             let d = (frac * 10.0).floor() as i64;
             if d > self.last_decile {
@@ -324,7 +342,11 @@ impl Progress {
         self.last = Some(now);
         let el = start.elapsed().as_secs_f64();
         let sps = sim.steps() as f64 / el.max(1e-9);
-        let eta = if frac > 0.0 { el * (1.0 - frac) / frac } else { f64::NAN };
+        let eta = if frac > 0.0 {
+            el * (1.0 - frac) / frac
+        } else {
+            f64::NAN
+        };
         let width = 30;
         let filled = (frac * width as f64) as usize;
         let line = format!(
@@ -379,7 +401,11 @@ impl Summary {
         let mut terms: Vec<_> = self.term_seconds.iter().collect();
         terms.sort_by(|a, b| b.1.total_cmp(a.1));
         for (k, v) in terms {
-            let _ = writeln!(s, "  {k:<16} {v:>9.3} s  {:>5.1}%", 100.0 * v / total.max(1e-12));
+            let _ = writeln!(
+                s,
+                "  {k:<16} {v:>9.3} s  {:>5.1}%",
+                100.0 * v / total.max(1e-12)
+            );
         }
         if !self.validation.is_empty() {
             let _ = writeln!(s, "validation:");

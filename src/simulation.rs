@@ -19,7 +19,8 @@
 //! bf·√(h/|a|max), with the factors of the scene (or `time.fixed_dt`).
 //!
 //! **Divergence**: after every step each fluid particle is checked for non-finite
-//! position, velocity or density, |v| > c0 and |ρ/ρ0 − 1| > 20%; the first offender stops
+//! position, velocity or density, |v| > c0 and (inside the fluid, not for isolated spray)
+//! |ρ/ρ0 − 1| > 20%; the first offender stops
 //! the run with a [`Divergence`] naming the particle, the field, the time and the likely
 //! cause.
 
@@ -28,8 +29,8 @@ use crate::frame::{Frame, Metrics};
 use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
 use crate::physics::{
-    Fields, Model, TermTimes, continuity, eos::Tait, free_surface, gravity, pressure, surface_tension,
-    viscosity, walls,
+    Fields, Model, TermTimes, continuity, eos::Tait, free_surface, gravity, pressure,
+    surface_tension, viscosity, walls,
 };
 use crate::scene::{Scene, ValidationKind};
 use crate::scheme::{Approximation, Cloud, Scheme};
@@ -216,7 +217,8 @@ impl Simulation {
             walls: f.walls.is_some(),
             free_surface_pressure: f.physics.free_surface_pressure,
         };
-        let approx = Approximation::new(f.method.scheme, f.method.kernel).with_split(f.method.split);
+        let approx =
+            Approximation::new(f.method.scheme, f.method.kernel).with_split(f.method.split);
         let layout = scene.layout();
         let n_fluid = layout.fluid.len();
         let n = n_fluid + layout.walls.len();
@@ -243,8 +245,8 @@ impl Simulation {
             mass[i] = rho[i] * layout.area[i];
             volume[i] = layout.area[i];
         }
-        for i in n_fluid..n {
-            mass[i] = rho0 * dx * dx;
+        for m in &mut mass[n_fluid..] {
+            *m = rho0 * dx * dx;
         }
         let p = rho.iter().map(|&r| eos.pressure(r)).collect();
         let mut sim = Simulation {
@@ -399,7 +401,9 @@ impl Simulation {
         if moved || self.built_kernel != Some(kernel) {
             let radius = vec![kernel.support(self.h) + skin; self.d.x.len()];
             let x = &self.d.x;
-            let nb = self.times.time("neighbours", || Neighbours::search(x, &radius));
+            let nb = self
+                .times
+                .time("neighbours", || Neighbours::search(x, &radius));
             self.d.nb = nb;
             self.built_at = self.d.x[..nf].to_vec();
             self.built_kernel = Some(kernel);
@@ -409,7 +413,10 @@ impl Simulation {
             let d = &mut self.d;
             let (rho, p, volume, mass) = (&d.rho, &mut d.p, &mut d.volume, &d.mass);
             self.times.time("eos", || {
-                p[..nf].par_iter_mut().zip(&rho[..nf]).for_each(|(p, &r)| *p = eos.pressure(r));
+                p[..nf]
+                    .par_iter_mut()
+                    .zip(&rho[..nf])
+                    .for_each(|(p, &r)| *p = eos.pressure(r));
                 for i in 0..nf {
                     volume[i] = mass[i] / rho[i];
                 }
@@ -418,7 +425,9 @@ impl Simulation {
         if self.model.walls {
             let f = self.d.fields(kernel);
             let gravity = self.model.gravity;
-            let w = self.times.time("walls", || walls::update(&f, &eos, gravity));
+            let w = self
+                .times
+                .time("walls", || walls::update(&f, &eos, gravity));
             for (k, (p, r)) in w.into_iter().enumerate() {
                 self.d.p[nf + k] = p;
                 self.d.rho[nf + k] = r;
@@ -433,7 +442,9 @@ impl Simulation {
                 std::mem::take(&mut self.div_r),
                 std::mem::take(&mut self.surface),
             );
-            self.times.time("free_surface", || free_surface::detect(&f, &mut gc, &mut dr, &mut sf));
+            self.times.time("free_surface", || {
+                free_surface::detect(&f, &mut gc, &mut dr, &mut sf)
+            });
             self.grad_c = gc;
             self.div_r = dr;
             self.surface = sf;
@@ -445,21 +456,52 @@ impl Simulation {
         let model = &self.model;
         let c0 = model.eos.c0;
         self.times.time("continuity", || {
-            continuity::rate(&f, model.density_diffusion, c0, model.eos.rho0, model.gravity, &mut drho)
+            continuity::rate(
+                &f,
+                model.density_diffusion,
+                c0,
+                model.eos.rho0,
+                model.gravity,
+                &mut drho,
+            )
         });
         acc.iter_mut().for_each(|a| *a = Vector2::zeros());
-        let near = (self.model.free_surface_pressure && self.surface_fresh && self.approx.scheme != Scheme::Sph)
-            .then(|| near_surface(&f, &self.surface));
+        let near = (self.approx.scheme != Scheme::Sph).then(|| {
+            let mut near = if self.model.free_surface_pressure && self.surface_fresh {
+                free_surface::near_surface(&f, &self.surface)
+            } else {
+                vec![false; nf]
+            };
+            if self.model.walls {
+                mark_wall_neighbours(&f, &mut near);
+            }
+            near
+        });
         let surface_term = near.as_deref();
         let approx = self.approx;
-        let mut fallbacks = self.times.time("pressure", || pressure::accelerate(&f, &approx, surface_term, &mut acc));
+        let mut fallbacks = self.times.time("pressure", || {
+            pressure::accelerate(&f, &approx, surface_term, &mut acc)
+        });
         self.times.time("viscosity", || {
-            viscosity::accelerate(&f, model.viscosity, model.artificial_viscosity, c0, &mut acc)
+            viscosity::accelerate(
+                &f,
+                model.viscosity,
+                model.artificial_viscosity,
+                c0,
+                &mut acc,
+            )
         });
         if let Some(sigma) = model.surface_tension {
             let s = sigma / self.st_norm;
             let band = self.times.time("surface_tension", || {
-                surface_tension::curvature_and_force(&f, &approx, &self.grad_c, &self.surface, Some(s), Some(&mut acc))
+                surface_tension::curvature_and_force(
+                    &f,
+                    &approx,
+                    &self.grad_c,
+                    &self.surface,
+                    Some(s),
+                    Some(&mut acc),
+                )
             });
             fallbacks += band.fallbacks;
             self.curvature = band.curvature;
@@ -476,13 +518,24 @@ impl Simulation {
     pub fn time_step(&self) -> StepInfo {
         let t = &self.scene.file.time;
         if let Some(dt) = t.fixed_dt {
-            return StepInfo { dt, limit: Limit::Fixed };
+            return StepInfo {
+                dt,
+                limit: Limit::Fixed,
+            };
         }
-        self.limits()
-            .into_iter()
-            .fold(StepInfo { dt: f64::INFINITY, limit: Limit::Acoustic }, |best, (limit, dt)| {
-                if dt < best.dt { StepInfo { dt, limit } } else { best }
-            })
+        self.limits().into_iter().fold(
+            StepInfo {
+                dt: f64::INFINITY,
+                limit: Limit::Acoustic,
+            },
+            |best, (limit, dt)| {
+                if dt < best.dt {
+                    StepInfo { dt, limit }
+                } else {
+                    best
+                }
+            },
+        )
     }
 
     /// Every stability limit that applies, with its factor.
@@ -500,7 +553,8 @@ impl Simulation {
         if let Some(sigma) = self.model.surface_tension {
             l.push((
                 Limit::SurfaceTension,
-                t.surface_tension * (rho0 * h * h * h / (2.0 * std::f64::consts::PI * sigma)).sqrt(),
+                t.surface_tension
+                    * (rho0 * h * h * h / (2.0 * std::f64::consts::PI * sigma)).sqrt(),
             ));
         }
         if amax > 0.0 {
@@ -542,6 +596,11 @@ impl Simulation {
     fn check(&self) -> Result<(), Divergence> {
         let c0 = self.model.eos.c0;
         let rho0 = self.model.eos.rho0;
+        // The density test is for particles inside the fluid: an isolated spray particle's
+        // continuity density drifts without harm. "Inside" = at least 60% of the neighbour
+        // count of a full lattice support (π(κh + skin)²/Δx²).
+        let reach = self.approx.kernel.support(self.h) + SKIN * self.h;
+        let bulk = (0.6 * std::f64::consts::PI * reach * reach / (self.dx * self.dx)) as usize;
         for i in 0..self.d.n_fluid {
             let (x, v, r) = (self.d.x[i], self.d.v[i], self.d.rho[i]);
             let fail = if !(x.x.is_finite() && x.y.is_finite()) {
@@ -552,7 +611,7 @@ impl Simulation {
                 Some(("density", r))
             } else if v.norm() > c0 {
                 Some(("speed", v.norm()))
-            } else if (r / rho0 - 1.0).abs() > DENSITY_LIMIT {
+            } else if (r / rho0 - 1.0).abs() > DENSITY_LIMIT && self.d.nb.of(i).len() >= bulk {
                 Some(("density", r))
             } else {
                 None
@@ -614,7 +673,9 @@ impl Simulation {
                 std::mem::take(&mut self.div_r),
                 std::mem::take(&mut self.surface),
             );
-            self.times.time("diagnostics", || free_surface::detect(&f, &mut gc, &mut dr, &mut sf));
+            self.times.time("diagnostics", || {
+                free_surface::detect(&f, &mut gc, &mut dr, &mut sf)
+            });
             self.grad_c = gc;
             self.div_r = dr;
             self.surface = sf;
@@ -624,7 +685,14 @@ impl Simulation {
             let f = self.d.fields(self.approx.kernel);
             let approx = self.approx;
             let band = self.times.time("diagnostics", || {
-                surface_tension::curvature_and_force(&f, &approx, &self.grad_c, &self.surface, None, None)
+                surface_tension::curvature_and_force(
+                    &f,
+                    &approx,
+                    &self.grad_c,
+                    &self.surface,
+                    None,
+                    None,
+                )
             });
             self.curvature = band.curvature;
         }
@@ -637,7 +705,10 @@ impl Simulation {
         };
         let approx = self.approx;
         let cons: Vec<_> = self.times.time("diagnostics", || {
-            (0..nf).into_par_iter().map(|i| approx.consistency(&cloud, i)).collect()
+            (0..nf)
+                .into_par_iter()
+                .map(|i| approx.consistency(&cloud, i))
+                .collect()
         });
         let metrics = self.metrics();
         Frame {
@@ -654,7 +725,10 @@ impl Simulation {
             curvature: self.curvature.clone(),
             free_surface: self.surface.clone(),
             zeroth_error: cons.iter().map(|c| c.zeroth).collect(),
-            first_error: cons.iter().map(|c| c.first_value.max(c.first_grad)).collect(),
+            first_error: cons
+                .iter()
+                .map(|c| c.first_value.max(c.first_grad))
+                .collect(),
             condition: cons.iter().map(|c| c.cond).collect(),
             fallback: cons.iter().map(|c| c.used != approx.scheme).collect(),
             walls: self.walls.clone(),
@@ -666,7 +740,9 @@ impl Simulation {
         let nf = self.d.n_fluid;
         let f = &self.scene.file;
         let mut m = Metrics {
-            kinetic_energy: (0..nf).map(|i| 0.5 * self.d.mass[i] * self.d.v[i].norm_squared()).sum(),
+            kinetic_energy: (0..nf)
+                .map(|i| 0.5 * self.d.mass[i] * self.d.v[i].norm_squared())
+                .sum(),
             total_mass: self.d.mass[..nf].iter().sum(),
             fallbacks: self.fallbacks,
             ..Default::default()
@@ -708,18 +784,18 @@ impl Simulation {
     }
 }
 
-/// Free-surface particles and their fluid neighbours.
-fn near_surface(f: &Fields<'_>, surface: &[bool]) -> Vec<bool> {
+/// Mark the fluid particles that have a wall particle within the kernel support: the wall
+/// condition of Adami et al. is built for the symmetric pressure form, and with a corrected
+/// gradient there particles leaked through the tank's corners (measured with kgf).
+fn mark_wall_neighbours(f: &Fields<'_>, near: &mut [bool]) {
     let nf = f.n_fluid;
-    let mut near = surface[..nf].to_vec();
-    for i in 0..nf {
-        if surface[i] {
-            for &j in f.neighbours.of(i) {
-                if (j as usize) < nf {
-                    near[j as usize] = true;
-                }
-            }
+    let support = f.kernel.support(f.h[0]);
+    near[..nf].par_iter_mut().enumerate().for_each(|(i, m)| {
+        if !*m {
+            *m = f.neighbours.of(i).iter().any(|&j| {
+                let j = j as usize;
+                j >= nf && (f.x[i] - f.x[j]).norm() < support
+            });
         }
-    }
-    near
+    });
 }

@@ -64,8 +64,12 @@ impl MartinMoyce {
     /// The n² = 2 tables shipped in `assets/reference/`.
     pub fn n2() -> Self {
         MartinMoyce {
-            front: parse_table(include_str!("../assets/reference/martin_moyce_1952_front_n2.csv")),
-            height: parse_table(include_str!("../assets/reference/martin_moyce_1952_height_n2.csv")),
+            front: parse_table(include_str!(
+                "../assets/reference/martin_moyce_1952_front_n2.csv"
+            )),
+            height: parse_table(include_str!(
+                "../assets/reference/martin_moyce_1952_height_n2.csv"
+            )),
         }
     }
 }
@@ -82,23 +86,38 @@ pub struct Deviation {
 }
 
 fn deviation(points: &[(f64, f64)], sim: impl Fn(f64) -> Option<f64>) -> Deviation {
-    let d: Vec<f64> = points.iter().filter_map(|&(t, v)| sim(t).map(|s| s - v)).collect();
+    let d: Vec<f64> = points
+        .iter()
+        .filter_map(|&(t, v)| sim(t).map(|s| s - v))
+        .collect();
     let n = d.len();
     Deviation {
         max: d.iter().map(|x| x.abs()).fold(0.0, f64::max),
-        rms: if n > 0 { (d.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt() } else { f64::NAN },
+        rms: if n > 0 {
+            (d.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt()
+        } else {
+            f64::NAN
+        },
         points: n,
     }
 }
 
 /// Compare the dam-break series with Martin & Moyce. `a` is the column width, `height`
 /// its initial height (n²a), `g` gravity.
-pub fn dam_break(front_x: &Series, column_height: &Series, a: f64, height: f64, g: f64) -> (Deviation, Deviation) {
+pub fn dam_break(
+    front_x: &Series,
+    column_height: &Series,
+    a: f64,
+    height: f64,
+    g: f64,
+) -> (Deviation, Deviation) {
     let mm = MartinMoyce::n2();
     let tf = (2.0 * g / a).sqrt();
     let th = (g / a).sqrt();
     let front = deviation(&mm.front, |t_nd| front_x.at(t_nd / tf).map(|x| x / a));
-    let h = deviation(&mm.height, |tau| column_height.at(tau / th).map(|y| y / height));
+    let h = deviation(&mm.height, |tau| {
+        column_height.at(tau / th).map(|y| y / height)
+    });
     (front, h)
 }
 
@@ -114,13 +133,12 @@ pub fn dam_break_metrics(front: Deviation, height: Deviation, out: &mut BTreeMap
 
 /// Mean of a series over t ≥ t_from.
 pub fn tail_mean(s: &Series, t_from: f64) -> f64 {
-    let v: Vec<f64> = s
-        .t
-        .iter()
-        .zip(&s.value)
-        .filter(|(t, v)| **t >= t_from && v.is_finite())
-        .map(|(_, v)| *v)
-        .collect();
+    let v: Vec<f64> =
+        s.t.iter()
+            .zip(&s.value)
+            .filter(|(t, v)| **t >= t_from && v.is_finite())
+            .map(|(_, v)| *v)
+            .collect();
     crate::diagnostics::mean_std(&v).0
 }
 
@@ -143,7 +161,8 @@ pub fn oscillation(s: &Series, mean: f64) -> Oscillation {
     let t = &s.t;
     let mut crossings = Vec::new();
     for k in 1..v.len() {
-        if v[k - 1] != 0.0 && v[k - 1].signum() != v[k].signum() {
+        // a sample exactly at the mean counts with the side it leaves towards
+        if (v[k - 1] > 0.0) != (v[k] > 0.0) {
             let w = v[k - 1] / (v[k - 1] - v[k]);
             crossings.push(t[k - 1] + w * (t[k] - t[k - 1]));
         }
@@ -159,7 +178,10 @@ pub fn oscillation(s: &Series, mean: f64) -> Oscillation {
     for w in crossings.windows(2) {
         let (a, b) = (w[0], w[1]);
         let idx: Vec<usize> = (0..v.len()).filter(|&k| t[k] > a && t[k] < b).collect();
-        if let Some(&k) = idx.iter().max_by(|&&i, &&j| v[i].abs().total_cmp(&v[j].abs())) {
+        if let Some(&k) = idx
+            .iter()
+            .max_by(|&&i, &&j| v[i].abs().total_cmp(&v[j].abs()))
+        {
             let (mut tk, mut vk) = (t[k], v[k].abs());
             if k > 0 && k + 1 < v.len() {
                 let (y0, y1, y2) = (v[k - 1].abs(), v[k].abs(), v[k + 1].abs());

@@ -78,3 +78,107 @@ fn bad_input_is_one_clear_line_and_exit_code_2() {
         "{err}"
     );
 }
+
+#[test]
+fn run_writes_the_documented_summary_json() {
+    let dir = std::env::temp_dir().join(format!("sphlab-run-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("s.json");
+    let (code, out, err) = sphlab(&[
+        "run",
+        "dam_break",
+        "--spacing",
+        "0.05",
+        "--until",
+        "0.1",
+        "--no-record",
+        "-q",
+        "--summary",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("time per term:") && out.contains("validation:"),
+        "{out}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in [
+        "particles",
+        "steps",
+        "wall_seconds",
+        "particle_steps_per_second",
+        "term_seconds",
+        "series",
+        "validation",
+    ] {
+        assert!(v.get(key).is_some(), "summary lacks {key}");
+    }
+    for s in ["front_x", "column_height", "kinetic_energy"] {
+        let t = v["series"][s]["t"].as_array().unwrap();
+        assert_eq!(t.len(), v["series"][s]["value"].as_array().unwrap().len());
+        assert!(t.len() >= 10, "{s}: {} frames", t.len());
+    }
+    assert!(v["term_seconds"]["pressure"].as_f64().unwrap() > 0.0);
+    assert_eq!(
+        v["series"]["front_x"]["value"][0].as_f64().unwrap(),
+        0.5,
+        "the front starts at the column"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_case_files_are_one_clear_line_and_exit_code_2() {
+    let dir = std::env::temp_dir().join(format!("sphlab-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/cases/dam_break.toml"))
+            .unwrap();
+    let cases = [
+        (
+            good.replace("spacing = 0.01", "spacing = -0.01"),
+            "field `method.spacing`",
+        ),
+        (good.replace("scheme = \"fpm\"", "scheme = \"fmp\""), "fmp"),
+        (
+            good.replace("[time]", "[time]\ncfl = 2.0"),
+            "field `time.cfl`",
+        ),
+        (
+            good.replace("[material]", "[material]\ncolour = 1"),
+            "colour",
+        ),
+    ];
+    for (k, (text, needle)) in cases.iter().enumerate() {
+        let path = dir.join(format!("bad{k}.toml"));
+        std::fs::write(&path, text).unwrap();
+        for cmd in ["run", "check"] {
+            let (code, _, err) = sphlab(
+                &[cmd, path.to_str().unwrap(), "--no-record"][..if cmd == "run" { 3 } else { 2 }],
+            );
+            assert_eq!(code, 2, "{cmd} {needle}: {err}");
+            let first = err.lines().next().unwrap_or("");
+            assert!(
+                first.starts_with("error: ")
+                    && first.contains(path.to_str().unwrap())
+                    && first.contains(needle),
+                "{err}"
+            );
+            assert!(!err.contains("panicked"), "{err}");
+        }
+    }
+    let (code, _, err) = sphlab(&["run", "/no/such/case.toml", "--no-record"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("/no/such/case.toml: cannot read"), "{err}");
+    let (code, out, _) = sphlab(&[
+        "check",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/cases/square_droplet.toml"),
+    ]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("surface_tension") && !out.contains("gravity"),
+        "{out}"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -56,7 +56,10 @@ fn a_resting_column_stays_hydrostatic() {
         let f = sim.frame();
         let rho_g_h = 1000.0 * 9.81 * 0.4;
         let vmax = f.velocity.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        assert!(vmax < 0.02 * (9.81f64 * 0.4).sqrt(), "{scheme}: spurious speed {vmax}");
+        assert!(
+            vmax < 0.02 * (9.81f64 * 0.4).sqrt(),
+            "{scheme}: spurious speed {vmax}"
+        );
         let rms = (f
             .position
             .iter()
@@ -65,7 +68,10 @@ fn a_resting_column_stays_hydrostatic() {
             .sum::<f64>()
             / f.len() as f64)
             .sqrt();
-        assert!(rms < 0.03 * rho_g_h, "{scheme}: hydrostatic RMS error {rms} Pa");
+        assert!(
+            rms < 0.03 * rho_g_h,
+            "{scheme}: hydrostatic RMS error {rms} Pa"
+        );
         assert_eq!(f.metrics.escaped, 0);
     }
 }
@@ -99,10 +105,20 @@ fn dam_break_at_coarse_spacing() {
         let front = &sum.series["front_x"];
         let ritter = 2.0 * (9.81f64 * 1.0).sqrt();
         for (t, x) in front.t.iter().zip(&front.value) {
-            assert!(*x <= 0.5 + ritter * t + 0.04, "{scheme}: front {x} m at {t} s beats Ritter");
+            assert!(
+                *x <= 0.5 + ritter * t + 0.04,
+                "{scheme}: front {x} m at {t} s beats Ritter"
+            );
         }
-        assert!(front.value.last().unwrap() > &1.5, "{scheme}: the column did not collapse");
-        assert!(sum.validation["height_max_dh"] <= 0.05, "{scheme}: {:?}", sum.validation);
+        assert!(
+            front.value.last().unwrap() > &1.5,
+            "{scheme}: the column did not collapse"
+        );
+        assert!(
+            sum.validation["height_max_dh"] <= 0.05,
+            "{scheme}: {:?}",
+            sum.validation
+        );
         assert!(sum.validation["height_points"] >= 5.0);
         // only the terms a dam break needs were built
         assert!(sum.term_seconds.contains_key("gravity") && sum.term_seconds.contains_key("walls"));
@@ -134,7 +150,10 @@ fn oscillating_droplet_has_lambs_period_at_coarse_spacing() {
     // without forcing, kinetic + surface energy does not grow: the perimeter estimate of
     // the surface polygon is good to ~0.5% at this resolution
     assert!(v["energy_relative_growth"] <= 0.005, "{v:?}");
-    assert!(!sum.term_seconds.contains_key("gravity") && sum.term_seconds.contains_key("surface_tension"));
+    assert!(
+        !sum.term_seconds.contains_key("gravity")
+            && sum.term_seconds.contains_key("surface_tension")
+    );
 }
 
 #[test]
@@ -157,9 +176,15 @@ fn divergence_names_particle_field_time_and_cause() {
     }
     let e = err.expect("a 10 ms step is ~30× the acoustic limit: it must diverge");
     let msg = e.to_string();
-    assert!(msg.contains(&format!("fluid particle {}", e.particle)), "{msg}");
+    assert!(
+        msg.contains(&format!("fluid particle {}", e.particle)),
+        "{msg}"
+    );
     assert!(msg.contains(e.field) && msg.contains("t = "), "{msg}");
-    assert!(msg.contains("time.fixed_dt") && msg.contains("acoustic"), "{msg}");
+    assert!(
+        msg.contains("time.fixed_dt") && msg.contains("acoustic"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -181,7 +206,10 @@ fn scheme_and_kernel_switch_while_running() {
         .filter(|&i| !f.free_surface[i])
         .map(|i| f.first_error[i])
         .fold(0.0, f64::max);
-    assert!(interior > 1e-3, "sph is not first-order consistent: {interior}");
+    assert!(
+        interior > 1e-3,
+        "sph is not first-order consistent: {interior}"
+    );
     sim.apply(Change::Scheme(Scheme::Fpm));
     sim.apply(Change::Kernel(Kernel::QuinticSpline));
     for _ in 0..20 {
@@ -193,7 +221,10 @@ fn scheme_and_kernel_switch_while_running() {
     // fpm is exactly first-order consistent wherever it did not fall back
     for i in 0..f.len() {
         if !f.fallback[i] {
-            assert!(f.first_error[i] < 1e-9 && f.zeroth_error[i] < 1e-9, "particle {i}");
+            assert!(
+                f.first_error[i] < 1e-9 && f.zeroth_error[i] < 1e-9,
+                "particle {i}"
+            );
         }
     }
     assert!(sim.time_step().limit == Limit::Acoustic || sim.time_step().limit == Limit::BodyForce);

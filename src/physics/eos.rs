@@ -21,7 +21,11 @@ pub struct Tait {
 impl Tait {
     /// γ = 7 (water).
     pub fn new(rho0: f64, c0: f64) -> Self {
-        Tait { rho0, c0, gamma: 7.0 }
+        Tait {
+            rho0,
+            c0,
+            gamma: 7.0,
+        }
     }
 
     /// B = ρ0 c0²/γ.
@@ -35,7 +39,11 @@ impl Tait {
     pub fn pressure(&self, rho: f64) -> f64 {
         let r = rho / self.rho0;
         // γ = 7 is the common case: an integer power is several times cheaper than powf
-        let rg = if self.gamma == 7.0 { r.powi(7) } else { r.powf(self.gamma) };
+        let rg = if self.gamma == 7.0 {
+            r.powi(7)
+        } else {
+            r.powf(self.gamma)
+        };
         self.b() * (rg - 1.0)
     }
 

@@ -18,7 +18,12 @@ use rayon::prelude::*;
 pub const DIV_R_THRESHOLD: f64 = 1.5;
 
 /// Colour gradient, ∇·r and the free-surface flag of every fluid particle.
-pub fn detect(f: &Fields<'_>, grad_c: &mut [Vector2<f64>], div_r: &mut [f64], surface: &mut [bool]) {
+pub fn detect(
+    f: &Fields<'_>,
+    grad_c: &mut [Vector2<f64>],
+    div_r: &mut [f64],
+    surface: &mut [bool],
+) {
     let res: Vec<(Vector2<f64>, f64)> = (0..f.n_fluid)
         .into_par_iter()
         .map(|i| {
@@ -41,4 +46,18 @@ pub fn detect(f: &Fields<'_>, grad_c: &mut [Vector2<f64>], div_r: &mut [f64], su
         div_r[i] = dr;
         surface[i] = dr < DIV_R_THRESHOLD;
     }
+}
+
+/// Free-surface particles and their fluid neighbours: the surface band.
+pub fn near_surface(f: &Fields<'_>, surface: &[bool]) -> Vec<bool> {
+    let nf = f.n_fluid;
+    let mut near = surface[..nf].to_vec();
+    for (i, _) in surface[..nf].iter().enumerate().filter(|(_, s)| **s) {
+        for &j in f.neighbours.of(i) {
+            if (j as usize) < nf {
+                near[j as usize] = true;
+            }
+        }
+    }
+    near
 }

@@ -64,7 +64,11 @@ impl Fields<'_> {
         let (_, df) = self.kernel.shape(r * inv_h, 2);
         // ∂W/∂r = σ f′(q)/h; σ = σ₂(1)/h² for the 2D kernels
         let dw = self.kernel.sigma(1.0, 2) * df * inv_h * inv_h * inv_h;
-        let g = if r > 0.0 { xij * (dw / r) } else { Vector2::zeros() };
+        let g = if r > 0.0 {
+            xij * (dw / r)
+        } else {
+            Vector2::zeros()
+        };
         (xij, r2, g)
     }
 }

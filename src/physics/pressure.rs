@@ -13,7 +13,10 @@
 //!   flagged free-surface (see [`super::free_surface`]) and their fluid neighbours — take
 //!   the symmetric SPH form instead, whose missing-neighbour term is the condition p = 0
 //!   beyond the surface. (Switching only the flagged layer is not enough: the layer below
-//!   then carries the same one-sided instability; measured on the droplets.) This follows the common practice of
+//!   then carries the same one-sided instability; measured on the droplets.) Fluid
+//!   particles with a wall particle in their support use the symmetric form too: the
+//!   wall condition of [`super::walls`] is built for it, and with the corrected gradient
+//!   beside walls particles leaked through the tank's corners (measured with kgf). This follows the common practice of
 //!   switching gradient corrections off at the free surface (Oger et al. 2007; the
 //!   free-surface-aware correction of SPHinXsys). Everywhere else the scheme's gradient is
 //!   used, and the frames flag those surface particles so a user sees where.

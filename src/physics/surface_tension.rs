@@ -76,16 +76,7 @@ pub fn curvature_and_force(
     let nf = f.n_fluid;
     // band membership: free-surface particles and their fluid neighbours, where the
     // colour gradient is large enough to define a direction
-    let mut in_band = vec![false; nf];
-    for i in 0..nf {
-        if surface[i] {
-            for &j in f.neighbours.of(i) {
-                if (j as usize) < nf {
-                    in_band[j as usize] = true;
-                }
-            }
-        }
-    }
+    let in_band = super::free_surface::near_surface(f, surface);
     let mut local = vec![u32::MAX; nf];
     let mut members = Vec::new();
     for i in 0..nf {

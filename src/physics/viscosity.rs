@@ -10,33 +10,44 @@ use nalgebra::Vector2;
 use rayon::prelude::*;
 
 /// Add the viscous accelerations to `acc`.
-pub fn accelerate(f: &Fields<'_>, mu: Option<f64>, alpha: Option<f64>, c0: f64, acc: &mut [Vector2<f64>]) {
+pub fn accelerate(
+    f: &Fields<'_>,
+    mu: Option<f64>,
+    alpha: Option<f64>,
+    c0: f64,
+    acc: &mut [Vector2<f64>],
+) {
     if mu.is_none() && alpha.is_none() {
         return;
     }
-    acc[..f.n_fluid].par_iter_mut().enumerate().for_each(|(i, a)| {
-        let h = f.h[i];
-        let eta2 = 0.01 * h * h;
-        let mut s = Vector2::zeros();
-        for &j in f.neighbours.of(i) {
-            let j = j as usize;
-            if j == i || !f.is_fluid(j) {
-                continue;
-            }
-            let (xij, r2, gw) = f.grad_w(i, j);
-            let vij = f.v[i] - f.v[j];
-            if let Some(mu) = mu {
-                s += vij * (f.mass[j] * 2.0 * mu / (f.rho[i] * f.rho[j]) * xij.dot(&gw) / (r2 + eta2));
-            }
-            if let Some(alpha) = alpha {
-                let vx = vij.dot(&xij);
-                if vx < 0.0 {
-                    let mu_ij = h * vx / (r2 + eta2);
-                    let pi_ij = -alpha * c0 * mu_ij / (0.5 * (f.rho[i] + f.rho[j]));
-                    s -= gw * (f.mass[j] * pi_ij);
+    acc[..f.n_fluid]
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(i, a)| {
+            let h = f.h[i];
+            let eta2 = 0.01 * h * h;
+            let mut s = Vector2::zeros();
+            for &j in f.neighbours.of(i) {
+                let j = j as usize;
+                if j == i || !f.is_fluid(j) {
+                    continue;
+                }
+                let (xij, r2, gw) = f.grad_w(i, j);
+                let vij = f.v[i] - f.v[j];
+                if let Some(mu) = mu {
+                    s += vij
+                        * (f.mass[j] * 2.0 * mu / (f.rho[i] * f.rho[j]) * xij.dot(&gw)
+                            / (r2 + eta2));
+                }
+                if let Some(alpha) = alpha {
+                    let vx = vij.dot(&xij);
+                    if vx < 0.0 {
+                        let mu_ij = h * vx / (r2 + eta2);
+                        let pi_ij = -alpha * c0 * mu_ij / (0.5 * (f.rho[i] + f.rho[j]));
+                        s -= gw * (f.mass[j] * pi_ij);
+                    }
                 }
             }
-        }
-        *a += s;
-    });
+            *a += s;
+        });
 }

@@ -38,7 +38,11 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>) -> Vec<
                 sp += f.p[j] * wk;
                 sr += d * (f.rho[j] * wk);
             }
-            let p = if sw > 0.0 { ((sp + g.dot(&sr)) / sw).max(0.0) } else { 0.0 };
+            let p = if sw > 0.0 {
+                ((sp + g.dot(&sr)) / sw).max(0.0)
+            } else {
+                0.0
+            };
             (p, eos.density(p))
         })
         .collect()

@@ -64,7 +64,8 @@ impl Scene {
                         for q in 0..m {
                             let th = 2.0 * PI * (q as f64 + phase) / m as f64;
                             let s = 1.0 + amplitude * (*mode as f64 * th).cos();
-                            out.fluid.push(c + Vector2::new(th.cos(), th.sin()) * (r * s));
+                            out.fluid
+                                .push(c + Vector2::new(th.cos(), th.sin()) * (r * s));
                             out.area.push(ring_area * s * s);
                         }
                     }

@@ -360,7 +360,10 @@ impl Scene {
         if v.is_finite() && v > 0.0 {
             Ok(())
         } else {
-            Err(self.invalid(field, format!("{v} is not allowed; it must be a positive, finite number")))
+            Err(self.invalid(
+                field,
+                format!("{v} is not allowed; it must be a positive, finite number"),
+            ))
         }
     }
 
@@ -368,7 +371,10 @@ impl Scene {
         if v.is_finite() && v >= 0.0 {
             Ok(())
         } else {
-            Err(self.invalid(field, format!("{v} is not allowed; it must be a finite number ≥ 0")))
+            Err(self.invalid(
+                field,
+                format!("{v} is not allowed; it must be a finite number ≥ 0"),
+            ))
         }
     }
 
@@ -376,7 +382,10 @@ impl Scene {
         if v.iter().all(|x| x.is_finite()) {
             Ok(())
         } else {
-            Err(self.invalid(field, format!("{v:?} is not allowed; both coordinates must be finite")))
+            Err(self.invalid(
+                field,
+                format!("{v:?} is not allowed; both coordinates must be finite"),
+            ))
         }
     }
 
@@ -392,7 +401,10 @@ impl Scene {
         if f.method.h_factor < 0.8 || f.method.h_factor > 3.0 {
             return Err(self.invalid(
                 "method.h_factor",
-                format!("{} is not allowed; use 0.8 to 3.0 (h/Δx)", f.method.h_factor),
+                format!(
+                    "{} is not allowed; use 0.8 to 3.0 (h/Δx)",
+                    f.method.h_factor
+                ),
             ));
         }
         for (k, shape) in f.fluid.iter().enumerate() {
@@ -442,7 +454,10 @@ impl Scene {
             self.finite2("walls.min", w.min)?;
             self.finite2("walls.max", w.max)?;
             if !(w.max[0] - w.min[0] >= 2.0 * dx && w.max[1] - w.min[1] >= 2.0 * dx) {
-                return Err(self.invalid("walls.max", "the tank must be at least two spacings wide and high"));
+                return Err(self.invalid(
+                    "walls.max",
+                    "the tank must be at least two spacings wide and high",
+                ));
             }
             let (lo, hi) = self.fluid_bounds();
             let eps = 1e-9 * dx;
@@ -484,7 +499,10 @@ impl Scene {
         ] {
             self.positive(name, v)?;
             if v > 1.0 {
-                return Err(self.invalid(name, format!("{v} is not allowed; a stability factor must be in (0, 1]")));
+                return Err(self.invalid(
+                    name,
+                    format!("{v} is not allowed; a stability factor must be in (0, 1]"),
+                ));
             }
         }
         if let Some(dt) = t.fixed_dt {
@@ -494,24 +512,35 @@ impl Scene {
         match f.validation {
             Some(ValidationKind::DamBreak) => {
                 if f.physics.gravity.is_none() || f.walls.is_none() {
-                    return Err(self.invalid("validation", "dam_break needs physics.gravity and [walls]"));
+                    return Err(
+                        self.invalid("validation", "dam_break needs physics.gravity and [walls]")
+                    );
                 }
                 if !matches!(f.fluid[0], FluidShape::Rectangle { .. }) {
-                    return Err(self.invalid("validation", "dam_break needs the first [[fluid]] to be the rectangular column"));
+                    return Err(self.invalid(
+                        "validation",
+                        "dam_break needs the first [[fluid]] to be the rectangular column",
+                    ));
                 }
             }
-            Some(ValidationKind::StaticDroplet) | Some(ValidationKind::OscillatingDroplet) => {
-                if f.physics.surface_tension.is_none() {
-                    return Err(self.invalid("validation", "a droplet validation needs physics.surface_tension"));
-                }
+            Some(ValidationKind::StaticDroplet) | Some(ValidationKind::OscillatingDroplet)
+                if f.physics.surface_tension.is_none() =>
+            {
+                return Err(self.invalid(
+                    "validation",
+                    "a droplet validation needs physics.surface_tension",
+                ));
             }
+            Some(_) => {}
             None => {}
         }
         let n = self.estimated_particles();
         if n > 5_000_000 {
             return Err(self.invalid(
                 "method.spacing",
-                format!("{dx} gives about {n} particles; the limit is 5,000,000 — use a larger spacing"),
+                format!(
+                    "{dx} gives about {n} particles; the limit is 5,000,000 — use a larger spacing"
+                ),
             ));
         }
         Ok(())

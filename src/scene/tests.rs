@@ -46,7 +46,8 @@ fn builtin_cases_load_and_derive_what_they_should() {
 #[test]
 fn case_files_on_disk_match_the_builtins() {
     for (name, text) in BUILTIN {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{name}.toml"));
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{name}.toml"));
         assert_eq!(std::fs::read_to_string(path).unwrap(), text);
     }
 }
@@ -61,32 +62,64 @@ fn minimal_scene_models_nothing_it_did_not_ask_for() {
 #[test]
 fn errors_name_the_field_and_the_allowed_range() {
     let cases = [
-        (MINIMAL.replace("spacing = 0.01", "spacing = -0.01"), "method.spacing"),
-        (MINIMAL.replace("spacing = 0.01", "spacing = nan"), "method.spacing"),
+        (
+            MINIMAL.replace("spacing = 0.01", "spacing = -0.01"),
+            "method.spacing",
+        ),
+        (
+            MINIMAL.replace("spacing = 0.01", "spacing = nan"),
+            "method.spacing",
+        ),
         (MINIMAL.replace("end = 0.1", "end = 0.0"), "time.end"),
-        (MINIMAL.replace("density = 1000.0", "density = inf"), "material.density"),
+        (
+            MINIMAL.replace("density = 1000.0", "density = inf"),
+            "material.density",
+        ),
         (MINIMAL.replace("[time]", "[time]\ncfl = 1.5"), "time.cfl"),
-        (MINIMAL.replace("max = [0.1, 0.1]", "max = [0.001, 0.1]"), "fluid[0].max"),
-        (MINIMAL.replace("[method]", "[method]\nh_factor = 10.0"), "method.h_factor"),
-        (MINIMAL.replace("spacing = 0.01", "spacing = 1e-7"), "method.spacing"),
-        (format!("{MINIMAL}\n[physics]\nsurface_tension = -1.0\n"), "physics.surface_tension"),
+        (
+            MINIMAL.replace("max = [0.1, 0.1]", "max = [0.001, 0.1]"),
+            "fluid[0].max",
+        ),
+        (
+            MINIMAL.replace("[method]", "[method]\nh_factor = 10.0"),
+            "method.h_factor",
+        ),
+        (
+            MINIMAL.replace("spacing = 0.01", "spacing = 1e-7"),
+            "method.spacing",
+        ),
+        (
+            format!("{MINIMAL}\n[physics]\nsurface_tension = -1.0\n"),
+            "physics.surface_tension",
+        ),
     ];
     for (text, field) in cases {
         let e = parse(&text).unwrap_err().to_string();
-        assert!(e.contains(&format!("`{field}`")) && e.starts_with("built-in case test: "), "{e}");
+        assert!(
+            e.contains(&format!("`{field}`")) && e.starts_with("built-in case test: "),
+            "{e}"
+        );
     }
     // unknown fields and names are parse errors that name them
-    let e = parse(&MINIMAL.replace("[method]", "[method]\nschem = \"fpm\"")).unwrap_err().to_string();
+    let e = parse(&MINIMAL.replace("[method]", "[method]\nschem = \"fpm\""))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("schem"), "{e}");
-    let e = parse(&MINIMAL.replace("[method]", "[method]\nscheme = \"fmp\"")).unwrap_err().to_string();
+    let e = parse(&MINIMAL.replace("[method]", "[method]\nscheme = \"fmp\""))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("fmp") && e.contains("kgf"), "{e}");
-    let e = parse(&MINIMAL.replace("[method]", "[method]\nkernel = 2")).unwrap_err().to_string();
+    let e = parse(&MINIMAL.replace("[method]", "[method]\nkernel = 2"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("kernel"), "{e}");
     let e = parse("name = ").unwrap_err().to_string();
     assert!(e.contains("line 1"), "{e}");
     // a fluid outside the tank
     let t = format!("{MINIMAL}\n[walls]\nmin = [0.05, 0.0]\nmax = [1.0, 1.0]\n");
     assert!(parse(&t).unwrap_err().to_string().contains("`walls`"));
-    let e = Scene::load(std::path::Path::new("/no/such/case.toml")).unwrap_err().to_string();
+    let e = Scene::load(std::path::Path::new("/no/such/case.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.starts_with("/no/such/case.toml: cannot read"), "{e}");
 }
