@@ -33,9 +33,16 @@ fn builtin_cases_load_and_derive_what_they_should() {
     assert_eq!(s.file.method.scheme, Scheme::Kgf);
     assert!(s.file.physics.gravity.is_none());
     assert!((s.equivalent_radius() - 0.5642e-3).abs() < 1e-7);
-    // Laplace speed √(σ/(ρR)) with R = half the side: c0 = 10 × that
-    assert!((s.sound_speed() - 10.0 * (0.072f64 / (1000.0 * 0.5e-3)).sqrt()).abs() < 1e-9);
+    // the square gives c0 explicitly (its corners are sharper than any derived radius)
+    assert_eq!(s.sound_speed(), 10.0);
+    let mut derived = s.clone();
+    derived.file.material.sound_speed = None;
+    // derived: Laplace speed √(σ/(ρR)) with R = half the side, times 10
+    assert!((derived.sound_speed() - 10.0 * (0.072f64 / (1000.0 * 0.5e-3)).sqrt()).abs() < 1e-9);
     let o = Scene::builtin("oscillating_droplet").unwrap();
+    // R bounded by the perturbation's curvature: R0/(1 + n²a) = R0/1.2
+    let r = 0.5642e-3 / 1.2;
+    assert!((o.sound_speed() - 10.0 * (0.072f64 / (1000.0 * r)).sqrt()).abs() < 1e-9);
     let lay = o.layout();
     let area: f64 = lay.area.iter().sum();
     let r = 0.5642e-3;
