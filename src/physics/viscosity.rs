@@ -40,12 +40,11 @@ pub fn accelerate(
                             / (r2 + eta2));
                 }
                 if let Some(alpha) = alpha {
-                    let vx = vij.dot(&xij);
-                    if vx < 0.0 {
-                        let mu_ij = h * vx / (r2 + eta2);
-                        let pi_ij = -alpha * c0 * mu_ij / (0.5 * (f.rho[i] + f.rho[j]));
-                        s -= gw * (f.mass[j] * pi_ij);
-                    }
+                    // min(·, 0) instead of a branch: approaching and receding pairs come
+                    // in random order, and a branch mispredicts about half the time
+                    let mu_ij = h * vij.dot(&xij).min(0.0) / (r2 + eta2);
+                    let pi_ij = -alpha * c0 * mu_ij / (0.5 * (f.rho[i] + f.rho[j]));
+                    s -= gw * (f.mass[j] * pi_ij);
                 }
             }
             *a += s;
