@@ -436,19 +436,7 @@ impl Simulation {
         }
         self.surface_fresh = false;
         if self.needs_surface() {
-            let f = self.d.fields(self.approx.kernel);
-            let (mut gc, mut dr, mut sf) = (
-                std::mem::take(&mut self.grad_c),
-                std::mem::take(&mut self.div_r),
-                std::mem::take(&mut self.surface),
-            );
-            self.times.time("free_surface", || {
-                free_surface::detect(&f, &mut gc, &mut dr, &mut sf)
-            });
-            self.grad_c = gc;
-            self.div_r = dr;
-            self.surface = sf;
-            self.surface_fresh = true;
+            self.detect_surface("free_surface");
         }
         let mut drho = std::mem::take(&mut self.drho);
         let mut acc = std::mem::take(&mut self.acc);
@@ -663,23 +651,20 @@ impl Simulation {
         }
     }
 
+    /// Colour gradient, ∇·r and free-surface flags of the current state, timed as `term`.
+    fn detect_surface(&mut self, term: &'static str) {
+        let f = self.d.fields(self.approx.kernel);
+        let (gc, dr, sf) = (&mut self.grad_c, &mut self.div_r, &mut self.surface);
+        self.times
+            .time(term, || free_surface::detect(&f, gc, dr, sf));
+        self.surface_fresh = true;
+    }
+
     /// A snapshot of the current state with per-particle consistency and the metrics.
     pub fn frame(&mut self) -> Frame {
         let nf = self.d.n_fluid;
         if !self.surface_fresh {
-            let f = self.d.fields(self.approx.kernel);
-            let (mut gc, mut dr, mut sf) = (
-                std::mem::take(&mut self.grad_c),
-                std::mem::take(&mut self.div_r),
-                std::mem::take(&mut self.surface),
-            );
-            self.times.time("diagnostics", || {
-                free_surface::detect(&f, &mut gc, &mut dr, &mut sf)
-            });
-            self.grad_c = gc;
-            self.div_r = dr;
-            self.surface = sf;
-            self.surface_fresh = true;
+            self.detect_surface("diagnostics");
         }
         if self.curvature_diagnostic && self.model.surface_tension.is_none() {
             let f = self.d.fields(self.approx.kernel);

@@ -113,21 +113,7 @@ pub fn curvature_and_force(
     // outward normals from the colour gradient, Shepard-filtered over the band once
     // (W V weights): the raw gradient carries particle-scale ripples of the layout, and
     // differentiating a rippled direction over h amplifies them into curvature noise
-    let smooth: Vec<Vector2<f64>> = members
-        .par_iter()
-        .map(|&i| {
-            let (mut s, mut w) = (Vector2::zeros(), 0.0);
-            for &j in f.neighbours.of(i) {
-                let j = j as usize;
-                if j < nf && local[j] != u32::MAX {
-                    let wk = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
-                    s += grad_c[j] * wk;
-                    w += wk;
-                }
-            }
-            s / w
-        })
-        .collect();
+    let smooth = shepard(f, &members, &local, Vector2::zeros(), |j| grad_c[j]);
     let nx: Vec<f64> = smooth.iter().map(|g| -g.x / g.norm()).collect();
     let ny: Vec<f64> = smooth.iter().map(|g| -g.y / g.norm()).collect();
     let cloud = Cloud {
@@ -151,21 +137,7 @@ pub fn curvature_and_force(
     }
     // one Shepard filter of κ over the band (W V weights), for the same reason as the
     // normals: the force then follows the smooth part of the curvature field
-    let smooth_k: Vec<f64> = members
-        .par_iter()
-        .map(|&i| {
-            let (mut s, mut w) = (0.0, 0.0);
-            for &j in f.neighbours.of(i) {
-                let j = j as usize;
-                if j < nf && local[j] != u32::MAX {
-                    let wk = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
-                    s += curvature[j] * wk;
-                    w += wk;
-                }
-            }
-            s / w
-        })
-        .collect();
+    let smooth_k = shepard(f, &members, &local, 0.0, |j| curvature[j]);
     for (k, &i) in members.iter().enumerate() {
         curvature[i] = smooth_k[k];
     }
@@ -178,6 +150,40 @@ pub fn curvature_and_force(
         curvature,
         fallbacks,
     }
+}
+
+/// One Shepard filter over the band: Σ_j v_j W_ij V_j / Σ_j W_ij V_j over band neighbours.
+fn shepard<T>(
+    f: &Fields<'_>,
+    members: &[usize],
+    local: &[u32],
+    zero: T,
+    value: impl Fn(usize) -> T + Sync,
+) -> Vec<T>
+where
+    T: Copy
+        + Send
+        + Sync
+        + std::ops::Add<Output = T>
+        + std::ops::Mul<f64, Output = T>
+        + std::ops::Div<f64, Output = T>,
+{
+    let nf = f.n_fluid;
+    members
+        .par_iter()
+        .map(|&i| {
+            let (mut s, mut w) = (zero, 0.0);
+            for &j in f.neighbours.of(i) {
+                let j = j as usize;
+                if j < nf && local[j] != u32::MAX {
+                    let wk = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
+                    s = s + value(j) * wk;
+                    w += wk;
+                }
+            }
+            s / w
+        })
+        .collect()
 }
 
 #[cfg(test)]
