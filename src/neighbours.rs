@@ -44,12 +44,6 @@ impl Neighbours {
         self.indices.len()
     }
 
-    /// Bytes held by the lists.
-    pub fn memory_bytes(&self) -> usize {
-        self.offsets.capacity() * std::mem::size_of::<usize>()
-            + self.indices.capacity() * std::mem::size_of::<u32>()
-    }
-
     /// Build the lists from explicit per-particle lists (each sorted or not).
     pub fn from_lists(lists: Vec<Vec<u32>>) -> Self {
         let mut offsets = Vec::with_capacity(lists.len() + 1);

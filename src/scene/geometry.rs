@@ -14,8 +14,6 @@ pub struct Layout {
     pub area: Vec<f64>,
     /// Boundary particles (fixed).
     pub walls: Vec<Vector2<f64>>,
-    /// Outward normals of the boundary particles (towards the fluid is −normal).
-    pub wall_normal: Vec<Vector2<f64>>,
 }
 
 /// Wall layers: enough for the widest support any kernel may be switched to (3h).
@@ -89,17 +87,7 @@ impl Scene {
                         continue;
                     }
                     let p = Vector2::new(x0 + (a as f64 + 0.5) * ddx, y0 + (b as f64 + 0.5) * ddy);
-                    let mut n = Vector2::zeros();
-                    if a < 0 {
-                        n.x = -1.0;
-                    } else if a >= nx as i64 {
-                        n.x = 1.0;
-                    }
-                    if b < 0 {
-                        n.y = -1.0;
-                    }
                     out.walls.push(p);
-                    out.wall_normal.push(n.normalize());
                 }
             }
         }
