@@ -116,6 +116,11 @@ struct RunArgs {
     /// Compute the surface curvature as a diagnostic even where the case needs none.
     #[arg(long)]
     curvature: bool,
+    /// Evaluate the pairwise terms (continuity, pressure, viscosity, free surface) in
+    /// separate passes, so the time per term is measured one by one (slower: by default
+    /// they share one sweep over the pairs and are timed together).
+    #[arg(long)]
+    split_terms: bool,
     /// No progress line.
     #[arg(long, short)]
     quiet: bool,
@@ -375,6 +380,7 @@ fn run_case(a: RunArgs) -> Result<Outcome, Failure> {
     };
     let mut sim = Simulation::new(&scene, over);
     sim.set_curvature_diagnostic(a.curvature);
+    sim.set_split_terms(a.split_terms);
     let opts = RunOptions {
         until: a.until,
         progress: !a.quiet,

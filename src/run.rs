@@ -241,7 +241,8 @@ pub fn validate(sim: &Simulation, series: &BTreeMap<String, Series>) -> BTreeMap
                 let g = nalgebra::Vector2::from(f.physics.gravity.unwrap_or([0.0, -9.81])).norm();
                 let (fr, h) =
                     validation::dam_break(&get("front_x"), &get("column_height"), a, height, g);
-                validation::dam_break_metrics(fr, h, &mut out);
+                let shifted = validation::dam_break_front_shift(&get("front_x"), a, g);
+                validation::dam_break_metrics(fr, h, Some(shifted), &mut out);
             }
         }
         Some(ValidationKind::StaticDroplet) => {

@@ -29,8 +29,8 @@ use crate::frame::{Frame, Metrics};
 use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
 use crate::physics::{
-    Fields, Model, TermTimes, continuity, eos::Tait, free_surface, gravity, pressure,
-    surface_tension, viscosity, walls,
+    Fields, Model, TermTimes, continuity, eos::Tait, free_surface, gravity, pairs, pairs::Sweep,
+    pressure, surface_tension, viscosity, walls,
 };
 use crate::scene::{Scene, ValidationKind};
 use crate::scheme::{Approximation, Cloud, Scheme};
@@ -39,7 +39,10 @@ use rayon::prelude::*;
 use std::sync::Arc;
 
 /// Verlet skin of the neighbour lists, in units of h.
-pub const SKIN: f64 = 0.2;
+pub const SKIN: f64 = 0.3;
+
+/// Steps between two spatial sorts of the fluid particles.
+pub const SORT_INTERVAL: u32 = 100;
 
 /// Largest accepted |ρ/ρ0 − 1| before a run is declared diverged.
 pub const DENSITY_LIMIT: f64 = 0.2;
@@ -186,6 +189,12 @@ pub struct Simulation {
     times: TermTimes,
     built_at: Vec<Vector2<f64>>,
     built_kernel: Option<Kernel>,
+    split_terms: bool,
+    packed: Vec<pairs::Particle>,
+    /// Particle id of each fluid slot: the engine keeps the fluid sorted by cell
+    /// (see [`Simulation::sort_particles`]); frames and messages use ids.
+    id: Vec<u32>,
+    since_sort: u32,
 }
 
 impl Simulation {
@@ -287,6 +296,10 @@ impl Simulation {
             times: TermTimes::default(),
             built_at: Vec::new(),
             built_kernel: None,
+            split_terms: false,
+            packed: Vec::new(),
+            id: (0..n_fluid as u32).collect(),
+            since_sort: 0,
             scene,
         };
         sim.evaluate();
@@ -333,34 +346,15 @@ impl Simulation {
         &self.times
     }
 
-    /// Fluid positions.
-    pub fn positions(&self) -> &[Vector2<f64>] {
-        &self.d.x[..self.d.n_fluid]
-    }
-
-    /// Fluid pressures.
-    pub fn pressures(&self) -> &[f64] {
-        &self.d.p[..self.d.n_fluid]
-    }
-
-    /// Fluid densities.
-    pub fn densities(&self) -> &[f64] {
-        &self.d.rho[..self.d.n_fluid]
-    }
-
-    /// Fluid velocities.
-    pub fn velocities(&self) -> &[Vector2<f64>] {
-        &self.d.v[..self.d.n_fluid]
-    }
-
-    /// Fluid masses.
-    pub fn masses(&self) -> &[f64] {
-        &self.d.mass[..self.d.n_fluid]
-    }
-
     /// Compute the curvature at frame time even when the scene has no surface tension.
     pub fn set_curvature_diagnostic(&mut self, on: bool) {
         self.curvature_diagnostic = on;
+    }
+
+    /// Time the pairwise terms one by one instead of in one fused sweep (slower; the
+    /// results are the same to rounding). See [`crate::physics::pairs`].
+    pub fn set_split_terms(&mut self, on: bool) {
+        self.split_terms = on;
     }
 
     /// Apply a change; it takes effect from the next step on (the forces of the current
@@ -413,11 +407,10 @@ impl Simulation {
             let d = &mut self.d;
             let (rho, p, volume, mass) = (&d.rho, &mut d.p, &mut d.volume, &d.mass);
             self.times.time("eos", || {
-                p[..nf]
-                    .par_iter_mut()
-                    .zip(&rho[..nf])
-                    .for_each(|(p, &r)| *p = eos.pressure(r));
+                // serial: for a few thousand particles waking the thread pool costs
+                // more than the loop (measured)
                 for i in 0..nf {
+                    p[i] = eos.pressure(rho[i]);
                     volume[i] = mass[i] / rho[i];
                 }
             });
@@ -434,51 +427,69 @@ impl Simulation {
                 self.d.mass[nf + k] = r * self.d.volume[nf + k];
             }
         }
-        self.surface_fresh = false;
-        if self.needs_surface() {
-            self.detect_surface("free_surface");
-        }
-        let mut drho = std::mem::take(&mut self.drho);
-        let mut acc = std::mem::take(&mut self.acc);
-        let f = self.d.fields(self.approx.kernel);
+        // the pairwise terms in one sweep (see physics::pairs): continuity, viscosity,
+        // free-surface detection when needed, and with sph its symmetric pressure force
+        let corrected = self.approx.scheme != Scheme::Sph;
+        let detect = self.needs_surface();
         let model = &self.model;
         let c0 = model.eos.c0;
-        self.times.time("continuity", || {
-            continuity::rate(
-                &f,
-                model.density_diffusion,
+        let sweep = Sweep {
+            continuity: Some(continuity::Params {
+                delta: model.density_diffusion,
                 c0,
-                model.eos.rho0,
-                model.gravity,
-                &mut drho,
-            )
-        });
+                rho0: model.eos.rho0,
+                gravity: model.gravity.unwrap_or_else(Vector2::zeros),
+            }),
+            viscosity: viscosity::Params::new(model.viscosity, model.artificial_viscosity, c0),
+            pressure: !corrected,
+            detect: detect || (corrected && model.walls),
+            split: self.split_terms,
+        };
+        let mut drho = std::mem::take(&mut self.drho);
+        let mut acc = std::mem::take(&mut self.acc);
         acc.iter_mut().for_each(|a| *a = Vector2::zeros());
-        let near = (self.approx.scheme != Scheme::Sph).then(|| {
-            let mut near = if self.model.free_surface_pressure && self.surface_fresh {
+        let f = self.d.fields(kernel);
+        let mut by_wall = vec![false; nf];
+        let mut packed = std::mem::take(&mut self.packed);
+        self.times.time("pack", || pairs::pack(&f, &mut packed));
+        {
+            let mut out = pairs::Out {
+                drho: &mut drho,
+                acc: &mut acc,
+                grad_c: &mut self.grad_c,
+                div_r: &mut self.div_r,
+                by_wall: &mut by_wall,
+            };
+            for (name, pass) in sweep.passes() {
+                self.times.time(name, || pass.run(&f, &packed, &mut out));
+            }
+        }
+        self.surface_fresh = sweep.detect;
+        if sweep.detect {
+            for (s, &d) in self.surface.iter_mut().zip(&self.div_r) {
+                *s = free_surface::is_surface(d);
+            }
+        }
+        let approx = self.approx;
+        let mut fallbacks = 0;
+        if corrected {
+            // the symmetric form in the surface band and beside walls, the scheme's
+            // corrected gradient elsewhere (see physics::pressure)
+            let mut symmetric = if model.free_surface_pressure {
                 free_surface::near_surface(&f, &self.surface)
             } else {
                 vec![false; nf]
             };
-            if self.model.walls {
-                mark_wall_neighbours(&f, &mut near);
+            if model.walls {
+                symmetric
+                    .iter_mut()
+                    .zip(&by_wall)
+                    .for_each(|(s, &w)| *s |= w);
             }
-            near
-        });
-        let surface_term = near.as_deref();
-        let approx = self.approx;
-        let mut fallbacks = self.times.time("pressure", || {
-            pressure::accelerate(&f, &approx, surface_term, &mut acc)
-        });
-        self.times.time("viscosity", || {
-            viscosity::accelerate(
-                &f,
-                model.viscosity,
-                model.artificial_viscosity,
-                c0,
-                &mut acc,
-            )
-        });
+            fallbacks = self.times.time("pressure", || {
+                pressure::accelerate(&f, &packed, &approx, &symmetric, &mut acc)
+            });
+        }
         if let Some(sigma) = model.surface_tension {
             let s = sigma / self.st_norm;
             let band = self.times.time("surface_tension", || {
@@ -500,6 +511,7 @@ impl Simulation {
         self.fallbacks = fallbacks;
         self.acc = acc;
         self.drho = drho;
+        self.packed = packed;
     }
 
     /// The time step the scene's limits allow now, and which limit set it.
@@ -553,6 +565,10 @@ impl Simulation {
 
     /// Advance one time step.
     pub fn step(&mut self) -> Result<StepInfo, Divergence> {
+        self.since_sort += 1;
+        if self.since_sort >= SORT_INTERVAL {
+            self.sort_particles();
+        }
         let info = self.time_step();
         let dt = info.dt;
         let nf = self.d.n_fluid;
@@ -581,6 +597,61 @@ impl Simulation {
         Ok(info)
     }
 
+    /// Sort the fluid particles by grid cell (edge: the search radius), so neighbours
+    /// sit close in memory: as the flow mixes an unsorted order makes every pair a cache
+    /// miss (measured: the dam break's step became 45% slower by t = 0.7 s). Walls
+    /// never move and stay as laid out. The neighbour lists are rebuilt at the next
+    /// evaluation.
+    fn sort_particles(&mut self) {
+        self.since_sort = 0;
+        let nf = self.d.n_fluid;
+        let x = &self.d.x[..nf];
+        let cell = self.approx.kernel.support(self.h) + SKIN * self.h;
+        let (mut lo, mut hi) = (
+            Vector2::repeat(f64::INFINITY),
+            Vector2::repeat(f64::NEG_INFINITY),
+        );
+        for p in x.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if !lo.x.is_finite() {
+            return;
+        }
+        let nx = ((hi.x - lo.x) / cell) as usize + 1;
+        let ny = ((hi.y - lo.y) / cell) as usize + 1;
+        let key = |p: &Vector2<f64>| {
+            let cx = (((p.x - lo.x) / cell).max(0.0) as usize).min(nx - 1);
+            let cy = (((p.y - lo.y) / cell).max(0.0) as usize).min(ny - 1);
+            cy * nx + cx
+        };
+        let mut order: Vec<usize> = (0..nf).collect();
+        order.sort_by_key(|&k| key(&x[k]));
+        fn permute<T: Copy>(v: &mut [T], order: &[usize]) {
+            let old: Vec<T> = v[..order.len()].to_vec();
+            for (k, &o) in order.iter().enumerate() {
+                v[k] = old[o];
+            }
+        }
+        let d = &mut self.d;
+        permute(&mut d.x, &order);
+        permute(&mut d.v, &order);
+        permute(&mut d.rho, &order);
+        permute(&mut d.p, &order);
+        permute(&mut d.mass, &order);
+        permute(&mut d.volume, &order);
+        permute(&mut d.hs, &order);
+        permute(&mut self.acc, &order);
+        permute(&mut self.drho, &order);
+        permute(&mut self.grad_c, &order);
+        permute(&mut self.div_r, &order);
+        permute(&mut self.surface, &order);
+        permute(&mut self.curvature, &order);
+        permute(&mut self.id, &order);
+        // the lists index the old order: force a new search
+        self.built_at.clear();
+    }
+
     fn check(&self) -> Result<(), Divergence> {
         let c0 = self.model.eos.c0;
         let rho0 = self.model.eos.rho0;
@@ -589,9 +660,9 @@ impl Simulation {
         // count of a full lattice support (π(κh + skin)²/Δx²).
         let reach = self.approx.kernel.support(self.h) + SKIN * self.h;
         let bulk = (0.6 * std::f64::consts::PI * reach * reach / (self.dx * self.dx)) as usize;
-        for i in 0..self.d.n_fluid {
+        let fails = |i: usize| {
             let (x, v, r) = (self.d.x[i], self.d.v[i], self.d.rho[i]);
-            let fail = if !(x.x.is_finite() && x.y.is_finite()) {
+            if !(x.x.is_finite() && x.y.is_finite()) {
                 Some(("position", f64::NAN))
             } else if !(v.x.is_finite() && v.y.is_finite()) {
                 Some(("velocity", f64::NAN))
@@ -603,21 +674,29 @@ impl Simulation {
                 Some(("density", r))
             } else {
                 None
-            };
-            if let Some((field, value)) = fail {
-                return Err(Divergence {
-                    particle: i,
-                    field,
-                    value,
-                    x: x.x,
-                    y: x.y,
-                    time: self.time,
-                    step: self.step,
-                    cause: self.likely_cause(field),
-                });
             }
+        };
+        let nf = self.d.n_fluid;
+        if !(0..nf).any(|i| fails(i).is_some()) {
+            return Ok(());
         }
-        Ok(())
+        // the offender with the smallest particle id (slots are in sorted order)
+        let k = (0..nf)
+            .filter(|&k| fails(k).is_some())
+            .min_by_key(|&k| self.id[k])
+            .expect("one fails");
+        let (field, value) = fails(k).expect("fails");
+        let x = self.d.x[k];
+        Err(Divergence {
+            particle: self.id[k] as usize,
+            field,
+            value,
+            x: x.x,
+            y: x.y,
+            time: self.time,
+            step: self.step,
+            cause: self.likely_cause(field),
+        })
     }
 
     fn likely_cause(&self, field: &str) -> String {
@@ -696,6 +775,19 @@ impl Simulation {
                 .collect()
         });
         let metrics = self.metrics();
+        let id = &self.id;
+        // slots to particle-id order
+        let by_id = |n: usize| -> Vec<usize> {
+            let mut slot = vec![0; n];
+            for (k, &i) in id.iter().enumerate() {
+                slot[i as usize] = k;
+            }
+            slot
+        };
+        let slot = by_id(nf);
+        let un = |v: &[Vector2<f64>]| slot.iter().map(|&k| v[k]).collect::<Vec<_>>();
+        let uf = |v: &[f64]| slot.iter().map(|&k| v[k]).collect::<Vec<_>>();
+        let ub = |v: &[bool]| slot.iter().map(|&k| v[k]).collect::<Vec<_>>();
         Frame {
             step: self.step,
             time: self.time,
@@ -703,19 +795,22 @@ impl Simulation {
             approximation: self.approx,
             spacing: self.dx,
             h: self.h,
-            position: self.d.x[..nf].to_vec(),
-            velocity: self.d.v[..nf].to_vec(),
-            density: self.d.rho[..nf].to_vec(),
-            pressure: self.d.p[..nf].to_vec(),
-            curvature: self.curvature.clone(),
-            free_surface: self.surface.clone(),
-            zeroth_error: cons.iter().map(|c| c.zeroth).collect(),
-            first_error: cons
+            position: un(&self.d.x[..nf]),
+            velocity: un(&self.d.v[..nf]),
+            density: uf(&self.d.rho[..nf]),
+            pressure: uf(&self.d.p[..nf]),
+            curvature: uf(&self.curvature),
+            free_surface: ub(&self.surface),
+            zeroth_error: slot.iter().map(|&k| cons[k].zeroth).collect(),
+            first_error: slot
                 .iter()
-                .map(|c| c.first_value.max(c.first_grad))
+                .map(|&k| cons[k].first_value.max(cons[k].first_grad))
                 .collect(),
-            condition: cons.iter().map(|c| c.cond).collect(),
-            fallback: cons.iter().map(|c| c.used != approx.scheme).collect(),
+            condition: slot.iter().map(|&k| cons[k].cond).collect(),
+            fallback: slot
+                .iter()
+                .map(|&k| cons[k].used != approx.scheme)
+                .collect(),
             walls: self.walls.clone(),
             metrics,
         }
@@ -728,7 +823,15 @@ impl Simulation {
             kinetic_energy: (0..nf)
                 .map(|i| 0.5 * self.d.mass[i] * self.d.v[i].norm_squared())
                 .sum(),
-            total_mass: self.d.mass[..nf].iter().sum(),
+            // summed in particle-id order, so the slot order of the sort cannot change
+            // the rounding of a conserved quantity
+            total_mass: {
+                let mut m = vec![0.0; nf];
+                for (k, &i) in self.id.iter().enumerate() {
+                    m[i as usize] = self.d.mass[k];
+                }
+                m.iter().sum()
+            },
             fallbacks: self.fallbacks,
             ..Default::default()
         };
@@ -767,20 +870,4 @@ impl Simulation {
         }
         m
     }
-}
-
-/// Mark the fluid particles that have a wall particle within the kernel support: the wall
-/// condition of Adami et al. is built for the symmetric pressure form, and with a corrected
-/// gradient there particles leaked through the tank's corners (measured with kgf).
-fn mark_wall_neighbours(f: &Fields<'_>, near: &mut [bool]) {
-    let nf = f.n_fluid;
-    let support = f.kernel.support(f.h[0]);
-    near[..nf].par_iter_mut().enumerate().for_each(|(i, m)| {
-        if !*m {
-            *m = f.neighbours.of(i).iter().any(|&j| {
-                let j = j as usize;
-                j >= nf && (f.x[i] - f.x[j]).norm() < support
-            });
-        }
-    });
 }

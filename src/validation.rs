@@ -122,7 +122,59 @@ pub fn dam_break(
 }
 
 /// Add the dam-break metrics to `out`.
-pub fn dam_break_metrics(front: Deviation, height: Deviation, out: &mut BTreeMap<String, f64>) {
+/// The front compared after a time shift: the simulated front at T − ΔT against the
+/// experiment at T, with the ΔT ∈ [0, 1] (steps of 0.005) that minimises the max |ΔZ|.
+/// Martin & Moyce's T = 0 is the start of the gate's release, which takes a finite
+/// time, so numerical fronts commonly lead the measured one by a near-constant ΔT;
+/// this separates such an offset from an error in the front's speed. It is reported
+/// beside the unshifted comparison, never instead of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShiftedFront {
+    /// The best shift ΔT (nondimensional, T = t√(2g/a)).
+    pub shift: f64,
+    /// Deviations after the shift.
+    pub deviation: Deviation,
+}
+
+/// The best time shift of the dam-break front (see [`ShiftedFront`]).
+pub fn dam_break_front_shift(front_x: &Series, a: f64, g: f64) -> ShiftedFront {
+    let mm = MartinMoyce::n2();
+    let tf = (2.0 * g / a).sqrt();
+    let mut best: Option<ShiftedFront> = None;
+    for k in 0..=200 {
+        let shift = 0.005 * k as f64;
+        let d = deviation(&mm.front, |t_nd| {
+            let t = (t_nd - shift) / tf;
+            if t < 0.0 {
+                Some(1.0)
+            } else {
+                front_x.at(t).map(|x| x / a)
+            }
+        });
+        if best.is_none_or(|b| d.max < b.deviation.max) {
+            best = Some(ShiftedFront {
+                shift,
+                deviation: d,
+            });
+        }
+    }
+    best.expect("at least one shift")
+}
+
+/// The dam-break validation metrics: `front_max_dz`, `front_rms_dz`, `front_points`,
+/// `height_max_dh`, `height_rms_dh`, `height_points`, and with a shifted comparison
+/// `front_shift_t`, `front_shifted_max_dz`, `front_shifted_rms_dz`.
+pub fn dam_break_metrics(
+    front: Deviation,
+    height: Deviation,
+    shifted: Option<ShiftedFront>,
+    out: &mut BTreeMap<String, f64>,
+) {
+    if let Some(s) = shifted {
+        out.insert("front_shift_t".into(), s.shift);
+        out.insert("front_shifted_max_dz".into(), s.deviation.max);
+        out.insert("front_shifted_rms_dz".into(), s.deviation.rms);
+    }
     out.insert("front_max_dz".into(), front.max);
     out.insert("front_rms_dz".into(), front.rms);
     out.insert("front_points".into(), front.points as f64);
@@ -249,6 +301,35 @@ mod tests {
         let o = oscillation(&s, 0.3);
         assert!((o.period / 4e-3 - 1.0).abs() < 2e-3, "{o:?}");
         assert!((o.decay_rate / lambda - 1.0).abs() < 0.02, "{o:?}");
+    }
+
+    #[test]
+    fn front_shift_recovers_a_known_delay() {
+        // a "simulation" that is the experiment's own front, 0.2 earlier in T (so the
+        // experiment lags it by ΔT = 0.2), densely sampled: the shift search must find
+        // 0.2 and leave only the interpolation error of the piecewise-linear table
+        let (a, g) = (0.5, 9.81);
+        let tf = (2.0_f64 * g / a).sqrt();
+        let mm = MartinMoyce::n2();
+        let reference = |t_nd: f64| {
+            let k = mm
+                .front
+                .partition_point(|p| p.0 < t_nd)
+                .clamp(1, mm.front.len() - 1);
+            let ((t0, z0), (t1, z1)) = (mm.front[k - 1], mm.front[k]);
+            z0 + (z1 - z0) * (t_nd - t0) / (t1 - t0)
+        };
+        let mut s = Series::default();
+        for k in 0..=4000 {
+            let t_nd = 0.21 + k as f64 * 1e-3;
+            s.push(t_nd / tf, a * reference(t_nd + 0.2));
+        }
+        let sh = dam_break_front_shift(&s, a, g);
+        assert!((sh.shift - 0.2).abs() < 1e-9, "{sh:?}");
+        assert!(sh.deviation.max < 1e-9, "{sh:?}");
+        // unshifted, the same curve leads by the table's slope × 0.2 (≥ 0.02 everywhere)
+        let (front, _) = dam_break(&s, &s, a, 1.0, g);
+        assert!(front.max > 0.2, "{front:?}");
     }
 
     #[test]

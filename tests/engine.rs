@@ -229,3 +229,84 @@ fn scheme_and_kernel_switch_while_running() {
     }
     assert!(sim.time_step().limit == Limit::Acoustic || sim.time_step().limit == Limit::BodyForce);
 }
+
+#[test]
+fn fused_and_split_pair_sweeps_agree() {
+    // The pairwise terms share one sweep by default; --split-terms runs them one by one
+    // for per-term timing. Both must compute the same forces: after a step from the
+    // same state the velocities and densities agree to rounding (1e-12 relative; a
+    // missing or doubled term would differ by its whole size, ≳ 1e-3 here).
+    let s = Scene::builtin("dam_break").unwrap();
+    for scheme in [Scheme::Sph, Scheme::Fpm] {
+        let over = Overrides {
+            spacing: Some(0.04),
+            scheme: Some(scheme),
+            ..Default::default()
+        };
+        let mut fused = Simulation::new(&s, over);
+        let mut split = Simulation::new(&s, over);
+        split.set_split_terms(true);
+        for _ in 0..3 {
+            fused.step().unwrap();
+            split.step().unwrap();
+        }
+        assert!(split.term_times().seconds().contains_key("viscosity"));
+        assert!(fused.term_times().seconds().keys().any(|k| k.contains('+')));
+        let (a, b) = (fused.frame(), split.frame());
+        let vscale = a.velocity.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        assert!(vscale > 0.0);
+        for i in 0..a.len() {
+            assert!(
+                (a.velocity[i] - b.velocity[i]).norm() <= 1e-12 * vscale,
+                "{scheme}: particle {i} velocity {} vs {}",
+                a.velocity[i],
+                b.velocity[i]
+            );
+            assert!(
+                (a.density[i] - b.density[i]).abs() <= 1e-12 * a.density[i],
+                "{scheme}: particle {i} density"
+            );
+        }
+    }
+}
+
+#[test]
+fn frames_keep_particle_identity_across_spatial_sorts() {
+    // The engine re-sorts its particle slots by cell every SORT_INTERVAL steps; frames
+    // must still list particle i as the same particle. Across steps a particle moves
+    // by at most |v|max Δt (KDK: Δt times its mid-step speed), whereas a slot mix-up
+    // would move "particle i" by up to the column's size.
+    let s = Scene::builtin("dam_break").unwrap();
+    let mut sim = Simulation::new(
+        &s,
+        Overrides {
+            spacing: Some(0.04),
+            ..Default::default()
+        },
+    );
+    let interval = sphlab::simulation::SORT_INTERVAL as usize;
+    // let the column move first, so that a sort actually reorders
+    for _ in 0..(3 * interval - 2) {
+        sim.step().unwrap();
+    }
+    let mut before = sim.frame();
+    for _ in 0..4 {
+        let info = sim.step().unwrap();
+        let after = sim.frame();
+        let vmax = before
+            .velocity
+            .iter()
+            .chain(&after.velocity)
+            .map(|v| v.norm())
+            .fold(0.0, f64::max);
+        for i in 0..after.len() {
+            let moved = (after.position[i] - before.position[i]).norm();
+            assert!(
+                moved <= 1.5 * vmax * info.dt + 1e-12,
+                "particle {i} jumped {moved} m in one step (|v|max Δt = {})",
+                vmax * info.dt
+            );
+        }
+        before = after;
+    }
+}

@@ -13,41 +13,54 @@
 //! is removed from it, so a resting column keeps its hydrostatic density (the correction
 //! of Antuono et al. 2012, linearised).
 
-use super::Fields;
+use super::pairs::{Pair, Particle};
 use nalgebra::Vector2;
-use rayon::prelude::*;
 
-/// dρ/dt of every fluid particle into `out`. `delta` is the δ-SPH coefficient (None: off).
-pub fn rate(
-    f: &Fields<'_>,
-    delta: Option<f64>,
-    c0: f64,
-    rho0: f64,
-    gravity: Option<Vector2<f64>>,
-    out: &mut [f64],
-) {
-    let g = gravity.unwrap_or_else(Vector2::zeros);
-    out[..f.n_fluid]
-        .par_iter_mut()
-        .enumerate()
-        .for_each(|(i, out)| {
-            let h = f.h[i];
-            let mut div = 0.0;
-            let mut diff = 0.0;
-            for &j in f.neighbours.of(i) {
-                let j = j as usize;
-                if j == i {
-                    continue;
-                }
-                let (xij, r2, gw) = f.grad_w(i, j);
-                let vj = f.volume[j];
-                div += (f.v[i] - f.v[j]).dot(&gw) * vj;
-                if delta.is_some() && f.is_fluid(j) && r2 > 0.0 {
-                    // x_j − x_i = −x_ij
-                    let drho = (f.rho[j] - f.rho[i]) - rho0 * g.dot(&(-xij)) / (c0 * c0);
-                    diff += 2.0 * drho * (-xij).dot(&gw) / r2 * vj;
-                }
-            }
-            *out = f.rho[i] * div + delta.map_or(0.0, |d| d * h * c0 * diff);
-        });
+/// Parameters of the continuity equation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    /// δ-SPH coefficient (None: no diffusion).
+    pub delta: Option<f64>,
+    /// Sound speed c0.
+    pub c0: f64,
+    /// Reference density ρ0.
+    pub rho0: f64,
+    /// Gravity, for the hydrostatic part of the density difference (zero: none).
+    pub gravity: Vector2<f64>,
+}
+
+/// The sums of dρ_i/dt over i's pairs.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Rate {
+    div: f64,
+    diff: f64,
+}
+
+impl Params {
+    /// ρ0 g/c0²: (ρ_j − ρ_i)_H = −ρ0 g·x_ij/c0² = −hydrostatic·x_ij. (Inlined into the
+    /// pair loop, where the compiler hoists it: no division per pair.)
+    #[inline(always)]
+    pub fn hydrostatic(&self) -> Vector2<f64> {
+        self.gravity * (self.rho0 / (self.c0 * self.c0))
+    }
+}
+
+impl Rate {
+    /// Add the pair (i, j).
+    #[inline(always)]
+    pub fn add(&mut self, c: &Params, me: &Particle, p: &Pair) {
+        let pj = p.pj;
+        self.div += (me.v - pj.v).dot(&p.gw) * pj.volume;
+        if c.delta.is_some() && p.fluid {
+            // x_j − x_i = −x_ij
+            let drho = (pj.rho - me.rho) + c.hydrostatic().dot(&p.xij);
+            self.diff -= 2.0 * drho * p.xij.dot(&p.gw) * p.inv_r2 * pj.volume;
+        }
+    }
+
+    /// dρ_i/dt from the sums, with ρ_i and h_i.
+    #[inline]
+    pub fn value(&self, c: &Params, rho: f64, h: f64) -> f64 {
+        rho * self.div + c.delta.map_or(0.0, |d| d * h * c.c0 * self.diff)
+    }
 }

@@ -11,11 +11,37 @@
 //! neighbours — a corrected scheme would return exactly 0 and 2.
 
 use super::Fields;
+use super::pairs::{Pair, for_pairs, pack};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
 /// ∇·r below this marks a free-surface particle (2D).
 pub const DIV_R_THRESHOLD: f64 = 1.5;
+
+/// The colour gradient and ∇·r of one particle, summed pair by pair.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Sums {
+    /// Σ_j V_j ∇ᵢW_ij.
+    pub grad_c: Vector2<f64>,
+    /// Σ_j V_j (x_j − x_i)·∇ᵢW_ij.
+    pub div_r: f64,
+}
+
+impl Sums {
+    /// Add the pair (i, j).
+    #[inline(always)]
+    pub fn add(&mut self, p: &Pair) {
+        let vj = p.pj.volume;
+        self.grad_c += p.gw * vj;
+        self.div_r -= p.xij.dot(&p.gw) * vj;
+    }
+}
+
+/// Is a particle with this ∇·r on the free surface?
+#[inline]
+pub fn is_surface(div_r: f64) -> bool {
+    div_r < DIV_R_THRESHOLD
+}
 
 /// Colour gradient, ∇·r and the free-surface flag of every fluid particle.
 pub fn detect(
@@ -24,27 +50,20 @@ pub fn detect(
     div_r: &mut [f64],
     surface: &mut [bool],
 ) {
-    let res: Vec<(Vector2<f64>, f64)> = (0..f.n_fluid)
+    let mut packed = Vec::new();
+    pack(f, &mut packed);
+    let res: Vec<Sums> = (0..f.n_fluid)
         .into_par_iter()
         .map(|i| {
-            let mut gc = Vector2::zeros();
-            let mut dr = 0.0;
-            for &j in f.neighbours.of(i) {
-                let j = j as usize;
-                if j == i {
-                    continue;
-                }
-                let (xij, _, gw) = f.grad_w(i, j);
-                gc += gw * f.volume[j];
-                dr -= xij.dot(&gw) * f.volume[j];
-            }
-            (gc, dr)
+            let mut s = Sums::default();
+            for_pairs(f, &packed, i, |p| s.add(p));
+            s
         })
         .collect();
-    for (i, (gc, dr)) in res.into_iter().enumerate() {
-        grad_c[i] = gc;
-        div_r[i] = dr;
-        surface[i] = dr < DIV_R_THRESHOLD;
+    for (i, s) in res.into_iter().enumerate() {
+        grad_c[i] = s.grad_c;
+        div_r[i] = s.div_r;
+        surface[i] = is_surface(s.div_r);
     }
 }
 

@@ -9,6 +9,7 @@ pub mod continuity;
 pub mod eos;
 pub mod free_surface;
 pub mod gravity;
+pub mod pairs;
 pub mod pressure;
 pub mod surface_tension;
 pub mod viscosity;
@@ -50,26 +51,6 @@ impl Fields<'_> {
     #[inline]
     pub fn is_fluid(&self, j: usize) -> bool {
         j < self.n_fluid
-    }
-
-    /// For the pair (i, j): x_ij = x_i − x_j, r², and ∇ᵢW_ij. The engine's smoothing
-    /// length is uniform, so the kernel's scale is that of particle i.
-    #[inline(always)]
-    pub fn grad_w(&self, i: usize, j: usize) -> (Vector2<f64>, f64, Vector2<f64>) {
-        let xij = self.x[i] - self.x[j];
-        let r2 = xij.norm_squared();
-        let h = self.h[i];
-        let inv_h = 1.0 / h;
-        let r = r2.sqrt();
-        let (_, df) = self.kernel.shape(r * inv_h, 2);
-        // ∂W/∂r = σ f′(q)/h; σ = σ₂(1)/h² for the 2D kernels
-        let dw = self.kernel.sigma(1.0, 2) * df * inv_h * inv_h * inv_h;
-        let g = if r > 0.0 {
-            xij * (dw / r)
-        } else {
-            Vector2::zeros()
-        };
-        (xij, r2, g)
     }
 }
 

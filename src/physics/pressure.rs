@@ -22,16 +22,20 @@
 //!   used, and the frames flag those surface particles so a user sees where.
 
 use super::Fields;
+use super::pairs::{Pair, Particle, for_pairs};
 use crate::scheme::{Approximation, Cloud, Scheme};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
-/// Add the pressure acceleration of every fluid particle to `acc`; returns the number of
-/// particles whose corrected gradient fell back to a simpler scheme.
+/// Add the pressure acceleration of every fluid particle that takes the scheme's
+/// corrected gradient, or the symmetric form where `symmetric[i]`, to `acc`; returns the
+/// number of particles whose corrected gradient fell back to a simpler scheme. (With
+/// scheme sph, the symmetric force is part of the pair sweep, [`super::pairs`].)
 pub fn accelerate(
     f: &Fields<'_>,
+    packed: &[Particle],
     approx: &Approximation,
-    near_surface: Option<&[bool]>,
+    symmetric: &[bool],
     acc: &mut [Vector2<f64>],
 ) -> usize {
     let cloud = Cloud {
@@ -45,9 +49,9 @@ pub fn accelerate(
         .par_iter_mut()
         .enumerate()
         .map(|(i, a)| {
-            let symmetric = approx.scheme == Scheme::Sph || near_surface.is_some_and(|s| s[i]);
-            if symmetric {
-                *a -= symmetric_sph(f, i);
+            if approx.scheme == Scheme::Sph || symmetric[i] {
+                let s = Symmetric::new(&packed[i]);
+                for_pairs(f, packed, i, |p| *a -= s.pair(p));
                 0
             } else {
                 let r = approx.approximate(&cloud, i, f.p);
@@ -58,23 +62,31 @@ pub fn accelerate(
         .sum()
 }
 
-/// Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇ᵢW_ij: the symmetric SPH pressure term (= ∇p/ρ).
-/// Against a wall particle a negative fluid pressure is taken as 0: a wall pushes, it
-/// never pulls fluid into itself (without this, splash particles in tension were
-/// drawn through the wall in the dam break; measured).
-#[inline]
-fn symmetric_sph(f: &Fields<'_>, i: usize) -> Vector2<f64> {
-    let pi = f.p[i] / (f.rho[i] * f.rho[i]);
-    let pi_wall = pi.max(0.0);
-    let mut s = Vector2::zeros();
-    for &j in f.neighbours.of(i) {
-        let j = j as usize;
-        if j == i {
-            continue;
+/// The symmetric SPH pressure term of particle i, pair by pair:
+/// Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇ᵢW_ij (= ∇p/ρ). Against a wall particle a negative
+/// fluid pressure is taken as 0: a wall pushes, it never pulls fluid into itself (without
+/// this, splash particles in tension were drawn through the wall in the dam break;
+/// measured).
+#[derive(Clone, Copy, Debug)]
+pub struct Symmetric {
+    pi: f64,
+    pi_wall: f64,
+}
+
+impl Symmetric {
+    /// Set up for particle i.
+    #[inline(always)]
+    pub fn new(me: &Particle) -> Self {
+        Symmetric {
+            pi: me.p_rho2,
+            pi_wall: me.p_rho2.max(0.0),
         }
-        let (_, _, gw) = f.grad_w(i, j);
-        let own = if f.is_fluid(j) { pi } else { pi_wall };
-        s += gw * (f.mass[j] * (own + f.p[j] / (f.rho[j] * f.rho[j])));
     }
-    s
+
+    /// The pair's term (to be subtracted from a_i).
+    #[inline(always)]
+    pub fn pair(&self, p: &Pair) -> Vector2<f64> {
+        let own = if p.fluid { self.pi } else { self.pi_wall };
+        p.gw * (p.pj.mass * (own + p.pj.p_rho2))
+    }
 }

@@ -5,48 +5,73 @@
 //! - artificial (Monaghan 1992), only for approaching pairs (v_ij·x_ij < 0):
 //!   `a_i −= Σ_j m_j Π_ij ∇ᵢW_ij`, `Π_ij = −α c0 μ_ij / ρ̄_ij`, `μ_ij = h v_ij·x_ij/(r_ij² + 0.01h²)`
 
-use super::Fields;
+use super::pairs::{Pair, Particle};
 use nalgebra::Vector2;
-use rayon::prelude::*;
 
-/// Add the viscous accelerations to `acc`.
-pub fn accelerate(
-    f: &Fields<'_>,
-    mu: Option<f64>,
-    alpha: Option<f64>,
-    c0: f64,
-    acc: &mut [Vector2<f64>],
-) {
-    if mu.is_none() && alpha.is_none() {
-        return;
+/// Parameters of the viscous terms (at least one of μ and α is set).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    /// Dynamic viscosity μ (None: no laminar term).
+    pub mu: Option<f64>,
+    /// Artificial-viscosity α (None: none).
+    pub alpha: Option<f64>,
+    /// Sound speed c0.
+    pub c0: f64,
+}
+
+impl Params {
+    /// The viscous terms of a model, if any.
+    pub fn new(mu: Option<f64>, alpha: Option<f64>, c0: f64) -> Option<Self> {
+        (mu.is_some() || alpha.is_some()).then_some(Params { mu, alpha, c0 })
     }
-    acc[..f.n_fluid]
-        .par_iter_mut()
-        .enumerate()
-        .for_each(|(i, a)| {
-            let h = f.h[i];
-            let eta2 = 0.01 * h * h;
-            let mut s = Vector2::zeros();
-            for &j in f.neighbours.of(i) {
-                let j = j as usize;
-                if j == i || !f.is_fluid(j) {
-                    continue;
-                }
-                let (xij, r2, gw) = f.grad_w(i, j);
-                let vij = f.v[i] - f.v[j];
-                if let Some(mu) = mu {
-                    s += vij
-                        * (f.mass[j] * 2.0 * mu / (f.rho[i] * f.rho[j]) * xij.dot(&gw)
-                            / (r2 + eta2));
-                }
-                if let Some(alpha) = alpha {
-                    // min(·, 0) instead of a branch: approaching and receding pairs come
-                    // in random order, and a branch mispredicts about half the time
-                    let mu_ij = h * vij.dot(&xij).min(0.0) / (r2 + eta2);
-                    let pi_ij = -alpha * c0 * mu_ij / (0.5 * (f.rho[i] + f.rho[j]));
-                    s -= gw * (f.mass[j] * pi_ij);
-                }
-            }
-            *a += s;
-        });
+}
+
+/// The viscous acceleration of particle i, pair by pair.
+#[derive(Clone, Copy, Debug)]
+pub struct Pairwise {
+    h: f64,
+    eta2: f64,
+    two_mu_rho: Option<f64>,
+    alpha_c0: Option<f64>,
+}
+
+impl Pairwise {
+    /// Set up for particle i (`me`, smoothing length h).
+    #[inline(always)]
+    pub fn new(c: &Params, me: &Particle, h: f64) -> Self {
+        Pairwise {
+            h,
+            eta2: 0.01 * h * h,
+            two_mu_rho: c.mu.map(|mu| 2.0 * mu / me.rho),
+            alpha_c0: c.alpha.map(|a| a * c.c0),
+        }
+    }
+
+    /// The pair's contribution to a_i (0 for wall neighbours: the walls are free-slip).
+    #[inline(always)]
+    pub fn pair(&self, me: &Particle, p: &Pair) -> Vector2<f64> {
+        if !p.fluid {
+            return Vector2::zeros();
+        }
+        let pj = p.pj;
+        let vij = me.v - pj.v;
+        // one division for 1/(r² + η²) and 1/(ρ_i + ρ_j): the divider is the pair
+        // loop's bottleneck
+        let (d, rr) = (p.r2 + self.eta2, me.rho + pj.rho);
+        let t = 1.0 / (d * rr);
+        let inv = t * rr;
+        let mut s = Vector2::zeros();
+        if let Some(k) = self.two_mu_rho {
+            // m_j/ρ_j = V_j
+            s += vij * (pj.volume * k * p.xij.dot(&p.gw) * inv);
+        }
+        if let Some(ac) = self.alpha_c0 {
+            // min(·, 0) instead of a branch: approaching and receding pairs come
+            // in random order, and a branch mispredicts about half the time
+            let mu_ij = self.h * vij.dot(&p.xij).min(0.0) * inv;
+            let pi_ij = -2.0 * ac * mu_ij * (t * d);
+            s -= p.gw * (pj.mass * pi_ij);
+        }
+        s
+    }
 }

@@ -43,7 +43,8 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>) -> Vec<
             } else {
                 0.0
             };
-            (p, eos.density(p))
+            // most wall particles have no fluid near them: skip the fractional power
+            (p, if p > 0.0 { eos.density(p) } else { eos.rho0 })
         })
         .collect()
 }

@@ -1,0 +1,261 @@
+//! The pair sweep shared by the pairwise terms.
+//!
+//! Continuity, viscosity, the symmetric pressure force and free-surface detection all sum
+//! over the same pairs with the same kernel gradient ∇ᵢW_ij. Each term keeps its formula
+//! in its own file as a per-pair accumulator; [`for_pairs`] computes the pair geometry once
+//! and [`sweep`] runs every term a step needs in one pass over the neighbour lists, so
+//! the kernel is evaluated once per pair instead of once per pair and term (measured on
+//! the dam break: the three-term step of sph took 2.6 ms as separate passes). With
+//! [`Sweep::split`] each term gets a pass of its own, to time the terms one by one.
+//!
+//! Pairs beyond the kernel support (the Verlet lists carry a skin) and coincident pairs
+//! are skipped before any kernel arithmetic: their ∇W is 0, so every term's sum is the
+//! same as over the full lists.
+
+use super::{Fields, continuity, free_surface, pressure, viscosity};
+use nalgebra::Vector2;
+use rayon::prelude::*;
+
+/// What a pairwise term reads of one particle, packed into one 64-byte cache line so a
+/// neighbour costs one memory access instead of one per field (the lists visit the
+/// neighbours in no particular order).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+pub struct Particle {
+    /// Position.
+    pub x: Vector2<f64>,
+    /// Velocity.
+    pub v: Vector2<f64>,
+    /// Density ρ.
+    pub rho: f64,
+    /// p/ρ².
+    pub p_rho2: f64,
+    /// Mass.
+    pub mass: f64,
+    /// Volume m/ρ.
+    pub volume: f64,
+}
+
+/// Pack the particles of a state into `out` (resized to fit).
+pub fn pack(f: &Fields<'_>, out: &mut Vec<Particle>) {
+    out.resize(f.x.len(), Particle::default());
+    // serial: a copy per particle is cheaper than waking the thread pool (measured)
+    out.iter_mut().enumerate().for_each(|(i, o)| {
+        *o = Particle {
+            x: f.x[i],
+            v: f.v[i],
+            rho: f.rho[i],
+            p_rho2: f.p[i] / (f.rho[i] * f.rho[i]),
+            mass: f.mass[i],
+            volume: f.volume[i],
+        }
+    });
+}
+
+/// One neighbour pair (i, j) within the kernel support, i ≠ j, r > 0.
+#[derive(Clone, Copy, Debug)]
+pub struct Pair<'a> {
+    /// Index of j.
+    pub j: usize,
+    /// Particle j.
+    pub pj: &'a Particle,
+    /// x_i − x_j.
+    pub xij: Vector2<f64>,
+    /// |x_ij|².
+    pub r2: f64,
+    /// 1/|x_ij|².
+    pub inv_r2: f64,
+    /// ∇ᵢW_ij.
+    pub gw: Vector2<f64>,
+    /// Is j a fluid particle?
+    pub fluid: bool,
+}
+
+/// Call `body` for every neighbour j of particle i within the kernel support. The
+/// engine's smoothing length is uniform, so the kernel's scale is that of particle i.
+#[inline(always)]
+pub fn for_pairs(f: &Fields<'_>, packed: &[Particle], i: usize, mut body: impl FnMut(&Pair)) {
+    let h = f.h[i];
+    let inv_h = 1.0 / h;
+    let s = f.kernel.support(h);
+    let s2 = s * s;
+    // ∂W/∂r = σ f′(q)/h with σ = σ₂(1)/h² for the 2D kernels
+    let c = f.kernel.sigma(1.0, 2) * inv_h * inv_h * inv_h;
+    let xi = packed[i].x;
+    for &j in f.neighbours.of(i) {
+        let j = j as usize;
+        let pj = &packed[j];
+        let xij = xi - pj.x;
+        let r2 = xij.norm_squared();
+        if r2 >= s2 || r2 == 0.0 {
+            continue;
+        }
+        let inv_r = 1.0 / r2.sqrt();
+        let (_, df) = f.kernel.shape(r2 * inv_r * inv_h, 2);
+        body(&Pair {
+            j,
+            pj,
+            xij,
+            r2,
+            inv_r2: inv_r * inv_r,
+            gw: xij * (c * df * inv_r),
+            fluid: j < f.n_fluid,
+        });
+    }
+}
+
+/// Which pairwise terms a sweep evaluates.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Sweep {
+    /// dρ/dt (continuity with optional δ-SPH).
+    pub continuity: Option<continuity::Params>,
+    /// Laminar and artificial viscosity.
+    pub viscosity: Option<viscosity::Params>,
+    /// The symmetric SPH pressure force for every fluid particle (scheme sph).
+    pub pressure: bool,
+    /// Colour gradient, ∇·r and whether a wall particle is within the support.
+    pub detect: bool,
+    /// One pass per term instead of one fused pass (for per-term timing).
+    pub split: bool,
+}
+
+/// What a sweep writes, per fluid particle. `acc` is added to; the others are set by the
+/// terms that produce them (continuity: `drho`; detection: `grad_c`, `div_r`, `by_wall`).
+pub struct Out<'a> {
+    /// dρ/dt.
+    pub drho: &'a mut [f64],
+    /// Acceleration (added to).
+    pub acc: &'a mut [Vector2<f64>],
+    /// Colour gradient Σ V_j ∇ᵢW_ij.
+    pub grad_c: &'a mut [Vector2<f64>],
+    /// ∇·r.
+    pub div_r: &'a mut [f64],
+    /// A wall particle lies within the kernel support.
+    pub by_wall: &'a mut [bool],
+}
+
+#[derive(Clone, Copy, Default)]
+struct Acc {
+    rate: continuity::Rate,
+    force: Vector2<f64>,
+    detect: free_surface::Sums,
+    by_wall: bool,
+}
+
+impl Sweep {
+    /// The passes this sweep makes, each with a name for the term timer: one fused pass,
+    /// or (split) one per term.
+    pub fn passes(&self) -> Vec<(&'static str, Sweep)> {
+        let one = Sweep {
+            split: false,
+            ..Default::default()
+        };
+        if self.split {
+            let mut v = Vec::new();
+            if self.continuity.is_some() {
+                v.push((
+                    "continuity",
+                    Sweep {
+                        continuity: self.continuity,
+                        ..one
+                    },
+                ));
+            }
+            if self.pressure {
+                v.push((
+                    "pressure",
+                    Sweep {
+                        pressure: true,
+                        ..one
+                    },
+                ));
+            }
+            if self.viscosity.is_some() {
+                v.push((
+                    "viscosity",
+                    Sweep {
+                        viscosity: self.viscosity,
+                        ..one
+                    },
+                ));
+            }
+            if self.detect {
+                v.push((
+                    "free_surface",
+                    Sweep {
+                        detect: true,
+                        ..one
+                    },
+                ));
+            }
+            return v;
+        }
+        let name = match (
+            self.continuity.is_some(),
+            self.pressure,
+            self.viscosity.is_some(),
+            self.detect,
+        ) {
+            (true, true, true, true) => "continuity+pressure+viscosity+free_surface",
+            (true, true, true, false) => "continuity+pressure+viscosity",
+            (true, true, false, true) => "continuity+pressure+free_surface",
+            (true, true, false, false) => "continuity+pressure",
+            (true, false, true, true) => "continuity+viscosity+free_surface",
+            (true, false, true, false) => "continuity+viscosity",
+            (true, false, false, true) => "continuity+free_surface",
+            (true, false, false, false) => "continuity",
+            (false, true, true, true) => "pressure+viscosity+free_surface",
+            (false, true, true, false) => "pressure+viscosity",
+            (false, true, false, true) => "pressure+free_surface",
+            (false, true, false, false) => "pressure",
+            (false, false, true, true) => "viscosity+free_surface",
+            (false, false, true, false) => "viscosity",
+            (false, false, false, true) => "free_surface",
+            (false, false, false, false) => return Vec::new(),
+        };
+        vec![(name, *self)]
+    }
+
+    /// Run one pass of the terms in `self` (ignores `split`; see [`Sweep::passes`]).
+    pub fn run(&self, f: &Fields<'_>, packed: &[Particle], out: &mut Out<'_>) {
+        let nf = f.n_fluid;
+        let res: Vec<Acc> = (0..nf)
+            .into_par_iter()
+            .map(|i| {
+                let mut a = Acc::default();
+                let me = &packed[i];
+                let pi = pressure::Symmetric::new(me);
+                let vis = self
+                    .viscosity
+                    .map(|p| viscosity::Pairwise::new(&p, me, f.h[i]));
+                for_pairs(f, packed, i, |p| {
+                    if let Some(c) = &self.continuity {
+                        a.rate.add(c, me, p);
+                    }
+                    if self.pressure {
+                        a.force -= pi.pair(p);
+                    }
+                    if let Some(v) = &vis {
+                        a.force += v.pair(me, p);
+                    }
+                    if self.detect {
+                        a.detect.add(p);
+                        a.by_wall |= !p.fluid;
+                    }
+                });
+                a
+            })
+            .collect();
+        for (i, a) in res.into_iter().enumerate() {
+            if let Some(c) = &self.continuity {
+                out.drho[i] = a.rate.value(c, packed[i].rho, f.h[i]);
+            }
+            out.acc[i] += a.force;
+            if self.detect {
+                out.grad_c[i] = a.detect.grad_c;
+                out.div_r[i] = a.detect.div_r;
+                out.by_wall[i] = a.by_wall;
+            }
+        }
+    }
+}
