@@ -263,6 +263,12 @@ pub fn validate(sim: &Simulation, series: &BTreeMap<String, Series>) -> BTreeMap
             if let Some(m4) = get("mode4_amplitude").value.last() {
                 out.insert("mode4_over_radius".into(), m4 / r);
             }
+            // the last frame's mode 4 can catch a residual oscillation at a node: the
+            // RMS over the last quarter is the steadier statistic
+            out.insert(
+                "mode4_tail_rms_over_radius".into(),
+                validation::tail_rms(&get("mode4_amplitude"), from) / r,
+            );
             energy_growth(&get("total_energy"), &mut out);
         }
         Some(ValidationKind::OscillatingDroplet) => {

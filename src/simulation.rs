@@ -500,6 +500,7 @@ impl Simulation {
                     &self.surface,
                     Some(s),
                     Some(&mut acc),
+                    self.dx,
                 )
             });
             fallbacks += band.fallbacks;
@@ -756,6 +757,7 @@ impl Simulation {
                     &self.surface,
                     None,
                     None,
+                    self.dx,
                 )
             });
             self.curvature = band.curvature;

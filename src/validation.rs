@@ -183,6 +183,21 @@ pub fn dam_break_metrics(
     out.insert("height_points".into(), height.points as f64);
 }
 
+/// Root mean square of the finite values of a series from `t_from` on (NaN if none).
+pub fn tail_rms(s: &Series, t_from: f64) -> f64 {
+    let v: Vec<f64> =
+        s.t.iter()
+            .zip(&s.value)
+            .filter(|(t, v)| **t >= t_from && v.is_finite())
+            .map(|(_, v)| v * v)
+            .collect();
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        (v.iter().sum::<f64>() / v.len() as f64).sqrt()
+    }
+}
+
 /// Mean of a series over t ≥ t_from.
 pub fn tail_mean(s: &Series, t_from: f64) -> f64 {
     let v: Vec<f64> =

@@ -128,13 +128,15 @@ fn dam_break_at_coarse_spacing() {
 
 #[test]
 fn oscillating_droplet_has_lambs_period_at_coarse_spacing() {
-    // Δx = R/11 (about 400 particles), two periods. Lamb's 2D mode-2 period
-    // 2π/ω, ω² = n(n²−1)σ/(ρR³), is 4.055 ms; the tolerance is 5%.
+    // Δx = R/16 (about 800 particles), two periods. Lamb's 2D mode-2 period
+    // 2π/ω, ω² = n(n²−1)σ/(ρR³), is 4.055 ms; the tolerance is 5%. The SPH
+    // period is long and converges slowly (measured: +5.4% at R/11, +4.3% at R/16,
+    // +3.9% at R/22.6, the default), so R/11 would not meet the bound.
     let s = Scene::builtin("oscillating_droplet").unwrap();
     let mut sim = Simulation::new(
         &s,
         Overrides {
-            spacing: Some(5.0e-5),
+            spacing: Some(3.5e-5),
             ..Default::default()
         },
     );

@@ -14,6 +14,12 @@
 //!   divergence of n̂ is computed *with the selected scheme* over band neighbours only
 //!   (Morris 2000 likewise drops neighbours whose normal is unreliable): sph and dsph then
 //!   see a truncated support, fpm and kgf fit a linear n̂ through what is there.
+//! - ∇·n̂ at a band particle at depth d below the interface is the curvature of the
+//!   parallel curve through it, κ_d = κ/(1 − dκ); each value is carried back to the
+//!   interface, κ = κ_d/(1 + dκ_d), with d read from the particle's colour Σ_j V_j W_ij
+//!   (see [`flat_surface_colour`]), and then Shepard-filtered over the band. The force
+//!   and the reported curvature are the interface's (measured on ringed discs: +4.6% to
+//!   +8% without this, within 1.7% with it).
 //! - S normalises the smoothed delta function. With particles on one side only, ∫|∇c| dn
 //!   across a surface is not 1 (the colour only drops from 1 to ≈ ½ inside the fluid), so
 //!   S is that integral measured once on a flat lattice surface of the scene's kernel,
@@ -56,6 +62,46 @@ pub fn flat_surface_integral(kernel: Kernel, h: f64, dx: f64) -> f64 {
     total
 }
 
+/// The colour Σ_j V_j W_ij that a particle sees at each row below a flat free surface of
+/// a square lattice (spacing `dx`, smoothing length `h`): `(depth, colour)` with row k at
+/// depth (k + ½)Δx below the surface, from the surface row (above the interface's ½)
+/// to the bulk (≈ 1).
+pub fn flat_surface_colour(kernel: Kernel, h: f64, dx: f64) -> Vec<(f64, f64)> {
+    let reach = (kernel.support(h) / dx).ceil() as i64 + 1;
+    (0..=reach)
+        .map(|k| {
+            let yi = -(k as f64 + 0.5) * dx;
+            let mut c = 0.0;
+            for a in -reach..=reach {
+                for b in 0..=(k + reach) {
+                    let (dxij, dyij) = (-(a as f64) * dx, yi + (b as f64 + 0.5) * dx);
+                    c += kernel.w((dxij * dxij + dyij * dyij).sqrt(), h, 2) * dx * dx;
+                }
+            }
+            (-yi, c)
+        })
+        .collect()
+}
+
+/// Depth below the surface of a particle with colour `c`, by linear interpolation in
+/// [`flat_surface_colour`]'s table (extrapolated above the surface row, never below 0;
+/// the deepest row's depth for bulk colours).
+pub fn depth_of_colour(table: &[(f64, f64)], c: f64) -> f64 {
+    let k = table
+        .partition_point(|&(_, ck)| ck < c)
+        .clamp(1, table.len() - 1);
+    let ((d0, c0), (d1, c1)) = (table[k - 1], table[k]);
+    if c >= table[table.len() - 1].1 {
+        return table[table.len() - 1].0;
+    }
+    let d = if c1 > c0 {
+        d0 + (d1 - d0) * (c - c0) / (c1 - c0)
+    } else {
+        d0
+    };
+    d.max(0.0)
+}
+
 /// Curvature and surface-tension acceleration of the band particles.
 pub struct Band {
     /// Curvature of each fluid particle (NaN outside the band).
@@ -72,6 +118,7 @@ pub fn curvature_and_force(
     surface: &[bool],
     sigma_over_s: Option<f64>,
     acc: Option<&mut [Vector2<f64>]>,
+    dx: f64,
 ) -> Band {
     let nf = f.n_fluid;
     // band membership: free-surface particles and their fluid neighbours, where the
@@ -130,9 +177,35 @@ pub fn curvature_and_force(
             (g[0].x + g[1].y, used != approx.scheme)
         })
         .collect();
+    // ∇·n̂ at a band particle is the curvature of the parallel curve through it, at
+    // depth d below the interface: κ_d = κ/(1 − dκ) for every smooth curve (exact
+    // geometry, not a fit). Each value is carried to the interface, κ = κ_d/(1 + dκ_d),
+    // with d read from the particle's colour c_i = Σ_j V_j W_ij through the colour a
+    // particle sees at each depth below a flat lattice surface ([`flat_surface_colour`]:
+    // the particle surface lies half a spacing outside the outermost centres). Without
+    // this the deeper band layers report 1/(R − d) and bias the force and the mean
+    // curvature upwards (measured on the square drop at h = 2Δx: +10.5%).
+    let table = flat_surface_colour(f.kernel, f.h[members[0]], dx);
+    let depth: Vec<f64> = members
+        .par_iter()
+        .map(|&i| {
+            let c: f64 = f
+                .neighbours
+                .of(i)
+                .iter()
+                .map(|&j| {
+                    let j = j as usize;
+                    f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j]
+                })
+                .sum();
+            depth_of_colour(&table, c)
+        })
+        .collect();
     let mut fallbacks = 0;
     for (k, &i) in members.iter().enumerate() {
-        curvature[i] = res[k].0;
+        let kd = res[k].0;
+        // 1 + dκ_d > 0 for any curve whose radius exceeds the depth; clamp noise
+        curvature[i] = kd / (1.0 + depth[k] * kd).max(0.25);
         fallbacks += usize::from(res[k].1);
     }
     // one Shepard filter of κ over the band (W V weights), for the same reason as the
@@ -189,6 +262,141 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scheme::Scheme;
+
+    /// Mean and relative scatter of κ R over the free-surface particles of a lattice
+    /// disc (R: the disc's equivalent radius √(NΔx²/π)).
+    fn disc_curvature(
+        scheme: Scheme,
+        kernel: Kernel,
+        h_dx: f64,
+        r_dx: f64,
+        rings: bool,
+    ) -> (f64, f64) {
+        let dx = 1.0;
+        let n = r_dx.ceil() as i64 + 1;
+        let mut x = Vec::new();
+        if rings {
+            // concentric rings at R − (k + ½)Δx, each evenly filled at spacing ≈ Δx
+            // (the relaxed drop's surface layers look like this)
+            let mut r = r_dx - 0.5;
+            while r > 0.3 {
+                let m = ((2.0 * std::f64::consts::PI * r / dx).round() as usize).max(1);
+                for q in 0..m {
+                    let t = 2.0 * std::f64::consts::PI * (q as f64 + 0.5 * (r as i64 % 2) as f64)
+                        / m as f64;
+                    x.push(Vector2::new(r * t.cos(), r * t.sin()));
+                }
+                r -= dx;
+            }
+        } else {
+            for a in -n..=n {
+                for b in -n..=n {
+                    let p = Vector2::new(a as f64 + 0.5, b as f64 + 0.5) * dx;
+                    if p.norm() < r_dx * dx {
+                        x.push(p);
+                    }
+                }
+            }
+        }
+        let np = x.len();
+        let v = vec![Vector2::zeros(); np];
+        let rho = vec![1.0; np];
+        let p = vec![0.0; np];
+        let vol = vec![dx * dx; np];
+        let h = vec![h_dx * dx; np];
+        let nb = Neighbours::search(&x, &vec![kernel.support(h_dx * dx); np]);
+        let f = Fields {
+            x: &x,
+            v: &v,
+            rho: &rho,
+            p: &p,
+            mass: &vol,
+            volume: &vol,
+            h: &h,
+            n_fluid: np,
+            neighbours: &nb,
+            kernel,
+        };
+        let (mut gc, mut dr, mut sf) = (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
+        super::super::free_surface::detect(&f, &mut gc, &mut dr, &mut sf);
+        let band = curvature_and_force(
+            &f,
+            &Approximation::new(scheme, kernel),
+            &gc,
+            &sf,
+            None,
+            None,
+            dx,
+        );
+        let r = if rings {
+            r_dx
+        } else {
+            (np as f64 * dx * dx / std::f64::consts::PI).sqrt()
+        };
+        let k: Vec<f64> = (0..np)
+            .filter(|&i| sf[i])
+            .map(|i| band.curvature[i] * r)
+            .collect();
+        let mean = k.iter().sum::<f64>() / k.len() as f64;
+        let sd = (k.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / k.len() as f64).sqrt();
+        (mean, sd / mean)
+    }
+
+    #[test]
+    fn curvature_of_a_ringed_disc_is_the_interface_curvature() {
+        // Particles on concentric rings at R − (k + ½)Δx: the interface is the circle R,
+        // so the surface particles' κR must be 1. ∇·n̂ alone gives the curvature of the
+        // parallel circles the band particles sit on, 1/(R − d): measured +4.6% to +8%
+        // (R/Δx = 22.6, h = 1.3Δx and 2Δx) before the depth correction. The tolerance
+        // 2% is the bound for the square drop's mean curvature; the remaining
+        // error is the one-sided fit's (it halves from R/Δx = 22.6 to 45). Scatter below
+        // 1% on this smooth surface (5% for the cubic spline, whose 2h support sees
+        // about two rings).
+        for (scheme, kernel, h, r, scatter) in [
+            (Scheme::Kgf, Kernel::QuinticSpline, 2.0, 22.6, 0.01),
+            (Scheme::Kgf, Kernel::QuinticSpline, 1.3, 22.6, 0.01),
+            (Scheme::Fpm, Kernel::QuinticSpline, 2.0, 22.6, 0.01),
+            (Scheme::Kgf, Kernel::QuinticSpline, 2.0, 45.0, 0.01),
+            (Scheme::Kgf, Kernel::CubicSpline, 1.3, 22.6, 0.06),
+        ] {
+            let (m, sc) = disc_curvature(scheme, kernel, h, r, true);
+            assert!(
+                (m - 1.0).abs() < 0.02,
+                "{scheme} {kernel} h = {h}Δx, R = {r}Δx: κR = {m}"
+            );
+            assert!(
+                sc < scatter,
+                "{scheme} {kernel} h = {h}Δx, R = {r}Δx: scatter {sc}"
+            );
+        }
+        // the refinement check: the error at R = 45Δx is below that at 22.6Δx
+        let coarse = disc_curvature(Scheme::Kgf, Kernel::QuinticSpline, 2.0, 22.6, true).0;
+        let fine = disc_curvature(Scheme::Kgf, Kernel::QuinticSpline, 2.0, 45.0, true).0;
+        assert!(
+            (fine - 1.0).abs() < (coarse - 1.0).abs(),
+            "{coarse} → {fine}"
+        );
+    }
+
+    #[test]
+    fn colour_depth_table_inverts() {
+        for k in [Kernel::CubicSpline, Kernel::QuinticSpline] {
+            let t = flat_surface_colour(k, 1.3, 1.0);
+            // the surface row, half a spacing inside, sees more than the ½ of the
+            // interface itself; the bulk sees 1; increasing in between
+            assert!((0.5..0.9).contains(&t[0].1), "{k}: {:?}", t[0]);
+            assert!((t[t.len() - 1].1 - 1.0).abs() < 0.02, "{k}: {:?}", t.last());
+            assert!(t.windows(2).all(|w| w[1].1 >= w[0].1 - 1e-12));
+            // every row maps back to its own depth
+            for &(d, c) in &t[..t.len() - 1] {
+                if t.iter().filter(|r| r.1 == c).count() == 1 {
+                    assert!((depth_of_colour(&t, c) - d).abs() < 1e-9, "{k}: {d}");
+                }
+            }
+            assert_eq!(depth_of_colour(&t, 0.0), 0.0);
+        }
+    }
 
     #[test]
     fn flat_surface_integral_is_order_one_half_and_kernel_independent_in_the_limit() {
