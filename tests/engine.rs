@@ -127,19 +127,14 @@ fn dam_break_at_coarse_spacing() {
 }
 
 #[test]
-fn oscillating_droplet_has_lambs_period_at_coarse_spacing() {
-    // Δx = R/16 (about 800 particles), two periods. Lamb's 2D mode-2 period
-    // 2π/ω, ω² = n(n²−1)σ/(ρR³), is 4.055 ms; the tolerance is 5%. The SPH
-    // period is long and converges slowly (measured: +5.4% at R/11, +4.3% at R/16,
-    // +3.9% at R/22.6, the default), so R/11 would not meet the bound.
+fn oscillating_droplet_has_lambs_period() {
+    // At the case's own spacing (Δx = R/22.6, 1,600 particles), two periods: about 8 s
+    // on 2 cores. Lamb's 2D mode-2 period 2π/ω, ω² = n(n²−1)σ/(ρR³), is 4.055 ms; the
+    // issue's tolerance is 5%. The SPH period is long and converges slowly (measured:
+    // +6.8% at R/11, +5.3% at R/16, +4.5% here), so a coarser CI test could not hold
+    // the bound.
     let s = Scene::builtin("oscillating_droplet").unwrap();
-    let mut sim = Simulation::new(
-        &s,
-        Overrides {
-            spacing: Some(3.5e-5),
-            ..Default::default()
-        },
-    );
+    let mut sim = Simulation::new(&s, Overrides::default());
     let opts = RunOptions {
         until: Some(0.009),
         ..Default::default()
