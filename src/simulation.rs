@@ -353,7 +353,12 @@ impl Simulation {
 
     /// Time the pairwise terms one by one instead of in one fused sweep (slower; the
     /// results are the same to rounding). See [`crate::physics::pairs`].
+    /// Before the first step this also clears the timer, so the constructor's one
+    /// evaluation does not appear under the other mode's names.
     pub fn set_split_terms(&mut self, on: bool) {
+        if on != self.split_terms && self.step == 0 {
+            self.times = TermTimes::default();
+        }
         self.split_terms = on;
     }
 

@@ -247,8 +247,9 @@ fn fused_and_split_pair_sweeps_agree() {
             fused.step().unwrap();
             split.step().unwrap();
         }
-        assert!(split.term_times().seconds().contains_key("viscosity"));
-        assert!(fused.term_times().seconds().keys().any(|k| k.contains('+')));
+        let (ts, tf) = (split.term_times().seconds(), fused.term_times().seconds());
+        assert!(ts.contains_key("viscosity") && !ts.keys().any(|k| k.contains('+')));
+        assert!(tf.keys().any(|k| k.contains('+')) && !tf.contains_key("viscosity"));
         let (a, b) = (fused.frame(), split.frame());
         let vscale = a.velocity.iter().map(|v| v.norm()).fold(0.0, f64::max);
         assert!(vscale > 0.0);

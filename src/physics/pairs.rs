@@ -5,7 +5,7 @@
 //! in its own file as a per-pair accumulator; [`for_pairs`] computes the pair geometry once
 //! and [`sweep`] runs every term a step needs in one pass over the neighbour lists, so
 //! the kernel is evaluated once per pair instead of once per pair and term (measured on
-//! the dam break: the three-term step of sph took 2.6 ms as separate passes). With
+//! the dam break with sph to t = 0.5 s: 18.8 s in separate passes, 11 s fused). With
 //! [`Sweep::split`] each term gets a pass of its own, to time the terms one by one.
 //!
 //! Pairs beyond the kernel support (the Verlet lists carry a skin) and coincident pairs
