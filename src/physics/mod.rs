@@ -124,3 +124,6 @@ impl Model {
         v
     }
 }
+
+#[cfg(test)]
+mod tests;
