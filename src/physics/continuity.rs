@@ -30,7 +30,7 @@ pub struct Params {
 }
 
 /// The sums of dρ_i/dt over i's pairs.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Rate {
     div: f64,
     diff: f64,
@@ -58,9 +58,43 @@ impl Rate {
         }
     }
 
+    /// The fluid pair (i, j) for both particles at once (each pair visited once):
+    /// the increments of i's and of j's sums. ∇ⱼW_ji = −∇ᵢW_ij and x_ji = −x_ij, so the
+    /// divergence term is the same product weighted by the other particle's volume, and
+    /// the diffusion term changes sign with the density difference.
+    #[inline(always)]
+    pub fn pair_both(c: &Params, me: &Particle, p: &Pair) -> (Rate, Rate) {
+        let pj = p.pj;
+        let d = (me.v - pj.v).dot(&p.gw);
+        let k = if c.delta.is_some() {
+            let drho = (pj.rho - me.rho) + c.hydrostatic().dot(&p.xij);
+            2.0 * drho * p.xij.dot(&p.gw) * p.inv_r2
+        } else {
+            0.0
+        };
+        (
+            Rate {
+                div: d * pj.volume,
+                diff: -k * pj.volume,
+            },
+            Rate {
+                div: d * me.volume,
+                diff: k * me.volume,
+            },
+        )
+    }
+
     /// dρ_i/dt from the sums, with ρ_i and h_i.
     #[inline]
     pub fn value(&self, c: &Params, rho: f64, h: f64) -> f64 {
         rho * self.div + c.delta.map_or(0.0, |d| d * h * c.c0 * self.diff)
+    }
+}
+
+impl std::ops::AddAssign for Rate {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Rate) {
+        self.div += o.div;
+        self.diff += o.diff;
     }
 }

@@ -37,6 +37,33 @@ impl Sums {
     }
 }
 
+impl Sums {
+    /// The pair (i, j) for both particles (each pair visited once): i's and j's
+    /// increments (∇ⱼW_ji = −∇ᵢW_ij, x_ji = −x_ij).
+    #[inline(always)]
+    pub fn pair_both(vi: f64, p: &Pair) -> (Sums, Sums) {
+        let d = p.xij.dot(&p.gw);
+        (
+            Sums {
+                grad_c: p.gw * p.pj.volume,
+                div_r: -d * p.pj.volume,
+            },
+            Sums {
+                grad_c: -p.gw * vi,
+                div_r: -d * vi,
+            },
+        )
+    }
+}
+
+impl std::ops::AddAssign for Sums {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Sums) {
+        self.grad_c += o.grad_c;
+        self.div_r += o.div_r;
+    }
+}
+
 /// Is a particle with this ∇·r on the free surface?
 #[inline]
 pub fn is_surface(div_r: f64) -> bool {

@@ -4,9 +4,11 @@
 //! over the same pairs with the same kernel gradient ∇ᵢW_ij. Each term keeps its formula
 //! in its own file as a per-pair accumulator; [`for_pairs`] computes the pair geometry once
 //! and [`sweep`] runs every term a step needs in one pass over the neighbour lists, so
-//! the kernel is evaluated once per pair instead of once per pair and term (measured on
-//! the dam break with sph to t = 0.5 s: 18.8 s in separate passes, 11 s fused). With
-//! [`Sweep::split`] each term gets a pass of its own, to time the terms one by one.
+//! the kernel is evaluated once per pair instead of once per pair and term, and a fused
+//! pass visits each fluid pair once for both particles (measured on the dam break with
+//! sph to t = 0.5 s: 18.8 s in separate passes, 7.7 s in one gathering pass, 5.8–6.6 s
+//! visiting each pair once). With [`Sweep::split`] each term gets a pass of its own, to
+//! time the terms one by one.
 //!
 //! Pairs beyond the kernel support (the Verlet lists carry a skin) and coincident pairs
 //! are skipped before any kernel arithmetic: their ∇W is 0, so every term's sum is the
@@ -74,7 +76,20 @@ pub struct Pair<'a> {
 /// Call `body` for every neighbour j of particle i within the kernel support. The
 /// engine's smoothing length is uniform, so the kernel's scale is that of particle i.
 #[inline(always)]
-pub fn for_pairs(f: &Fields<'_>, packed: &[Particle], i: usize, mut body: impl FnMut(&Pair)) {
+pub fn for_pairs(f: &Fields<'_>, packed: &[Particle], i: usize, body: impl FnMut(&Pair)) {
+    pairs_from(f, packed, i, 0, body)
+}
+
+/// [`for_pairs`] without the fluid neighbours j < `from` (skipped before any kernel
+/// arithmetic); wall neighbours are always visited.
+#[inline(always)]
+pub fn pairs_from(
+    f: &Fields<'_>,
+    packed: &[Particle],
+    i: usize,
+    from: usize,
+    mut body: impl FnMut(&Pair),
+) {
     let h = f.h[i];
     let inv_h = 1.0 / h;
     let s = f.kernel.support(h);
@@ -84,6 +99,9 @@ pub fn for_pairs(f: &Fields<'_>, packed: &[Particle], i: usize, mut body: impl F
     let xi = packed[i].x;
     for &j in f.neighbours.of(i) {
         let j = j as usize;
+        if j < from {
+            continue;
+        }
         let pj = &packed[j];
         let xij = xi - pj.x;
         let r2 = xij.norm_squared();
@@ -103,6 +121,13 @@ pub fn for_pairs(f: &Fields<'_>, packed: &[Particle], i: usize, mut body: impl F
         });
     }
 }
+
+/// Particle ranges of a fused pass, each summed by one task into its own array and the
+/// arrays added in order, so the result does not depend on the number of threads. Two:
+/// the machines this is built for have 2 cores, and more ranges cost more in zeroing
+/// and adding the arrays than they gain (measured, sph dam break to 0.5 s: 4 ranges
+/// 7.1–7.5 s in the sweep, 2 ranges 5.8–6.6 s, the gathering pass 7.7 s).
+const RANGES: usize = 2;
 
 /// Which pairwise terms a sweep evaluates.
 #[derive(Clone, Copy, Debug, Default)]
@@ -217,7 +242,101 @@ impl Sweep {
     }
 
     /// Run one pass of the terms in `self` (ignores `split`; see [`Sweep::passes`]).
+    ///
+    /// A fused pass visits each fluid pair once, from its lower index, and adds the
+    /// terms to both particles (every pairwise term here is symmetric or antisymmetric
+    /// in i and j, see the terms' `pair_both`/`shared`), so the kernel is evaluated once
+    /// per pair instead of twice. Each worker thread sums into its own array over a
+    /// contiguous range of particles; the arrays are added at the end. Wall neighbours
+    /// are visited from the fluid side only (walls have no rates). A pass with one term
+    /// (the split mode) gathers per particle instead: it is the reference the fused
+    /// pass is tested against.
     pub fn run(&self, f: &Fields<'_>, packed: &[Particle], out: &mut Out<'_>) {
+        let terms = usize::from(self.continuity.is_some())
+            + usize::from(self.pressure)
+            + usize::from(self.viscosity.is_some())
+            + usize::from(self.detect);
+        if terms <= 1 {
+            return self.run_gather(f, packed, out);
+        }
+        let nf = f.n_fluid;
+        // a fixed number of ranges, added in order: the result does not depend on the
+        // number of threads (rounding included)
+        let chunk = nf.div_ceil(RANGES).max(1);
+        let parts: Vec<Vec<Acc>> = (0..nf.div_ceil(chunk))
+            .into_par_iter()
+            .map(|t| {
+                let mut acc = vec![Acc::default(); nf];
+                for i in t * chunk..((t + 1) * chunk).min(nf) {
+                    let me = &packed[i];
+                    let pi = pressure::Symmetric::new(me);
+                    let vis = self
+                        .viscosity
+                        .map(|p| viscosity::Pairwise::new(&p, me, f.h[i]));
+                    // i's sums stay in registers; only j's go through memory
+                    let mut ai = Acc::default();
+                    // fluid pairs from the lower index only (j < i was done by j)
+                    pairs_from(f, packed, i, i + 1, |p| {
+                        let j = p.j;
+                        if p.fluid {
+                            let aj = &mut acc[j];
+                            if let Some(c) = &self.continuity {
+                                let (ri, rj) = continuity::Rate::pair_both(c, me, p);
+                                ai.rate += ri;
+                                aj.rate += rj;
+                            }
+                            if self.pressure {
+                                let s = pi.shared(p);
+                                ai.force -= s * p.pj.mass;
+                                aj.force += s * me.mass;
+                            }
+                            if let Some(v) = &vis {
+                                let w = v.shared(me, p);
+                                ai.force += w * p.pj.mass;
+                                aj.force -= w * me.mass;
+                            }
+                            if self.detect {
+                                let (di, dj) = free_surface::Sums::pair_both(me.volume, p);
+                                ai.detect += di;
+                                aj.detect += dj;
+                            }
+                        } else {
+                            if let Some(c) = &self.continuity {
+                                ai.rate.add(c, me, p);
+                            }
+                            if self.pressure {
+                                ai.force -= pi.pair(p);
+                            }
+                            if self.detect {
+                                ai.detect.add(p);
+                                ai.by_wall = true;
+                            }
+                        }
+                    });
+                    let a = &mut acc[i];
+                    a.rate += ai.rate;
+                    a.force += ai.force;
+                    a.detect += ai.detect;
+                    a.by_wall |= ai.by_wall;
+                }
+                acc
+            })
+            .collect();
+        let mut parts = parts.into_iter();
+        let mut res = parts.next().unwrap_or_default();
+        for b in parts {
+            for (x, y) in res.iter_mut().zip(b) {
+                x.rate += y.rate;
+                x.force += y.force;
+                x.detect += y.detect;
+                x.by_wall |= y.by_wall;
+            }
+        }
+        self.write(f, packed, res, out);
+    }
+
+    /// The gathering pass: each particle sums over its own list.
+    fn run_gather(&self, f: &Fields<'_>, packed: &[Particle], out: &mut Out<'_>) {
         let nf = f.n_fluid;
         let res: Vec<Acc> = (0..nf)
             .into_par_iter()
@@ -246,6 +365,10 @@ impl Sweep {
                 a
             })
             .collect();
+        self.write(f, packed, res, out);
+    }
+
+    fn write(&self, f: &Fields<'_>, packed: &[Particle], res: Vec<Acc>, out: &mut Out<'_>) {
         for (i, a) in res.into_iter().enumerate() {
             if let Some(c) = &self.continuity {
                 out.drho[i] = a.rate.value(c, packed[i].rho, f.h[i]);

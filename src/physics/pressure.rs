@@ -83,6 +83,13 @@ impl Symmetric {
         }
     }
 
+    /// For a fluid pair, the shared vector s = (p_i/ρ_i² + p_j/ρ_j²)∇ᵢW_ij:
+    /// a_i −= m_j s and a_j += m_i s (the force is antisymmetric).
+    #[inline(always)]
+    pub fn shared(&self, p: &Pair) -> Vector2<f64> {
+        p.gw * (self.pi + p.pj.p_rho2)
+    }
+
     /// The pair's term (to be subtracted from a_i).
     #[inline(always)]
     pub fn pair(&self, p: &Pair) -> Vector2<f64> {

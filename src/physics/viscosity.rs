@@ -47,6 +47,27 @@ impl Pairwise {
         }
     }
 
+    /// For a fluid pair, the shared vector w with a_i += m_j w and a_j −= m_i w: both
+    /// terms are antisymmetric (2μ/(ρ_iρ_j), Π_ij and h are symmetric in i, j).
+    #[inline(always)]
+    pub fn shared(&self, me: &Particle, p: &Pair) -> Vector2<f64> {
+        let pj = p.pj;
+        let vij = me.v - pj.v;
+        let (d, rr) = (p.r2 + self.eta2, me.rho + pj.rho);
+        let t = 1.0 / (d * rr);
+        let inv = t * rr;
+        let mut w = Vector2::zeros();
+        if let Some(k) = self.two_mu_rho {
+            w += vij * (k / pj.rho * p.xij.dot(&p.gw) * inv);
+        }
+        if let Some(ac) = self.alpha_c0 {
+            let mu_ij = self.h * vij.dot(&p.xij).min(0.0) * inv;
+            let pi_ij = -2.0 * ac * mu_ij * (t * d);
+            w -= p.gw * pi_ij;
+        }
+        w
+    }
+
     /// The pair's contribution to a_i (0 for wall neighbours: the walls are free-slip).
     #[inline(always)]
     pub fn pair(&self, me: &Particle, p: &Pair) -> Vector2<f64> {
