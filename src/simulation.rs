@@ -603,6 +603,15 @@ impl Simulation {
         Ok(info)
     }
 
+    /// The slot of each particle id (the inverse of `id`).
+    fn slot_of_id(&self) -> Vec<usize> {
+        let mut slot = vec![0; self.id.len()];
+        for (k, &i) in self.id.iter().enumerate() {
+            slot[i as usize] = k;
+        }
+        slot
+    }
+
     /// Sort the fluid particles by grid cell (edge: the search radius), so neighbours
     /// sit close in memory: as the flow mixes an unsorted order makes every pair a cache
     /// miss (measured: the dam break's step became 45% slower by t = 0.7 s). Walls
@@ -782,16 +791,7 @@ impl Simulation {
                 .collect()
         });
         let metrics = self.metrics();
-        let id = &self.id;
-        // slots to particle-id order
-        let by_id = |n: usize| -> Vec<usize> {
-            let mut slot = vec![0; n];
-            for (k, &i) in id.iter().enumerate() {
-                slot[i as usize] = k;
-            }
-            slot
-        };
-        let slot = by_id(nf);
+        let slot = self.slot_of_id();
         let un = |v: &[Vector2<f64>]| slot.iter().map(|&k| v[k]).collect::<Vec<_>>();
         let uf = |v: &[f64]| slot.iter().map(|&k| v[k]).collect::<Vec<_>>();
         let ub = |v: &[bool]| slot.iter().map(|&k| v[k]).collect::<Vec<_>>();
@@ -832,13 +832,7 @@ impl Simulation {
                 .sum(),
             // summed in particle-id order, so the slot order of the sort cannot change
             // the rounding of a conserved quantity
-            total_mass: {
-                let mut m = vec![0.0; nf];
-                for (k, &i) in self.id.iter().enumerate() {
-                    m[i as usize] = self.d.mass[k];
-                }
-                m.iter().sum()
-            },
+            total_mass: self.slot_of_id().iter().map(|&k| self.d.mass[k]).sum(),
             fallbacks: self.fallbacks,
             ..Default::default()
         };

@@ -185,12 +185,7 @@ pub fn dam_break_metrics(
 
 /// Root mean square of the finite values of a series from `t_from` on (NaN if none).
 pub fn tail_rms(s: &Series, t_from: f64) -> f64 {
-    let v: Vec<f64> =
-        s.t.iter()
-            .zip(&s.value)
-            .filter(|(t, v)| **t >= t_from && v.is_finite())
-            .map(|(_, v)| v * v)
-            .collect();
+    let v: Vec<f64> = tail(s, t_from).iter().map(|v| v * v).collect();
     if v.is_empty() {
         f64::NAN
     } else {
@@ -200,13 +195,16 @@ pub fn tail_rms(s: &Series, t_from: f64) -> f64 {
 
 /// Mean of a series over t ≥ t_from.
 pub fn tail_mean(s: &Series, t_from: f64) -> f64 {
-    let v: Vec<f64> =
-        s.t.iter()
-            .zip(&s.value)
-            .filter(|(t, v)| **t >= t_from && v.is_finite())
-            .map(|(_, v)| *v)
-            .collect();
-    crate::diagnostics::mean_std(&v).0
+    crate::diagnostics::mean_std(&tail(s, t_from)).0
+}
+
+/// The finite values of a series from `t_from` on.
+fn tail(s: &Series, t_from: f64) -> Vec<f64> {
+    s.t.iter()
+        .zip(&s.value)
+        .filter(|(t, v)| **t >= t_from && v.is_finite())
+        .map(|(_, v)| *v)
+        .collect()
 }
 
 /// Oscillation of a signal: the period from its mean-crossings and the decay rate from

@@ -46,15 +46,14 @@ impl Params {
 }
 
 impl Rate {
-    /// Add the pair (i, j).
+    /// Add the pair (i, j): the divergence over every neighbour, the diffusion over
+    /// fluid neighbours only.
     #[inline(always)]
     pub fn add(&mut self, c: &Params, me: &Particle, p: &Pair) {
-        let pj = p.pj;
-        self.div += (me.v - pj.v).dot(&p.gw) * pj.volume;
-        if c.delta.is_some() && p.fluid {
-            // x_j − x_i = −x_ij
-            let drho = (pj.rho - me.rho) + c.hydrostatic().dot(&p.xij);
-            self.diff -= 2.0 * drho * p.xij.dot(&p.gw) * p.inv_r2 * pj.volume;
+        if p.fluid {
+            *self += Rate::pair_both(c, me, p).0;
+        } else {
+            self.div += (me.v - p.pj.v).dot(&p.gw) * p.pj.volume;
         }
     }
 

@@ -31,9 +31,7 @@ impl Sums {
     /// Add the pair (i, j).
     #[inline(always)]
     pub fn add(&mut self, p: &Pair) {
-        let vj = p.pj.volume;
-        self.grad_c += p.gw * vj;
-        self.div_r -= p.xij.dot(&p.gw) * vj;
+        *self += Sums::pair_both(0.0, p).0;
     }
 }
 

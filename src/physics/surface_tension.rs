@@ -288,68 +288,53 @@ mod tests {
         x
     }
 
-    /// Mean and relative scatter of κ R over the free-surface particles of a lattice
-    /// disc (R: the disc's equivalent radius √(NΔx²/π)).
-    fn disc_curvature(
-        scheme: Scheme,
+    /// Particles at rest at `x` (Δx = 1, ρ = 1, smoothing length `h`): the band's
+    /// curvature, the free-surface flags and, with `sigma_over_s`, the CSF acceleration.
+    fn at_rest(
+        x: &[Vector2<f64>],
         kernel: Kernel,
-        h_dx: f64,
-        r_dx: f64,
-        rings: bool,
-    ) -> (f64, f64) {
-        let dx = 1.0;
-        let n = r_dx.ceil() as i64 + 1;
-        let mut x = Vec::new();
-        if rings {
-            x = ringed_disc(r_dx);
-        } else {
-            for a in -n..=n {
-                for b in -n..=n {
-                    let p = Vector2::new(a as f64 + 0.5, b as f64 + 0.5) * dx;
-                    if p.norm() < r_dx * dx {
-                        x.push(p);
-                    }
-                }
-            }
-        }
+        h: f64,
+        scheme: Scheme,
+        sigma_over_s: Option<f64>,
+    ) -> (Band, Vec<bool>, Vec<Vector2<f64>>) {
         let np = x.len();
-        let v = vec![Vector2::zeros(); np];
-        let rho = vec![1.0; np];
-        let p = vec![0.0; np];
-        let vol = vec![dx * dx; np];
-        let h = vec![h_dx * dx; np];
-        let nb = Neighbours::search(&x, &vec![kernel.support(h_dx * dx); np]);
+        let (v, rho, p, vol) = (
+            vec![Vector2::zeros(); np],
+            vec![1.0; np],
+            vec![0.0; np],
+            vec![1.0; np],
+        );
+        let hs = vec![h; np];
+        let nb = Neighbours::search(x, &vec![kernel.support(h); np]);
         let f = Fields {
-            x: &x,
+            x,
             v: &v,
             rho: &rho,
             p: &p,
             mass: &vol,
             volume: &vol,
-            h: &h,
+            h: &hs,
             n_fluid: np,
             neighbours: &nb,
             kernel,
         };
         let (mut gc, mut dr, mut sf) = (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
         super::super::free_surface::detect(&f, &mut gc, &mut dr, &mut sf);
-        let band = curvature_and_force(
-            &f,
-            &Approximation::new(scheme, kernel),
-            &gc,
-            &sf,
-            None,
-            None,
-            dx,
-        );
-        let r = if rings {
-            r_dx
-        } else {
-            (np as f64 * dx * dx / std::f64::consts::PI).sqrt()
-        };
+        let mut acc = vec![Vector2::zeros(); np];
+        let approx = Approximation::new(scheme, kernel);
+        let band = curvature_and_force(&f, &approx, &gc, &sf, sigma_over_s, Some(&mut acc), 1.0);
+        (band, sf, acc)
+    }
+
+    /// Mean and relative scatter of κ R over the free-surface particles of a ringed disc
+    /// of radius R = `r_dx` Δx.
+    fn disc_curvature(scheme: Scheme, kernel: Kernel, h_dx: f64, r_dx: f64) -> (f64, f64) {
+        let x = ringed_disc(r_dx);
+        let np = x.len();
+        let (band, sf, _) = at_rest(&x, kernel, h_dx, scheme, None);
         let k: Vec<f64> = (0..np)
             .filter(|&i| sf[i])
-            .map(|i| band.curvature[i] * r)
+            .map(|i| band.curvature[i] * r_dx)
             .collect();
         let mean = k.iter().sum::<f64>() / k.len() as f64;
         let sd = (k.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / k.len() as f64).sqrt();
@@ -373,7 +358,7 @@ mod tests {
             (Scheme::Kgf, Kernel::QuinticSpline, 2.0, 45.0, 0.01),
             (Scheme::Kgf, Kernel::CubicSpline, 1.3, 22.6, 0.06),
         ] {
-            let (m, sc) = disc_curvature(scheme, kernel, h, r, true);
+            let (m, sc) = disc_curvature(scheme, kernel, h, r);
             assert!(
                 (m - 1.0).abs() < 0.02,
                 "{scheme} {kernel} h = {h}Δx, R = {r}Δx: κR = {m}"
@@ -396,33 +381,9 @@ mod tests {
             let kernel = Kernel::QuinticSpline;
             let x = ringed_disc(r);
             let np = x.len();
-            let (v, rho, p, vol) = (
-                vec![Vector2::zeros(); np],
-                vec![1.0; np],
-                vec![0.0; np],
-                vec![1.0; np],
-            );
-            let hs = vec![h; np];
-            let nb = Neighbours::search(&x, &vec![kernel.support(h); np]);
-            let f = Fields {
-                x: &x,
-                v: &v,
-                rho: &rho,
-                p: &p,
-                mass: &vol,
-                volume: &vol,
-                h: &hs,
-                n_fluid: np,
-                neighbours: &nb,
-                kernel,
-            };
-            let (mut gc, mut dr, mut sf) =
-                (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
-            super::super::free_surface::detect(&f, &mut gc, &mut dr, &mut sf);
             let s = flat_surface_integral(kernel, h, 1.0);
-            let mut acc = vec![Vector2::zeros(); np];
-            let approx = Approximation::new(Scheme::Kgf, kernel);
-            curvature_and_force(&f, &approx, &gc, &sf, Some(1.0 / s), Some(&mut acc), 1.0);
+            let (_, _, acc) = at_rest(&x, kernel, h, Scheme::Kgf, Some(1.0 / s));
+            let vol = vec![1.0; np];
             let dp: f64 = (0..np)
                 .map(|i| {
                     -acc[i].dot(&x[i].normalize()) * vol[i]

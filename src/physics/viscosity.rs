@@ -74,25 +74,6 @@ impl Pairwise {
         if !p.fluid {
             return Vector2::zeros();
         }
-        let pj = p.pj;
-        let vij = me.v - pj.v;
-        // one division for 1/(r² + η²) and 1/(ρ_i + ρ_j): the divider is the pair
-        // loop's bottleneck
-        let (d, rr) = (p.r2 + self.eta2, me.rho + pj.rho);
-        let t = 1.0 / (d * rr);
-        let inv = t * rr;
-        let mut s = Vector2::zeros();
-        if let Some(k) = self.two_mu_rho {
-            // m_j/ρ_j = V_j
-            s += vij * (pj.volume * k * p.xij.dot(&p.gw) * inv);
-        }
-        if let Some(ac) = self.alpha_c0 {
-            // min(·, 0) instead of a branch: approaching and receding pairs come
-            // in random order, and a branch mispredicts about half the time
-            let mu_ij = self.h * vij.dot(&p.xij).min(0.0) * inv;
-            let pi_ij = -2.0 * ac * mu_ij * (t * d);
-            s -= p.gw * (pj.mass * pi_ij);
-        }
-        s
+        self.shared(me, p) * p.pj.mass
     }
 }
