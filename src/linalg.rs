@@ -68,6 +68,17 @@ impl SmallMat {
         if (0..n).any(|r| (0..n).any(|c| !self.a[r][c].is_finite())) {
             return None;
         }
+        if n == 3 {
+            self.inverse3()
+        } else {
+            self.inverse_pivoted()
+        }
+    }
+
+    /// Gauss–Jordan elimination with partial pivoting (any n ≤ 4; non-finite entries
+    /// already excluded).
+    fn inverse_pivoted(&self) -> Option<(SmallMat, f64)> {
+        let n = self.n;
         let mut m = self.a;
         let mut inv = SmallMat::identity(n).a;
         for col in 0..n {
@@ -103,6 +114,49 @@ impl SmallMat {
             }
         }
         let inv = SmallMat { n, a: inv };
+        let cond = self.norm1() * inv.norm1();
+        if cond.is_finite() {
+            Some((inv, cond))
+        } else {
+            None
+        }
+    }
+}
+
+impl SmallMat {
+    /// The 3×3 inverse by cofactors (the 2D correction matrices, once per particle and
+    /// step in the engine): A⁻¹ = adj(A)/det A, with the same contract as the pivoted
+    /// elimination: `None` when det A is 0 or the result is not finite. For the
+    /// conditions accepted here (κ₁ ≤ 1e6) its error is of the same order, κ·ε.
+    fn inverse3(&self) -> Option<(SmallMat, f64)> {
+        let a = &self.a;
+        let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
+        let c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
+        let c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
+        let det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        let d = 1.0 / det;
+        let mut inv = SmallMat::zeros(3);
+        inv.a[0] = [
+            c00 * d,
+            (a[0][2] * a[2][1] - a[0][1] * a[2][2]) * d,
+            (a[0][1] * a[1][2] - a[0][2] * a[1][1]) * d,
+            0.0,
+        ];
+        inv.a[1] = [
+            c01 * d,
+            (a[0][0] * a[2][2] - a[0][2] * a[2][0]) * d,
+            (a[0][2] * a[1][0] - a[0][0] * a[1][2]) * d,
+            0.0,
+        ];
+        inv.a[2] = [
+            c02 * d,
+            (a[0][1] * a[2][0] - a[0][0] * a[2][1]) * d,
+            (a[0][0] * a[1][1] - a[0][1] * a[1][0]) * d,
+            0.0,
+        ];
         let cond = self.norm1() * inv.norm1();
         if cond.is_finite() {
             Some((inv, cond))
@@ -151,5 +205,46 @@ mod tests {
         let mut nan = SmallMat::identity(2);
         nan.a[0][1] = f64::NAN;
         assert!(nan.inverse_with_condition().is_none());
+        // rank 2 in 3×3: the cofactor determinant is exactly 0 in floating point
+        let mut r2 = SmallMat::zeros(3);
+        r2.a[0] = [1.0, 2.0, 3.0, 0.0];
+        r2.a[1] = [2.0, 4.0, 6.0, 0.0];
+        r2.a[2] = [1.0, 0.0, 1.0, 0.0];
+        assert!(r2.inverse_with_condition().is_none());
+        assert!(r2.inverse_pivoted().is_none());
+    }
+
+    #[test]
+    fn cofactor_and_pivoted_inverses_agree() {
+        // The 3×3 cofactor inverse and the pivoted elimination are both accurate to
+        // about κ·ε: on random matrices with κ₁ up to ~1e4 they agree to 1e-15·κ
+        // relative to ‖A⁻¹‖ (a wrong cofactor would be O(1) off); the condition
+        // numbers to the same relative tolerance.
+        let mut rng = crate::rng::SplitMix64::new(9);
+        let mut tested = 0;
+        for _ in 0..2000 {
+            let mut m = SmallMat::zeros(3);
+            for r in 0..3 {
+                for c in 0..3 {
+                    m.a[r][c] = rng.uniform(-1.0, 1.0);
+                }
+            }
+            let (Some((a, ca)), Some((b, cb))) = (m.inverse3(), m.inverse_pivoted()) else {
+                continue;
+            };
+            if cb > 1e4 {
+                continue;
+            }
+            tested += 1;
+            let scale = b.norm1();
+            for r in 0..3 {
+                for c in 0..3 {
+                    let d = (a.a[r][c] - b.a[r][c]).abs();
+                    assert!(d <= 1e-15 * cb * scale, "{d} at κ = {cb}");
+                }
+            }
+            assert!((ca - cb).abs() <= 1e-15 * cb * cb, "κ {ca} vs {cb}");
+        }
+        assert!(tested > 1500, "{tested}");
     }
 }

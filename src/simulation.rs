@@ -33,7 +33,7 @@ use crate::physics::{
     pressure, surface_tension, viscosity, walls,
 };
 use crate::scene::{Scene, ValidationKind};
-use crate::scheme::{Approximation, Cloud, Scheme};
+use crate::scheme::{Approximation, Cloud, PairMoments, Scheme};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -191,6 +191,10 @@ pub struct Simulation {
     built_kernel: Option<Kernel>,
     split_terms: bool,
     packed: Vec<pairs::Particle>,
+    /// The fused sweep's symmetric pressure acceleration and pressure moments (corrected
+    /// schemes; see physics::pressure::select).
+    p_sym: Vec<Vector2<f64>>,
+    moments: Vec<PairMoments>,
     /// Particle id of each fluid slot: the engine keeps the fluid sorted by cell
     /// (see [`Simulation::sort_particles`]); frames and messages use ids.
     id: Vec<u32>,
@@ -298,6 +302,8 @@ impl Simulation {
             built_kernel: None,
             split_terms: false,
             packed: Vec::new(),
+            p_sym: Vec::new(),
+            moments: Vec::new(),
             id: (0..n_fluid as u32).collect(),
             since_sort: 0,
             scene,
@@ -447,9 +453,18 @@ impl Simulation {
             }),
             viscosity: viscosity::Params::new(model.viscosity, model.artificial_viscosity, c0),
             pressure: !corrected,
+            // the corrected pressure's sums ride on the fused sweep; with split terms
+            // the pressure pass of its own (physics::pressure::accelerate) is timed
+            moments: (corrected && !self.split_terms).then(|| self.approx.tests()),
             detect: detect || (corrected && model.walls),
             split: self.split_terms,
         };
+        let mut p_sym = std::mem::take(&mut self.p_sym);
+        let mut moments = std::mem::take(&mut self.moments);
+        if sweep.moments.is_some() {
+            p_sym.resize(nf, Vector2::zeros());
+            moments.resize(nf, PairMoments::default());
+        }
         let mut drho = std::mem::take(&mut self.drho);
         let mut acc = std::mem::take(&mut self.acc);
         acc.iter_mut().for_each(|a| *a = Vector2::zeros());
@@ -464,6 +479,8 @@ impl Simulation {
                 grad_c: &mut self.grad_c,
                 div_r: &mut self.div_r,
                 by_wall: &mut by_wall,
+                p_sym: &mut p_sym,
+                moments: &mut moments,
             };
             for (name, pass) in sweep.passes() {
                 self.times.time(name, || pass.run(&f, &packed, &mut out));
@@ -492,7 +509,11 @@ impl Simulation {
                     .for_each(|(s, &w)| *s |= w);
             }
             fallbacks = self.times.time("pressure", || {
-                pressure::accelerate(&f, &packed, &approx, &symmetric, &mut acc)
+                if sweep.moments.is_some() {
+                    pressure::select(&f, &packed, &approx, &symmetric, &p_sym, &moments, &mut acc)
+                } else {
+                    pressure::accelerate(&f, &packed, &approx, &symmetric, &mut acc)
+                }
             });
         }
         if let Some(sigma) = model.surface_tension {
@@ -518,6 +539,8 @@ impl Simulation {
         self.acc = acc;
         self.drho = drho;
         self.packed = packed;
+        self.p_sym = p_sym;
+        self.moments = moments;
     }
 
     /// The time step the scene's limits allow now, and which limit set it.

@@ -232,9 +232,11 @@ fn fused_and_split_pair_sweeps_agree() {
     // The pairwise terms share one sweep by default; --split-terms runs them one by one
     // for per-term timing. Both must compute the same forces: after a step from the
     // same state the velocities and densities agree to rounding (1e-12 relative; a
-    // missing or doubled term would differ by its whole size, ≳ 1e-3 here).
+    // missing or doubled term would differ by its whole size, ≳ 1e-3 here). For the
+    // corrected schemes the fused sweep also sums the pressure's moments pair by pair,
+    // against the generic scheme code of the split pass.
     let s = Scene::builtin("dam_break").unwrap();
-    for scheme in [Scheme::Sph, Scheme::Fpm] {
+    for scheme in [Scheme::Sph, Scheme::Dsph, Scheme::Fpm, Scheme::Kgf] {
         let over = Overrides {
             spacing: Some(0.04),
             scheme: Some(scheme),

@@ -7,14 +7,19 @@
 //! the kernel is evaluated once per pair instead of once per pair and term, and a fused
 //! pass visits each fluid pair once for both particles (measured on the dam break with
 //! sph to t = 0.5 s: 18.8 s in separate passes, 7.7 s in one gathering pass, 5.8–6.6 s
-//! visiting each pair once). With [`Sweep::split`] each term gets a pass of its own, to
-//! time the terms one by one.
+//! visiting each pair once). For the corrected schemes the sweep also sums the
+//! pressure's moment matrix and right-hand side pair by pair ([`Sweep::moments`]), so the
+//! corrected pressure gradient needs no neighbour pass of its own, only a 3×3 solve per
+//! particle (measured, fpm dam break to 0.2 s: 2.2 s in a gathering pressure pass, 1.5 s
+//! more in the sweep plus 0.5 s of solves). With [`Sweep::split`] each term gets a pass
+//! of its own, to time the terms one by one.
 //!
 //! Pairs beyond the kernel support (the Verlet lists carry a skin) and coincident pairs
 //! are skipped before any kernel arithmetic: their ∇W is 0, so every term's sum is the
 //! same as over the full lists.
 
 use super::{Fields, continuity, free_surface, pressure, viscosity};
+use crate::scheme::{PairMoments, Tests};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
@@ -67,6 +72,8 @@ pub struct Pair<'a> {
     pub r2: f64,
     /// 1/|x_ij|².
     pub inv_r2: f64,
+    /// W_ij.
+    pub w: f64,
     /// ∇ᵢW_ij.
     pub gw: Vector2<f64>,
     /// Is j a fluid particle?
@@ -94,8 +101,9 @@ pub fn pairs_from(
     let inv_h = 1.0 / h;
     let s = f.kernel.support(h);
     let s2 = s * s;
-    // ∂W/∂r = σ f′(q)/h with σ = σ₂(1)/h² for the 2D kernels
-    let c = f.kernel.sigma(1.0, 2) * inv_h * inv_h * inv_h;
+    // W = σ f(q), ∂W/∂r = σ f′(q)/h with σ = σ₂(1)/h² for the 2D kernels
+    let sigma = f.kernel.sigma(1.0, 2) * inv_h * inv_h;
+    let c = sigma * inv_h;
     let xi = packed[i].x;
     for &j in f.neighbours.of(i) {
         let j = j as usize;
@@ -109,13 +117,14 @@ pub fn pairs_from(
             continue;
         }
         let inv_r = 1.0 / r2.sqrt();
-        let (_, df) = f.kernel.shape(r2 * inv_r * inv_h, 2);
+        let (w, df) = f.kernel.shape(r2 * inv_r * inv_h, 2);
         body(&Pair {
             j,
             pj,
             xij,
             r2,
             inv_r2: inv_r * inv_r,
+            w: sigma * w,
             gw: xij * (c * df * inv_r),
             fluid: j < f.n_fluid,
         });
@@ -136,8 +145,13 @@ pub struct Sweep {
     pub continuity: Option<continuity::Params>,
     /// Laminar and artificial viscosity.
     pub viscosity: Option<viscosity::Params>,
-    /// The symmetric SPH pressure force for every fluid particle (scheme sph).
+    /// The symmetric SPH pressure force for every fluid particle, added to `acc`
+    /// (scheme sph).
     pub pressure: bool,
+    /// For a corrected scheme (dsph, fpm, kgf): the symmetric pressure force into
+    /// `p_sym` and the pressure's moment sums with these test functions into `moments`,
+    /// from which [`super::pressure::select`] takes each particle's force.
+    pub moments: Option<Tests>,
     /// Colour gradient, ∇·r and whether a wall particle is within the support.
     pub detect: bool,
     /// One pass per term instead of one fused pass (for per-term timing).
@@ -157,12 +171,17 @@ pub struct Out<'a> {
     pub div_r: &'a mut [f64],
     /// A wall particle lies within the kernel support.
     pub by_wall: &'a mut [bool],
+    /// With [`Sweep::moments`]: the symmetric pressure acceleration.
+    pub p_sym: &'a mut [Vector2<f64>],
+    /// With [`Sweep::moments`]: the pressure's moment sums over the fluid neighbours.
+    pub moments: &'a mut [PairMoments],
 }
 
 #[derive(Clone, Copy, Default)]
 struct Acc {
     rate: continuity::Rate,
     force: Vector2<f64>,
+    p_sym: Vector2<f64>,
     detect: free_surface::Sums,
     by_wall: bool,
 }
@@ -217,7 +236,7 @@ impl Sweep {
         }
         let name = match (
             self.continuity.is_some(),
-            self.pressure,
+            self.pressure || self.moments.is_some(),
             self.viscosity.is_some(),
             self.detect,
         ) {
@@ -253,28 +272,35 @@ impl Sweep {
     /// pass is tested against.
     pub fn run(&self, f: &Fields<'_>, packed: &[Particle], out: &mut Out<'_>) {
         let terms = usize::from(self.continuity.is_some())
-            + usize::from(self.pressure)
+            + usize::from(self.pressure || self.moments.is_some())
             + usize::from(self.viscosity.is_some())
             + usize::from(self.detect);
-        if terms <= 1 {
+        if terms <= 1 && self.moments.is_none() {
             return self.run_gather(f, packed, out);
         }
         let nf = f.n_fluid;
+        let sym_pressure = self.pressure || self.moments.is_some();
+        let gradient_tests = self.moments == Some(Tests::Gradient);
+        let n_moments = if self.moments.is_some() { nf } else { 0 };
         // a fixed number of ranges, added in order: the result does not depend on the
         // number of threads (rounding included)
         let chunk = nf.div_ceil(RANGES).max(1);
-        let parts: Vec<Vec<Acc>> = (0..nf.div_ceil(chunk))
+        let parts: Vec<(Vec<Acc>, Vec<PairMoments>)> = (0..nf.div_ceil(chunk))
             .into_par_iter()
             .map(|t| {
                 let mut acc = vec![Acc::default(); nf];
+                let mut mom = vec![PairMoments::default(); n_moments];
                 for i in t * chunk..((t + 1) * chunk).min(nf) {
                     let me = &packed[i];
                     let pi = pressure::Symmetric::new(me);
                     let vis = self
                         .viscosity
                         .map(|p| viscosity::Pairwise::new(&p, me, f.h[i]));
+                    let h = f.h[i];
+                    let (inv_h, p_own) = (1.0 / h, me.p_rho2 * me.rho * me.rho);
                     // i's sums stay in registers; only j's go through memory
                     let mut ai = Acc::default();
+                    let mut mi = PairMoments::default();
                     // fluid pairs from the lower index only (j < i was done by j)
                     pairs_from(f, packed, i, i + 1, |p| {
                         let j = p.j;
@@ -285,10 +311,10 @@ impl Sweep {
                                 ai.rate += ri;
                                 aj.rate += rj;
                             }
-                            if self.pressure {
+                            if sym_pressure {
                                 let s = pi.shared(p);
-                                ai.force -= s * p.pj.mass;
-                                aj.force += s * me.mass;
+                                ai.p_sym -= s * p.pj.mass;
+                                aj.p_sym += s * me.mass;
                             }
                             if let Some(v) = &vis {
                                 let w = v.shared(me, p);
@@ -300,12 +326,31 @@ impl Sweep {
                                 ai.detect += di;
                                 aj.detect += dj;
                             }
+                            if self.moments.is_some() {
+                                // t = s ξ: h∇ᵢW (s = −h² x_ij·∇ᵢW/r²) or ξW
+                                let s = if gradient_tests {
+                                    -h * h * p.xij.dot(&p.gw) * p.inv_r2
+                                } else {
+                                    p.w
+                                };
+                                let pj = p.pj;
+                                mi.pair_both(
+                                    &mut mom[j],
+                                    -p.xij * inv_h,
+                                    p.w,
+                                    s,
+                                    p_own,
+                                    pj.p_rho2 * pj.rho * pj.rho,
+                                    me.volume,
+                                    pj.volume,
+                                );
+                            }
                         } else {
                             if let Some(c) = &self.continuity {
                                 ai.rate.add(c, me, p);
                             }
-                            if self.pressure {
-                                ai.force -= pi.pair(p);
+                            if sym_pressure {
+                                ai.p_sym -= pi.pair(p);
                             }
                             if self.detect {
                                 ai.detect.add(p);
@@ -316,27 +361,45 @@ impl Sweep {
                     let a = &mut acc[i];
                     a.rate += ai.rate;
                     a.force += ai.force;
+                    a.p_sym += ai.p_sym;
                     a.detect += ai.detect;
                     a.by_wall |= ai.by_wall;
+                    if let Some(m) = mom.get_mut(i) {
+                        *m += mi;
+                    }
                 }
-                acc
+                (acc, mom)
             })
             .collect();
         let mut parts = parts.into_iter();
-        let mut res = parts.next().unwrap_or_default();
-        for b in parts {
+        let (mut res, mut mom) = parts.next().unwrap_or_default();
+        for (b, bm) in parts {
             for (x, y) in res.iter_mut().zip(b) {
                 x.rate += y.rate;
                 x.force += y.force;
+                x.p_sym += y.p_sym;
                 x.detect += y.detect;
                 x.by_wall |= y.by_wall;
             }
+            for (x, y) in mom.iter_mut().zip(bm) {
+                *x += y;
+            }
+        }
+        if self.moments.is_some() {
+            for (i, a) in res.iter_mut().enumerate() {
+                out.p_sym[i] = std::mem::take(&mut a.p_sym);
+            }
+            out.moments[..nf].copy_from_slice(&mom);
         }
         self.write(f, packed, res, out);
     }
 
     /// The gathering pass: each particle sums over its own list.
     fn run_gather(&self, f: &Fields<'_>, packed: &[Particle], out: &mut Out<'_>) {
+        debug_assert!(
+            self.moments.is_none(),
+            "moments are summed by the fused pass"
+        );
         let nf = f.n_fluid;
         let res: Vec<Acc> = (0..nf)
             .into_par_iter()
@@ -373,7 +436,7 @@ impl Sweep {
             if let Some(c) = &self.continuity {
                 out.drho[i] = a.rate.value(c, packed[i].rho, f.h[i]);
             }
-            out.acc[i] += a.force;
+            out.acc[i] += a.force + a.p_sym;
             if self.detect {
                 out.grad_c[i] = a.detect.grad_c;
                 out.div_r[i] = a.detect.div_r;

@@ -23,7 +23,7 @@
 
 use super::Fields;
 use super::pairs::{Pair, Particle, for_pairs};
-use crate::scheme::{Approximation, Cloud, Scheme};
+use crate::scheme::{Approximation, Cloud, PairMoments, Scheme};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
@@ -58,6 +58,51 @@ pub fn accelerate(
                 *a -= r.grad / f.rho[i];
                 usize::from(r.used != approx.scheme)
             }
+        })
+        .sum()
+}
+
+/// [`accelerate`] from the fused pair sweep's sums (see [`super::pairs::Sweep::moments`]):
+/// `p_sym` the symmetric acceleration, `moments` the pressure's moment sums. Where the
+/// scheme would fall back, the particle is recomputed by [`accelerate`]'s own path (the
+/// generic scheme code, which falls back). Same forces as [`accelerate`] to rounding
+/// (tested: the engine's fused and split passes agree).
+pub fn select(
+    f: &Fields<'_>,
+    packed: &[Particle],
+    approx: &Approximation,
+    symmetric: &[bool],
+    p_sym: &[Vector2<f64>],
+    moments: &[PairMoments],
+    acc: &mut [Vector2<f64>],
+) -> usize {
+    let cloud = Cloud {
+        x: f.x,
+        volume: f.volume,
+        h: f.h,
+        neighbours: f.neighbours,
+        interfaces: &[],
+    };
+    let w0 = approx.kernel.sigma(1.0, 2) * approx.kernel.shape(0.0, 2).0;
+    acc[..f.n_fluid]
+        .par_iter_mut()
+        .enumerate()
+        .map(|(i, a)| {
+            if symmetric[i] {
+                *a += p_sym[i];
+                return 0;
+            }
+            let h = f.h[i];
+            let mo = moments[i].finish(h, w0 / (h * h), packed[i].volume, f.p[i]);
+            let (grad, fell_back) = match approx.approximate_moments(&mo, f.p[i]) {
+                Some(r) => (r.grad, false),
+                None => {
+                    let r = approx.approximate(&cloud, i, f.p);
+                    (r.grad, r.used != approx.scheme)
+                }
+            };
+            *a -= grad / f.rho[i];
+            usize::from(fell_back)
         })
         .sum()
 }

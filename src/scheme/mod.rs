@@ -37,7 +37,7 @@ pub mod sph;
 use crate::kernel::Kernel;
 use crate::linalg::{MAX_N, SmallMat};
 use crate::neighbours::Neighbours;
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{SMatrix, SVector, Vector2};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -210,7 +210,7 @@ impl<'a, const D: usize> Cloud<'a, D> {
 
 /// Which test functions build the moment matrix.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Tests {
+pub enum Tests {
     /// W and ∇W (sph, dsph, fpm).
     Gradient,
     /// W and ξW (kgf).
@@ -336,7 +336,125 @@ pub(crate) fn solve_system<const F: usize>(mo: &Moments<F>, cond_limit: f64) -> 
     Some(Solved { u, cond })
 }
 
+/// Solve the moments with one scheme (no fallback); `fi` are the fields' own values.
+#[inline]
+fn solve_with<const D: usize, const F: usize>(
+    scheme: Scheme,
+    mo: &Moments<F>,
+    fi: &[f64; F],
+    cond_limit: f64,
+) -> Option<Solved<F>> {
+    match scheme {
+        Scheme::Sph => Some(sph::solve(mo)),
+        Scheme::Dsph => dsph::solve::<D, F>(mo, fi, cond_limit),
+        Scheme::Fpm => fpm::solve(mo, cond_limit),
+        Scheme::Kgf => kgf::solve(mo, cond_limit),
+    }
+}
+
+/// The moment sums of [`moments`] for one field in 2D, accumulated pair by pair from
+/// both ends, for the engine's pair sweep (which visits each pair once; see
+/// `physics::pairs`). No interfaces (the engine declares none). The particle's own term
+/// (ξ = 0: W(0) in the value row) is added by [`PairMoments::finish`]; coincident
+/// particles other than i itself are left out (the sweep skips r = 0).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairMoments {
+    m00: f64,
+    row: Vector2<f64>,
+    col: Vector2<f64>,
+    /// Σ s ξξᵀ: xx, xy, yy.
+    low: [f64; 3],
+    b0: f64,
+    bg: Vector2<f64>,
+}
+
+impl PairMoments {
+    /// Add the pair (i, j) to i's sums (`self`) and j's (`other`): ξ = (x_j − x_i)/h,
+    /// `w` = W_ij, `s` the test scalar (t = s ξ: −σf′(q)/q for the ∇W tests, W for the ξW
+    /// tests), `fi`, `fj` the field and `vi`, `vj` the volumes. For j, ξ_ji = −ξ: the
+    /// odd moments change sign, the even ones do not.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn pair_both(
+        &mut self,
+        other: &mut Self,
+        xi: Vector2<f64>,
+        w: f64,
+        s: f64,
+        fi: f64,
+        fj: f64,
+        vi: f64,
+        vj: f64,
+    ) {
+        let xx = [xi.x * xi.x, xi.x * xi.y, xi.y * xi.y];
+        let (wi, si) = (w * vj, s * vj);
+        self.m00 += wi;
+        self.row += xi * wi;
+        self.col += xi * si;
+        self.b0 += fj * wi;
+        self.bg += xi * (si * fj);
+        let (wj, sj) = (w * vi, s * vi);
+        other.m00 += wj;
+        other.row -= xi * wj;
+        other.col -= xi * sj;
+        other.b0 += fi * wj;
+        other.bg -= xi * (sj * fi);
+        for ((a, b), x) in self.low.iter_mut().zip(&mut other.low).zip(xx) {
+            *a += si * x;
+            *b += sj * x;
+        }
+    }
+
+    /// The moments, with i's own term W(0) V_i f_i (`w0` = W(0)).
+    pub(crate) fn finish(&self, h: f64, w0: f64, vi: f64, fi: f64) -> Moments<1> {
+        let mut m = SmallMat::zeros(3);
+        m.a[0] = [self.m00 + w0 * vi, self.row.x, self.row.y, 0.0];
+        m.a[1] = [self.col.x, self.low[0], self.low[1], 0.0];
+        m.a[2] = [self.col.y, self.low[1], self.low[2], 0.0];
+        let mut b = [[0.0; MAX_N]; 1];
+        b[0][..3].copy_from_slice(&[self.b0 + fi * w0 * vi, self.bg.x, self.bg.y]);
+        Moments { m, b, h }
+    }
+}
+
+impl std::ops::AddAssign for PairMoments {
+    #[inline(always)]
+    fn add_assign(&mut self, o: PairMoments) {
+        self.m00 += o.m00;
+        self.row += o.row;
+        self.col += o.col;
+        for (a, b) in self.low.iter_mut().zip(o.low) {
+            *a += b;
+        }
+        self.b0 += o.b0;
+        self.bg += o.bg;
+    }
+}
+
 impl Approximation {
+    /// The test functions of this approximation's scheme.
+    pub(crate) fn tests(&self) -> Tests {
+        if self.scheme == Scheme::Kgf {
+            Tests::Position
+        } else {
+            Tests::Gradient
+        }
+    }
+
+    /// Value and gradient of one field in 2D from moments summed elsewhere (the
+    /// engine's pair sweep), with this scheme only: `None` when it would fall back
+    /// (the caller then runs [`Approximation::approximate`], which falls back).
+    pub(crate) fn approximate_moments(&self, mo: &Moments<1>, fi: f64) -> Option<Approx<2>> {
+        let s = solve_with::<2, 1>(self.scheme, mo, &[fi], self.cond_limit)?;
+        let inv_h = 1.0 / mo.h;
+        Some(Approx {
+            value: s.u[0][0],
+            grad: SVector::from([s.u[0][1] * inv_h, s.u[0][2] * inv_h]),
+            cond: s.cond,
+            used: self.scheme,
+        })
+    }
+
     /// Value and gradient of `f` at particle `i`.
     #[inline]
     pub fn approximate<const D: usize>(&self, c: &Cloud<'_, D>, i: usize, f: &[f64]) -> Approx<D> {
@@ -359,22 +477,12 @@ impl Approximation {
         fields: [&[f64]; F],
     ) -> ([f64; F], [SVector<f64, D>; F], f64, Scheme) {
         let fi: [f64; F] = std::array::from_fn(|k| fields[k][i]);
-        let tests = if self.scheme == Scheme::Kgf {
-            Tests::Position
-        } else {
-            Tests::Gradient
-        };
+        let tests = self.tests();
         let matrix = self.scheme != Scheme::Sph;
         let mut mo = moments(c, self.kernel, self.split, tests, matrix, i, fields);
         let mut scheme = self.scheme;
         let solved = loop {
-            let s = match scheme {
-                Scheme::Sph => Some(sph::solve(&mo)),
-                Scheme::Dsph => dsph::solve::<D, F>(&mo, &fi, self.cond_limit),
-                Scheme::Fpm => fpm::solve(&mo, self.cond_limit),
-                Scheme::Kgf => kgf::solve(&mo, self.cond_limit),
-            };
-            if let Some(s) = s {
+            if let Some(s) = solve_with::<D, F>(scheme, &mo, &fi, self.cond_limit) {
                 break s;
             }
             let next = scheme.fallback().expect("sph never fails");
@@ -403,11 +511,7 @@ impl Approximation {
     /// to x_i), whose exact values and gradients are known. The fields are fed through
     /// the moment matrix columns, so this runs the very code path a real field takes.
     pub fn consistency<const D: usize>(&self, c: &Cloud<'_, D>, i: usize) -> Consistency {
-        let tests = if self.scheme == Scheme::Kgf {
-            Tests::Position
-        } else {
-            Tests::Gradient
-        };
+        let tests = self.tests();
         let mut scheme = self.scheme;
         let mut mo = moments::<D, 0>(c, self.kernel, self.split, tests, true, i, []);
         loop {
@@ -425,13 +529,7 @@ impl Approximation {
             // own values: 1 for the constant, ξ_β(x_i) = 0 for the linear fields
             let mut fi = [0.0; MAX_N];
             fi[0] = 1.0;
-            let s = match scheme {
-                Scheme::Sph => Some(sph::solve(&probe)),
-                Scheme::Dsph => dsph::solve::<D, MAX_N>(&probe, &fi, self.cond_limit),
-                Scheme::Fpm => fpm::solve(&probe, self.cond_limit),
-                Scheme::Kgf => kgf::solve(&probe, self.cond_limit),
-            };
-            if let Some(s) = s {
+            if let Some(s) = solve_with::<D, MAX_N>(scheme, &probe, &fi, self.cond_limit) {
                 let mut zeroth = (s.u[0][0] - 1.0).abs();
                 let mut first_value = 0.0f64;
                 let mut first_grad = 0.0f64;

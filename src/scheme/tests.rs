@@ -219,3 +219,68 @@ fn names_round_trip() {
     }
     assert_eq!(Scheme::from_name("fmp"), None);
 }
+
+#[test]
+fn pair_moments_from_both_ends_equal_the_gathered_moments() {
+    // The engine's pair sweep sums each pair once and adds it to both particles
+    // (PairMoments); the 1D study, the consistency probe and the fallback gather per
+    // particle (moments). Same sums in another order: they agree to rounding (1e-13
+    // relative to the largest entry, sums of ~30 O(1) terms), and a sign or volume
+    // slip would be O(1). Variable volumes and a field with a linear and a quadratic
+    // part, so every entry and both volumes matter.
+    let dx = 0.05;
+    let mut rng = SplitMix64::new(5);
+    for kernel in Kernel::ALL {
+        let mut s = Setup::new(patch(14, dx, 0.3, 3), dx * dx, 1.3 * dx, kernel);
+        for v in s.v.iter_mut() {
+            *v *= rng.uniform(0.8, 1.2);
+        }
+        let fld: Vec<f64> =
+            s.x.iter()
+                .map(|p| 3.0 + p.x - 2.0 * p.y + p.x * p.y)
+                .collect();
+        let c = s.cloud(&[]);
+        let n = s.x.len();
+        let h = s.h[0];
+        let sigma = kernel.sigma(h, 2);
+        let w0 = sigma * kernel.shape(0.0, 2).0;
+        for tests in [Tests::Gradient, Tests::Position] {
+            let mut pm = vec![PairMoments::default(); n];
+            for i in 0..n {
+                for &j in s.nb.of(i) {
+                    let j = j as usize;
+                    if j <= i {
+                        continue;
+                    }
+                    let xi = (s.x[j] - s.x[i]) / h;
+                    let q = xi.norm();
+                    let (f, df) = kernel.shape(q, 2);
+                    let w = sigma * f;
+                    let t = match tests {
+                        Tests::Gradient => -sigma * df / q,
+                        Tests::Position => w,
+                    };
+                    let (a, b) = pm.split_at_mut(j);
+                    a[i].pair_both(&mut b[0], xi, w, t, fld[i], fld[j], s.v[i], s.v[j]);
+                }
+            }
+            for i in 0..n {
+                let want = moments::<2, 1>(&c, kernel, false, tests, true, i, [&fld]);
+                let got = pm[i].finish(h, w0, s.v[i], fld[i]);
+                let scale = (0..3)
+                    .flat_map(|r| (0..3).map(move |k| (r, k)))
+                    .map(|(r, k)| want.m.a[r][k].abs())
+                    .chain(want.b[0][..3].iter().map(|b| b.abs()))
+                    .fold(0.0, f64::max);
+                for r in 0..3 {
+                    for k in 0..3 {
+                        let d = (got.m.a[r][k] - want.m.a[r][k]).abs();
+                        assert!(d <= 1e-13 * scale, "{kernel:?} {tests:?} i={i} M[{r}][{k}]");
+                    }
+                    let d = (got.b[0][r] - want.b[0][r]).abs();
+                    assert!(d <= 1e-13 * scale, "{kernel:?} {tests:?} i={i} b[{r}]");
+                }
+            }
+        }
+    }
+}
