@@ -224,6 +224,7 @@ impl Simulation {
             eos,
             gravity: f.physics.gravity.map(Vector2::from),
             viscosity: positive(f.material.viscosity),
+            viscous_form: f.physics.viscous_form,
             artificial_viscosity: positive(f.physics.artificial_viscosity),
             density_diffusion: positive(f.physics.density_diffusion),
             surface_tension: f.physics.surface_tension,
@@ -451,7 +452,12 @@ impl Simulation {
                 rho0: model.eos.rho0,
                 gravity: model.gravity.unwrap_or_else(Vector2::zeros),
             }),
-            viscosity: viscosity::Params::new(model.viscosity, model.artificial_viscosity, c0),
+            viscosity: viscosity::Params::new(
+                model.viscosity,
+                model.viscous_form,
+                model.artificial_viscosity,
+                c0,
+            ),
             pressure: !corrected,
             // the corrected pressure's sums ride on the fused sweep; with split terms
             // the pressure pass of its own (physics::pressure::accelerate) is timed

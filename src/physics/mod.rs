@@ -90,6 +90,8 @@ pub struct Model {
     pub gravity: Option<Vector2<f64>>,
     /// Dynamic viscosity μ, if > 0.
     pub viscosity: Option<f64>,
+    /// The laminar viscous term's form.
+    pub viscous_form: viscosity::Form,
     /// Artificial-viscosity α, if > 0.
     pub artificial_viscosity: Option<f64>,
     /// δ-SPH coefficient, if > 0.

@@ -96,55 +96,84 @@ fn lattice_moment(b: &Block) -> f64 {
 }
 
 #[test]
-fn morris_viscosity_is_the_laplacian_of_the_velocity() {
-    // a_visc = ν∇²v for a fluid of uniform density (Morris, Fox & Zhu 1997): exactly 0
-    // for a linear field (lattice symmetry), ν(2, 0) for v = (y², 0) and −νk²v for a
-    // shear wave v = (sin(ky + φ), 0). The quadratic has no smoothing error, only the
-    // lattice quadrature and the η² = 0.01h² regularisation, which weighs most for the
-    // kernels peaked at small r (measured: cubic −0.02%, quintic −0.7%, Wendland C2
-    // −1.5% at h = 2Δx; the Wendland kernel at h = 1.3Δx is off by −3.7%, so it is
-    // tested at 2Δx); the wave adds the smoothing error O((kh)²) (k = 0.1: cubic −0.15%,
-    // quintic −0.9%, Wendland −1.8%). Tolerance 2%: what the regularisation alone may
-    // cost; an operator off by one of the usual factors (2, d, ρ) fails by 50% or more.
+fn laminar_viscosity_is_nu_laplacian_plus_the_forms_divergence_term() {
+    // For a fluid of uniform density the Morris form is ν∇²v (Morris, Fox & Zhu 1997) and
+    // the Monaghan–Cleary form with K = 2(d+2) is ν∇²v + 2ν∇(∇·v) (Español & Revenga
+    // 2003). Both: exactly 0 for a linear field (lattice symmetry), ν(2, 0) for the
+    // divergence-free v = (y², 0) and −νk²v for the shear wave v = (sin(ky + φ), 0);
+    // v = (x², 0) has ∇·v = 2x, so Morris gives ν(2, 0) and Monaghan–Cleary ν(6, 0).
+    // The quadratics have no smoothing error, only the lattice quadrature and the
+    // η² = 0.01h² regularisation, which weighs most for the kernels peaked at small r
+    // (measured, Morris: cubic −0.02%, quintic −0.7%, Wendland C2 −1.5% at h = 2Δx; the
+    // Wendland kernel at h = 1.3Δx is off by −3.7%, so it is tested at 2Δx); the wave
+    // adds the smoothing error O((kh)²) (k = 0.1: cubic −0.15%, quintic −0.9%, Wendland
+    // −1.8%). Tolerance 2%: what the regularisation alone may cost; an operator off by
+    // one of the usual factors (2, d, ρ, or Cleary's K = 4.96 for 8) fails by 30% or more.
+    use viscosity::Form;
     let mu = 1e-3;
     let nu = mu; // ρ = 1
     let k = 0.1;
-    for (kernel, h) in [
-        (Kernel::CubicSpline, 1.3),
-        (Kernel::QuinticSpline, 1.3),
-        (Kernel::WendlandC2, 2.0),
-    ] {
-        let params = viscosity::Params::new(Some(mu), None, 10.0).unwrap();
-        type Field = Box<dyn Fn(Vector2<f64>) -> Vector2<f64>>;
-        let cases: [(Field, Vector2<f64>); 3] = [
-            (
-                Box::new(|x| Vector2::new(0.3 * x.y + 0.1 * x.x, -0.2 * x.x)),
-                Vector2::zeros(),
-            ),
-            (
-                Box::new(|x| Vector2::new(x.y * x.y, 0.0)),
-                Vector2::new(2.0 * nu, 0.0),
-            ),
-            (
-                Box::new(move |x| Vector2::new((k * x.y + 0.4).sin(), 0.0)),
-                Vector2::new(-k * k * nu * 0.4f64.sin(), 0.0),
-            ),
-        ];
-        for (c, (field, want)) in cases.iter().enumerate() {
-            let b = Block::new(kernel, h, 10, field, |_| 1.0);
-            let f = b.fields();
-            let mut packed = Vec::new();
-            pack(&f, &mut packed);
-            let i = b.centre();
-            let pw = viscosity::Pairwise::new(&params, &packed[i], f.h[i]);
-            let got: Vector2<f64> = sum_pairs(&f, &packed, i, |me, p| pw.pair(me, p));
-            if want.norm() == 0.0 {
-                assert!(got.norm() < 1e-12 * nu, "{kernel}, case {c}: {got}");
-            } else {
-                assert!(
-                    (got - want).norm() < 0.02 * want.norm(),
-                    "{kernel}, case {c}: {got} vs {want}"
-                );
+    for form in [Form::Morris, Form::MonaghanCleary] {
+        let grad_div = if form == Form::Morris { 0.0 } else { 2.0 };
+        // Monaghan–Cleary sums a fourth moment of the neighbour offsets, which a square
+        // lattice makes isotropic only for a wide kernel: at h = 1.3Δx its shear case is
+        // off by −13.7% (cubic) and −6.5% (quintic), at 2Δx by −3.6% and −1.9%; it is
+        // tested at h = 3Δx, where that has decayed below the regularisation's share
+        let configs: &[(Kernel, f64)] = match form {
+            Form::Morris => &[
+                (Kernel::CubicSpline, 1.3),
+                (Kernel::QuinticSpline, 1.3),
+                (Kernel::WendlandC2, 2.0),
+            ],
+            Form::MonaghanCleary => &[
+                (Kernel::CubicSpline, 3.0),
+                (Kernel::QuinticSpline, 3.0),
+                (Kernel::WendlandC2, 3.0),
+            ],
+        };
+        // at h = 3Δx the wave's smoothing error O((kh)²), kh = 0.3, adds about 1% to
+        // the regularisation's ≤ 2% (measured: −1.2…−2.6% for the three kernels)
+        let tol = if form == Form::Morris { 0.02 } else { 0.03 };
+        for &(kernel, h) in configs {
+            let params = viscosity::Params::new(Some(mu), form, None, 10.0).unwrap();
+            type Field = Box<dyn Fn(Vector2<f64>) -> Vector2<f64>>;
+            let cases: [(Field, Vector2<f64>); 4] = [
+                (
+                    Box::new(|x| Vector2::new(0.3 * x.y + 0.1 * x.x, -0.2 * x.x)),
+                    Vector2::zeros(),
+                ),
+                (
+                    Box::new(|x| Vector2::new(x.y * x.y, 0.0)),
+                    Vector2::new(2.0 * nu, 0.0),
+                ),
+                (
+                    Box::new(|x| Vector2::new(x.x * x.x, 0.0)),
+                    Vector2::new((2.0 + 2.0 * grad_div) * nu, 0.0),
+                ),
+                (
+                    Box::new(move |x| Vector2::new((k * x.y + 0.4).sin(), 0.0)),
+                    Vector2::new(-k * k * nu * 0.4f64.sin(), 0.0),
+                ),
+            ];
+            for (c, (field, want)) in cases.iter().enumerate() {
+                let b = Block::new(kernel, h, 10, field, |_| 1.0);
+                let f = b.fields();
+                let mut packed = Vec::new();
+                pack(&f, &mut packed);
+                let i = b.centre();
+                let pw = viscosity::Pairwise::new(&params, &packed[i], f.h[i]);
+                let got: Vector2<f64> = sum_pairs(&f, &packed, i, |me, p| pw.pair(me, p));
+                if want.norm() == 0.0 {
+                    assert!(
+                        got.norm() < 1e-12 * nu,
+                        "{form:?} {kernel}, case {c}: {got}"
+                    );
+                } else {
+                    assert!(
+                        (got - want).norm() < tol * want.norm(),
+                        "{form:?} {kernel}, case {c}: {got} vs {want}"
+                    );
+                }
             }
         }
     }
@@ -158,7 +187,7 @@ fn artificial_viscosity_acts_only_on_approaching_pairs() {
     // it feels nothing; a rigid motion of both, nothing.
     let kernel = Kernel::CubicSpline;
     let (h, r, rho, alpha, c0, u) = (1.3, 0.8, 1000.0, 0.1, 10.0, 0.1);
-    let params = viscosity::Params::new(None, Some(alpha), c0).unwrap();
+    let params = viscosity::Params::new(None, viscosity::Form::default(), Some(alpha), c0).unwrap();
     let force = |vi: Vector2<f64>, vj: Vector2<f64>| {
         let x = vec![Vector2::zeros(), Vector2::new(r, 0.0)];
         let v = vec![vi, vj];

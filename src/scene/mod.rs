@@ -155,6 +155,10 @@ pub struct Physics {
     /// Surface-tension coefficient σ, N/m.
     #[serde(default)]
     pub surface_tension: Option<f64>,
+    /// The discrete form of the laminar viscous term: "monaghan_cleary" (default) or
+    /// "morris"; see [`crate::physics::viscosity`].
+    #[serde(default)]
+    pub viscous_form: crate::physics::viscosity::Form,
     /// Monaghan's artificial-viscosity α (0 switches it off). Default 0.01: enough to
     /// damp particle-scale noise in a dam break while adding an effective viscosity
     /// α h c0 / 8 well below the grid scale.
@@ -185,6 +189,7 @@ impl Default for Physics {
         Physics {
             gravity: None,
             surface_tension: None,
+            viscous_form: Default::default(),
             artificial_viscosity: default_alpha(),
             density_diffusion: default_delta(),
             free_surface_pressure: true,
