@@ -66,6 +66,11 @@ pub struct Droplet {
     pub mode2_cos: f64,
     /// |(1/π)∫ r e^{−4iθ} dθ|: the mode-4 amplitude, m.
     pub mode4: f64,
+    /// The mode-2 amplitude from the mass distribution: Q/R with the quadrupole
+    /// Q = Σ m ((x − c)ₓ² − (x − c)ᵧ²)/Σ m, m (signed; = εR for r = R(1 + ε cos 2θ) to
+    /// first order in ε). Every particle enters, not only the flagged surface, so it does
+    /// not jump when a particle joins or leaves the surface set.
+    pub mode2_quadrupole: f64,
 }
 
 /// Diagnose a drop. `radius` is its equivalent radius (for the interior region).
@@ -93,6 +98,15 @@ pub fn droplet(
         .map(|i| p[i])
         .collect();
     let interior_pressure = mean_std(&inner).0;
+    let quadrupole = x
+        .iter()
+        .zip(mass)
+        .map(|(x, m)| {
+            let d = x - centre;
+            m * (d.x * d.x - d.y * d.y)
+        })
+        .sum::<f64>()
+        / mt;
     let mut polar: Vec<(f64, f64)> = (0..x.len())
         .filter(|&i| surface[i])
         .map(|i| {
@@ -144,6 +158,7 @@ pub fn droplet(
         mean_radius,
         mode2_cos,
         mode4: (c4 * c4 + s4 * s4).sqrt(),
+        mode2_quadrupole: quadrupole / radius,
     }
 }
 
@@ -193,6 +208,31 @@ mod tests {
             "{} vs {want}",
             d.perimeter
         );
+    }
+
+    #[test]
+    fn mass_quadrupole_measures_the_mode_2_amplitude() {
+        // A uniform fine lattice filling r < R(1 + ε cos 2θ): Q/R = εR(1 + O(ε)) — the
+        // next term is (3/2)ε² R (from r⁴ = R⁴(1 + 4ε cos + 6ε² cos² …)), 7.5% of εR at
+        // ε = 0.05; the lattice adds O(Δx/R) = 0.5%. Tolerance 10%; a missing 1/R or
+        // factor 2 fails by 50% or more.
+        let (r0, eps, dx) = (1.0, 0.05, 0.005);
+        let mut x = Vec::new();
+        let n = (1.2 * r0 / dx) as i64;
+        for a in -n..=n {
+            for b in -n..=n {
+                let p = Vector2::new(a as f64 * dx, b as f64 * dx);
+                let th = p.y.atan2(p.x);
+                if p.norm() < r0 * (1.0 + eps * (2.0 * th).cos()) {
+                    x.push(p + Vector2::new(0.3, 0.7));
+                }
+            }
+        }
+        let m = vec![1.0; x.len()];
+        let none = vec![false; x.len()];
+        let d = droplet(&x, &m, &m, &none, &m, r0);
+        let got = d.mode2_quadrupole / (eps * r0);
+        assert!((got - 1.0).abs() < 0.1, "{got}");
     }
 
     #[test]

@@ -30,6 +30,9 @@ pub struct Metrics {
     pub surface_energy: Option<f64>,
     /// Droplets: the cos(2θ) Fourier coefficient of the surface radius, m (signed).
     pub mode2_amplitude: Option<f64>,
+    /// Droplets: the mode-2 amplitude from the mass quadrupole, m (signed; see
+    /// [`crate::diagnostics::Droplet::mode2_quadrupole`]).
+    pub mode2_quadrupole: Option<f64>,
     /// Droplets: the magnitude of the mode-4 Fourier coefficient of the surface radius, m.
     pub mode4_amplitude: Option<f64>,
     /// Droplets: mean radius of the free-surface particles, m.

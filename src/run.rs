@@ -205,6 +205,7 @@ fn record(f: &Frame, sim: &Simulation, series: &mut BTreeMap<String, Series>) {
         ("interior_pressure", m.interior_pressure),
         ("surface_energy", m.surface_energy),
         ("mode2_amplitude", m.mode2_amplitude),
+        ("mode2_quadrupole", m.mode2_quadrupole),
         ("mode4_amplitude", m.mode4_amplitude),
         ("mean_surface_radius", m.mean_surface_radius),
     ] {

@@ -893,6 +893,7 @@ impl Simulation {
                 m.interior_pressure = Some(d.interior_pressure);
                 m.surface_energy = f.physics.surface_tension.map(|s| s * d.perimeter);
                 m.mode2_amplitude = Some(d.mode2_cos);
+                m.mode2_quadrupole = Some(d.mode2_quadrupole);
                 m.mode4_amplitude = Some(d.mode4);
                 m.mean_surface_radius = Some(d.mean_radius);
             }

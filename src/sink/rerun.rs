@@ -16,6 +16,7 @@
 //! | `plots/residual_height/{simulation,martin_moyce}` | dam break: H = y/(n²a), reference at t = τ/√(g/a) | every frame / once |
 //! | `plots/surface_curvature/{simulation,young_laplace}` | droplets: mean surface curvature and 1/R | every frame |
 //! | `plots/interior_pressure/{simulation,laplace}` | droplets: interior pressure and σ/R | every frame |
+//! | `plots/shape_modes/{mode2,mode4}` | droplets: mode-2 amplitude (mass quadrupole) and mode-4 amplitude (surface radius), % of R | every frame |
 //!
 //! Timelines: `step` (sequence: steps taken) and `sim_time` (duration: simulated seconds).
 //! rerun's wall-clock `log_time` timeline is switched off so that the data of a recording
@@ -612,6 +613,7 @@ impl RerunSink {
                 "/plots/surface_curvature",
             ));
             plots.push(series("interior pressure, Pa", "/plots/interior_pressure"));
+            plots.push(series("shape modes, % of R", "/plots/shape_modes"));
         }
         plots.push(series("kinetic energy, J/m", "/plots/kinetic_energy"));
         plots.push(series("total mass, kg/m", "/plots/total_mass"));
@@ -794,6 +796,16 @@ impl Sink for RerunSink {
                 VIRIDIS[3],
             )?;
             self.line_style("plots/interior_pressure/laplace", "σ/R (Pa)", REFERENCE)?;
+            self.line_style(
+                "plots/shape_modes/mode2",
+                "mode 2, mass quadrupole (% of R)",
+                VIRIDIS[3],
+            )?;
+            self.line_style(
+                "plots/shape_modes/mode4",
+                "mode 4, surface radius (% of R)",
+                VIRIDIS[6],
+            )?;
         }
         self.rec
             .log_static("fluid", &y_up())
@@ -848,6 +860,12 @@ impl Sink for RerunSink {
             if let Some(p) = m.interior_pressure {
                 self.scalar("plots/interior_pressure/simulation", p)?;
                 self.scalar("plots/interior_pressure/laplace", d.sigma / d.radius)?;
+            }
+            if let Some(a) = m.mode2_quadrupole {
+                self.scalar("plots/shape_modes/mode2", 100.0 * a / d.radius)?;
+            }
+            if let Some(a) = m.mode4_amplitude {
+                self.scalar("plots/shape_modes/mode4", 100.0 * a / d.radius)?;
             }
         }
         self.frames += 1;
