@@ -76,6 +76,18 @@ impl Neighbours {
     /// Radii must be positive and finite and positions finite (the callers validate
     /// them); a non-finite position is never anyone's neighbour but its own.
     pub fn search<const D: usize>(x: &[SVector<f64, D>], radius: &[f64]) -> Self {
+        Self::search_with_sources(x, radius, x.len())
+    }
+
+    /// [`Neighbours::search`], except that the lists of particles `sources..` hold only
+    /// neighbours below `sources` (with particles stored fluid first and
+    /// `sources = n_fluid`: a wall particle's list holds its fluid neighbours only, the
+    /// only ones the wall condition sums over). Particles below `sources` get full lists.
+    pub fn search_with_sources<const D: usize>(
+        x: &[SVector<f64, D>],
+        radius: &[f64],
+        sources: usize,
+    ) -> Self {
         let grid = CellGrid::new(x, radius);
         let n = x.len();
         let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
@@ -87,7 +99,8 @@ impl Neighbours {
                 let mut idx = Vec::with_capacity((hi - lo) * 32);
                 for (i, &r) in radius.iter().enumerate().take(hi).skip(lo) {
                     let before = idx.len();
-                    grid.gather(x, i, r, &mut idx);
+                    let below = if i < sources { n } else { sources };
+                    grid.gather(x, i, r, below, &mut idx);
                     counts.push(idx.len() - before);
                 }
                 (counts, idx)
@@ -200,10 +213,13 @@ impl<const D: usize> CellGrid<D> {
         })
     }
 
-    /// Append to `out` the neighbours of i within `r`.
-    fn gather(&self, x: &[SVector<f64, D>], i: usize, r: f64, out: &mut Vec<u32>) {
+    /// Append to `out` the neighbours j < `below` of i within `r` (i itself when
+    /// i < `below`).
+    fn gather(&self, x: &[SVector<f64, D>], i: usize, r: f64, below: usize, out: &mut Vec<u32>) {
         let Some(c) = self.coords(&x[i]) else {
-            out.push(i as u32);
+            if i < below {
+                out.push(i as u32);
+            }
             return;
         };
         let r2 = r * r;
@@ -223,7 +239,7 @@ impl<const D: usize> CellGrid<D> {
                 k = k * self.dims[d] + cur[d];
             }
             for &j in &self.sorted[self.start[k]..self.start[k + 1]] {
-                if (x[j as usize] - x[i]).norm_squared() < r2 {
+                if (j as usize) < below && (x[j as usize] - x[i]).norm_squared() < r2 {
                     out.push(j);
                 }
             }
@@ -311,6 +327,25 @@ mod tests {
     fn grid_matches_brute_force_3d() {
         for seed in 0..5 {
             check::<3>(seed, 600, 1.0, true);
+        }
+    }
+
+    #[test]
+    fn rows_past_sources_hold_only_source_neighbours() {
+        let mut rng = SplitMix64::new(4);
+        let x: Vec<SVector<f64, 2>> = (0..600)
+            .map(|_| SVector::from_fn(|_, _| rng.uniform(-1.0, 1.0)))
+            .collect();
+        let r = vec![0.2; x.len()];
+        let full = sorted(&Neighbours::search(&x, &r));
+        let part = sorted(&Neighbours::search_with_sources(&x, &r, 400));
+        for i in 0..x.len() {
+            let want: Vec<u32> = if i < 400 {
+                full[i].clone()
+            } else {
+                full[i].iter().copied().filter(|&j| j < 400).collect()
+            };
+            assert_eq!(part[i], want, "row {i}");
         }
     }
 

@@ -407,9 +407,11 @@ impl Simulation {
         if moved || self.built_kernel != Some(kernel) {
             let radius = vec![kernel.support(self.h) + skin; self.d.x.len()];
             let x = &self.d.x;
-            let nb = self
-                .times
-                .time("neighbours", || Neighbours::search(x, &radius));
+            // wall particles need only their fluid neighbours (the wall condition sums
+            // over the fluid; walls never interact with walls)
+            let nb = self.times.time("neighbours", || {
+                Neighbours::search_with_sources(x, &radius, nf)
+            });
             self.d.nb = nb;
             self.built_at = self.d.x[..nf].to_vec();
             self.built_kernel = Some(kernel);

@@ -72,7 +72,7 @@ pub struct Pair<'a> {
     pub r2: f64,
     /// 1/|x_ij|².
     pub inv_r2: f64,
-    /// W_ij.
+    /// W_ij (0 unless the pass asked for it, see [`pairs_from`]).
     pub w: f64,
     /// ∇ᵢW_ij.
     pub gw: Vector2<f64>,
@@ -84,13 +84,14 @@ pub struct Pair<'a> {
 /// engine's smoothing length is uniform, so the kernel's scale is that of particle i.
 #[inline(always)]
 pub fn for_pairs(f: &Fields<'_>, packed: &[Particle], i: usize, body: impl FnMut(&Pair)) {
-    pairs_from(f, packed, i, 0, body)
+    pairs_from::<false>(f, packed, i, 0, body)
 }
 
 /// [`for_pairs`] without the fluid neighbours j < `from` (skipped before any kernel
-/// arithmetic); wall neighbours are always visited.
+/// arithmetic); wall neighbours are always visited. [`Pair::w`] is computed only with
+/// `KERNEL_VALUE` (else 0), so the passes that need only ∇W do not pay for W.
 #[inline(always)]
-pub fn pairs_from(
+pub fn pairs_from<const KERNEL_VALUE: bool>(
     f: &Fields<'_>,
     packed: &[Particle],
     i: usize,
@@ -124,7 +125,7 @@ pub fn pairs_from(
             xij,
             r2,
             inv_r2: inv_r * inv_r,
-            w: sigma * w,
+            w: if KERNEL_VALUE { sigma * w } else { 0.0 },
             gw: xij * (c * df * inv_r),
             fluid: j < f.n_fluid,
         });
@@ -177,11 +178,18 @@ pub struct Out<'a> {
     pub moments: &'a mut [PairMoments],
 }
 
+/// A corrected scheme's extra sums per particle (see [`Sweep::moments`]): kept apart
+/// from [`Acc`] so that sph's sweep moves no more memory than it needs.
+#[derive(Clone, Copy, Default)]
+struct Corrected {
+    p_sym: Vector2<f64>,
+    m: PairMoments,
+}
+
 #[derive(Clone, Copy, Default)]
 struct Acc {
     rate: continuity::Rate,
     force: Vector2<f64>,
-    p_sym: Vector2<f64>,
     detect: free_surface::Sums,
     by_wall: bool,
 }
@@ -278,18 +286,27 @@ impl Sweep {
         if terms <= 1 && self.moments.is_none() {
             return self.run_gather(f, packed, out);
         }
+        if self.moments.is_some() {
+            self.fused::<true>(f, packed, out)
+        } else {
+            self.fused::<false>(f, packed, out)
+        }
+    }
+
+    /// The fused pass, with or without the corrected pressure's sums (`MOMENTS`, known at
+    /// compile time so that sph's pass carries none of their arithmetic).
+    fn fused<const MOMENTS: bool>(&self, f: &Fields<'_>, packed: &[Particle], out: &mut Out<'_>) {
         let nf = f.n_fluid;
-        let sym_pressure = self.pressure || self.moments.is_some();
         let gradient_tests = self.moments == Some(Tests::Gradient);
-        let n_moments = if self.moments.is_some() { nf } else { 0 };
+        let n_moments = if MOMENTS { nf } else { 0 };
         // a fixed number of ranges, added in order: the result does not depend on the
         // number of threads (rounding included)
         let chunk = nf.div_ceil(RANGES).max(1);
-        let parts: Vec<(Vec<Acc>, Vec<PairMoments>)> = (0..nf.div_ceil(chunk))
+        let parts: Vec<(Vec<Acc>, Vec<Corrected>)> = (0..nf.div_ceil(chunk))
             .into_par_iter()
             .map(|t| {
                 let mut acc = vec![Acc::default(); nf];
-                let mut mom = vec![PairMoments::default(); n_moments];
+                let mut mom = vec![Corrected::default(); n_moments];
                 for i in t * chunk..((t + 1) * chunk).min(nf) {
                     let me = &packed[i];
                     let pi = pressure::Symmetric::new(me);
@@ -300,9 +317,9 @@ impl Sweep {
                     let (inv_h, p_own) = (1.0 / h, me.p_rho2 * me.rho * me.rho);
                     // i's sums stay in registers; only j's go through memory
                     let mut ai = Acc::default();
-                    let mut mi = PairMoments::default();
+                    let mut mi = Corrected::default();
                     // fluid pairs from the lower index only (j < i was done by j)
-                    pairs_from(f, packed, i, i + 1, |p| {
+                    pairs_from::<MOMENTS>(f, packed, i, i + 1, |p| {
                         let j = p.j;
                         if p.fluid {
                             let aj = &mut acc[j];
@@ -311,10 +328,10 @@ impl Sweep {
                                 ai.rate += ri;
                                 aj.rate += rj;
                             }
-                            if sym_pressure {
+                            if self.pressure {
                                 let s = pi.shared(p);
-                                ai.p_sym -= s * p.pj.mass;
-                                aj.p_sym += s * me.mass;
+                                ai.force -= s * p.pj.mass;
+                                aj.force += s * me.mass;
                             }
                             if let Some(v) = &vis {
                                 let w = v.shared(me, p);
@@ -326,7 +343,7 @@ impl Sweep {
                                 ai.detect += di;
                                 aj.detect += dj;
                             }
-                            if self.moments.is_some() {
+                            if MOMENTS {
                                 // t = s ξ: h∇ᵢW (s = −h² x_ij·∇ᵢW/r²) or ξW
                                 let s = if gradient_tests {
                                     -h * h * p.xij.dot(&p.gw) * p.inv_r2
@@ -334,8 +351,12 @@ impl Sweep {
                                     p.w
                                 };
                                 let pj = p.pj;
-                                mi.pair_both(
-                                    &mut mom[j],
+                                let mj = &mut mom[j];
+                                let sp = pi.shared(p);
+                                mi.p_sym -= sp * pj.mass;
+                                mj.p_sym += sp * me.mass;
+                                mi.m.pair_both(
+                                    &mut mj.m,
                                     -p.xij * inv_h,
                                     p.w,
                                     s,
@@ -349,8 +370,11 @@ impl Sweep {
                             if let Some(c) = &self.continuity {
                                 ai.rate.add(c, me, p);
                             }
-                            if sym_pressure {
-                                ai.p_sym -= pi.pair(p);
+                            if self.pressure {
+                                ai.force -= pi.pair(p);
+                            }
+                            if MOMENTS {
+                                mi.p_sym -= pi.pair(p);
                             }
                             if self.detect {
                                 ai.detect.add(p);
@@ -361,11 +385,11 @@ impl Sweep {
                     let a = &mut acc[i];
                     a.rate += ai.rate;
                     a.force += ai.force;
-                    a.p_sym += ai.p_sym;
                     a.detect += ai.detect;
                     a.by_wall |= ai.by_wall;
                     if let Some(m) = mom.get_mut(i) {
-                        *m += mi;
+                        m.p_sym += mi.p_sym;
+                        m.m += mi.m;
                     }
                 }
                 (acc, mom)
@@ -377,19 +401,19 @@ impl Sweep {
             for (x, y) in res.iter_mut().zip(b) {
                 x.rate += y.rate;
                 x.force += y.force;
-                x.p_sym += y.p_sym;
                 x.detect += y.detect;
                 x.by_wall |= y.by_wall;
             }
             for (x, y) in mom.iter_mut().zip(bm) {
-                *x += y;
+                x.p_sym += y.p_sym;
+                x.m += y.m;
             }
         }
-        if self.moments.is_some() {
-            for (i, a) in res.iter_mut().enumerate() {
-                out.p_sym[i] = std::mem::take(&mut a.p_sym);
+        if MOMENTS {
+            for (i, c) in mom.iter().enumerate() {
+                out.p_sym[i] = c.p_sym;
+                out.moments[i] = c.m;
             }
-            out.moments[..nf].copy_from_slice(&mom);
         }
         self.write(f, packed, res, out);
     }
@@ -436,7 +460,7 @@ impl Sweep {
             if let Some(c) = &self.continuity {
                 out.drho[i] = a.rate.value(c, packed[i].rho, f.h[i]);
             }
-            out.acc[i] += a.force + a.p_sym;
+            out.acc[i] += a.force;
             if self.detect {
                 out.grad_c[i] = a.detect.grad_c;
                 out.div_r[i] = a.detect.div_r;

@@ -87,23 +87,28 @@ impl Pairwise {
     pub fn shared(&self, me: &Particle, p: &Pair) -> Vector2<f64> {
         let pj = p.pj;
         let vij = me.v - pj.v;
+        let vx = vij.dot(&p.xij);
+        // one division per pair: with d = r² + η² and ρ̄' = ρ_i + ρ_j, q = 1/(d ρ̄' ρ_j)
+        // gives 1/(d ρ_j) = ρ̄' q and 1/(d ρ̄') = ρ_j q
         let (d, rr) = (p.r2 + self.eta2, me.rho + pj.rho);
-        let t = 1.0 / (d * rr);
-        let inv = t * rr;
-        let mut w = Vector2::zeros();
+        let q = 1.0 / (d * rr * pj.rho);
+        // the factor of ∇ᵢW (central forces) and of v_ij (Morris)
+        let mut along_gw = 0.0;
+        let mut along_v = 0.0;
         if let Some(k) = self.two_mu_rho {
-            w += match self.form {
-                // K (μ_i + μ_j)/(2ρ_iρ_j) = (K/2)·k/ρ_j with k = 2μ/ρ_i, K/2 = 4 in 2D
-                Form::MonaghanCleary => p.gw * (4.0 * k / pj.rho * vij.dot(&p.xij) * inv),
-                Form::Morris => vij * (k / pj.rho * p.xij.dot(&p.gw) * inv),
-            };
+            // k/(ρ_j d) = k ρ̄' q with k = 2μ/ρ_i
+            let k_d = k * rr * q;
+            match self.form {
+                // K (μ_i + μ_j)/(2ρ_iρ_j) (v·x)/d with K/2 = 4 in 2D
+                Form::MonaghanCleary => along_gw += 4.0 * k_d * vx,
+                Form::Morris => along_v += k_d * p.xij.dot(&p.gw),
+            }
         }
         if let Some(ac) = self.alpha_c0 {
-            let mu_ij = self.h * vij.dot(&p.xij).min(0.0) * inv;
-            let pi_ij = -2.0 * ac * mu_ij * (t * d);
-            w -= p.gw * pi_ij;
+            // −Π_ij = 2 α c0 μ_ij/ρ̄' with μ_ij = h min(v·x, 0)/d, ρ̄' = ρ_i + ρ_j = 2ρ̄
+            along_gw += 2.0 * ac * self.h * vx.min(0.0) * pj.rho * q;
         }
-        w
+        p.gw * along_gw + vij * along_v
     }
 
     /// The pair's contribution to a_i (0 for wall neighbours: the walls are free-slip).

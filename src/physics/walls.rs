@@ -27,6 +27,8 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>) -> Vec<
         .map(|w| {
             let h = f.h[w];
             let (mut sw, mut sp, mut sr) = (0.0, 0.0, Vector2::zeros());
+            // the engine's lists of wall particles hold fluid neighbours only
+            // (Neighbours::search_with_sources); other lists may hold walls too
             for &j in f.neighbours.of(w) {
                 let j = j as usize;
                 if j >= nf {
