@@ -448,12 +448,12 @@ impl Simulation {
         let model = &self.model;
         let c0 = model.eos.c0;
         let sweep = Sweep {
-            continuity: Some(continuity::Params {
-                delta: model.density_diffusion,
+            continuity: Some(continuity::Params::new(
+                model.density_diffusion,
                 c0,
-                rho0: model.eos.rho0,
-                gravity: model.gravity.unwrap_or_else(Vector2::zeros),
-            }),
+                model.eos.rho0,
+                model.gravity.unwrap_or_else(Vector2::zeros),
+            )),
             viscosity: viscosity::Params::new(
                 model.viscosity,
                 model.viscous_form,

@@ -16,17 +16,27 @@
 use super::pairs::{Pair, Particle};
 use nalgebra::Vector2;
 
-/// Parameters of the continuity equation.
+/// Parameters of the continuity equation (build with [`Params::new`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
     /// δ-SPH coefficient (None: no diffusion).
     pub delta: Option<f64>,
     /// Sound speed c0.
     pub c0: f64,
-    /// Reference density ρ0.
-    pub rho0: f64,
-    /// Gravity, for the hydrostatic part of the density difference (zero: none).
-    pub gravity: Vector2<f64>,
+    /// ρ0 g/c0²: (ρ_j − ρ_i)_H = −ρ0 g·x_ij/c0² = −hydrostatic·x_ij (zero without gravity).
+    /// Computed once here, not per pair.
+    pub hydrostatic: Vector2<f64>,
+}
+
+impl Params {
+    /// δ (None: no diffusion), c0, ρ0 and gravity (zero: none).
+    pub fn new(delta: Option<f64>, c0: f64, rho0: f64, gravity: Vector2<f64>) -> Self {
+        Params {
+            delta,
+            c0,
+            hydrostatic: gravity * (rho0 / (c0 * c0)),
+        }
+    }
 }
 
 /// The sums of dρ_i/dt over i's pairs.
@@ -34,15 +44,6 @@ pub struct Params {
 pub struct Rate {
     div: f64,
     diff: f64,
-}
-
-impl Params {
-    /// ρ0 g/c0²: (ρ_j − ρ_i)_H = −ρ0 g·x_ij/c0² = −hydrostatic·x_ij. (Inlined into the
-    /// pair loop, where the compiler hoists it: no division per pair.)
-    #[inline(always)]
-    pub fn hydrostatic(&self) -> Vector2<f64> {
-        self.gravity * (self.rho0 / (self.c0 * self.c0))
-    }
 }
 
 impl Rate {
@@ -66,7 +67,7 @@ impl Rate {
         let pj = p.pj;
         let d = (me.v - pj.v).dot(&p.gw);
         let k = if c.delta.is_some() {
-            let drho = (pj.rho - me.rho) + c.hydrostatic().dot(&p.xij);
+            let drho = (pj.rho - me.rho) + c.hydrostatic.dot(&p.xij);
             2.0 * drho * p.xij.dot(&p.gw) * p.inv_r2
         } else {
             0.0

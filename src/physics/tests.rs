@@ -243,12 +243,7 @@ fn continuity_is_minus_rho_div_v_and_diffusion_spares_hydrostatic_density() {
     let kernel = Kernel::CubicSpline;
     let (c0, rho0) = (10.0, 1000.0);
     let g = Vector2::new(0.0, -9.81);
-    let params = continuity::Params {
-        delta: Some(0.1),
-        c0,
-        rho0,
-        gravity: g,
-    };
+    let params = continuity::Params::new(Some(0.1), c0, rho0, g);
     let run = |v: &dyn Fn(Vector2<f64>) -> Vector2<f64>, rho: &dyn Fn(Vector2<f64>) -> f64| {
         let b = Block::new(kernel, 1.3, 6, v, rho);
         let m = lattice_moment(&b);
