@@ -17,6 +17,7 @@ pub mod walls;
 
 use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
+use crate::scheme::Cloud;
 use nalgebra::Vector2;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -46,11 +47,22 @@ pub struct Fields<'a> {
     pub kernel: Kernel,
 }
 
-impl Fields<'_> {
+impl<'a> Fields<'a> {
     /// Is j a fluid particle?
     #[inline]
     pub fn is_fluid(&self, j: usize) -> bool {
         j < self.n_fluid
+    }
+
+    /// The particles as the schemes see them (no interfaces: the engine declares none).
+    pub fn cloud(&self) -> Cloud<'a, 2> {
+        Cloud {
+            x: self.x,
+            volume: self.volume,
+            h: self.h,
+            neighbours: self.neighbours,
+            interfaces: &[],
+        }
     }
 }
 

@@ -23,7 +23,7 @@
 
 use super::Fields;
 use super::pairs::{Pair, Particle, for_pairs};
-use crate::scheme::{Approximation, Cloud, PairMoments, Scheme};
+use crate::scheme::{Approximation, PairMoments, Scheme};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
@@ -38,13 +38,7 @@ pub fn accelerate(
     symmetric: &[bool],
     acc: &mut [Vector2<f64>],
 ) -> usize {
-    let cloud = Cloud {
-        x: f.x,
-        volume: f.volume,
-        h: f.h,
-        neighbours: f.neighbours,
-        interfaces: &[],
-    };
+    let cloud = f.cloud();
     acc[..f.n_fluid]
         .par_iter_mut()
         .enumerate()
@@ -76,13 +70,7 @@ pub fn select(
     moments: &[PairMoments],
     acc: &mut [Vector2<f64>],
 ) -> usize {
-    let cloud = Cloud {
-        x: f.x,
-        volume: f.volume,
-        h: f.h,
-        neighbours: f.neighbours,
-        interfaces: &[],
-    };
+    let cloud = f.cloud();
     let w0 = approx.kernel.sigma(1.0, 2) * approx.kernel.shape(0.0, 2).0;
     acc[..f.n_fluid]
         .par_iter_mut()
