@@ -6,7 +6,7 @@ use sphlab::run::{self, RunOptions};
 use sphlab::sink::Sink;
 use sphlab::sink::rerun::{self as rr, ColourBy, Colouring, RerunError, RerunSink, Target};
 use sphlab::study::consistency::{self, ConsistencyConfig, Distribution, Function, SplitChoice};
-use sphlab::{Kernel, Overrides, Scene, SceneError, Scheme, Simulation};
+use sphlab::{Kernel, Overrides, Scene, Scheme, Simulation};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -30,9 +30,10 @@ enum Command {
     Run(RunArgs),
     /// Load and validate a case file without running it; print what it derives.
     Check {
-        /// Case files (TOML).
+        /// Case files (TOML), or names of built-in cases (dam_break, square_droplet,
+        /// oscillating_droplet).
         #[arg(required = true)]
-        files: Vec<PathBuf>,
+        files: Vec<String>,
     },
     /// The paper's 1D consistency study: every scheme × kernel × function × distribution × h.
     #[command(allow_negative_numbers = true)]
@@ -304,14 +305,19 @@ fn rerun_input(e: RerunError) -> anyhow::Error {
 }
 
 /// A case by path, or by built-in name when no such file exists.
-fn load_case(case: &str) -> Result<Scene, SceneError> {
+fn load_case(case: &str) -> anyhow::Result<Scene> {
     let path = std::path::Path::new(case);
-    if !path.exists()
-        && let Some(s) = Scene::builtin(case)
-    {
-        return Ok(s);
+    if !path.exists() {
+        if let Some(s) = Scene::builtin(case) {
+            return Ok(s);
+        }
+        let names: Vec<&str> = sphlab::scene::BUILTIN.iter().map(|(n, _)| *n).collect();
+        anyhow::bail!(
+            "{case}: no such case file, and not a built-in case (the built-in cases are {})",
+            names.join(", ")
+        );
     }
-    Scene::load(path)
+    Ok(Scene::load(path)?)
 }
 
 /// How a run that did not fail ended.
@@ -425,12 +431,12 @@ fn run_case(a: RunArgs) -> Result<Outcome, Failure> {
     Ok(Outcome::Done)
 }
 
-fn check(files: Vec<PathBuf>) -> anyhow::Result<()> {
+fn check(files: Vec<String>) -> anyhow::Result<()> {
     for f in files {
-        let scene = Scene::load(&f)?;
+        let scene = load_case(&f)?;
         let sim = Simulation::new(&scene, Overrides::default());
         let m = sim.model();
-        println!("{}: ok — {}", f.display(), scene.file.description);
+        println!("{f}: ok — {}", scene.file.description);
         println!(
             "  {} fluid + {} wall particles, Δx = {} m, h = {:.4e} m, c0 = {:.4e} m/s",
             sim.fluid_particles(),

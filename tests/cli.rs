@@ -168,9 +168,23 @@ fn bad_case_files_are_one_clear_line_and_exit_code_2() {
             assert!(!err.contains("panicked"), "{err}");
         }
     }
-    let (code, _, err) = sphlab(&["run", "/no/such/case.toml", "--no-record"]);
-    assert_eq!(code, 2);
-    assert!(err.contains("/no/such/case.toml: cannot read"), "{err}");
+    let missing: [&[&str]; 2] = [
+        &["run", "/no/such/case.toml", "--no-record"],
+        &["check", "/no/such/case.toml"],
+    ];
+    for args in missing {
+        let (code, _, err) = sphlab(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains("/no/such/case.toml: no such case file")
+                && err.contains("dam_break, square_droplet, oscillating_droplet"),
+            "{args:?}: {err}"
+        );
+    }
+    // a built-in case by name, as `run` takes it
+    let (code, out, _) = sphlab(&["check", "oscillating_droplet"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("viscosity (monaghan_cleary)"), "{out}");
     let (code, out, _) = sphlab(&[
         "check",
         concat!(env!("CARGO_MANIFEST_DIR"), "/cases/square_droplet.toml"),

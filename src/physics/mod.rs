@@ -123,8 +123,14 @@ impl Model {
         if self.density_diffusion.is_some() {
             v.push("density_diffusion");
         }
-        if self.viscosity.is_some() || self.artificial_viscosity.is_some() {
-            v.push("viscosity");
+        if self.viscosity.is_some() {
+            v.push(match self.viscous_form {
+                viscosity::Form::MonaghanCleary => "viscosity (monaghan_cleary)",
+                viscosity::Form::Morris => "viscosity (morris)",
+            });
+        }
+        if self.artificial_viscosity.is_some() {
+            v.push("artificial_viscosity");
         }
         if self.gravity.is_some() {
             v.push("gravity");
