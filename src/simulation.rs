@@ -395,15 +395,25 @@ impl Simulation {
     fn evaluate(&mut self) {
         let nf = self.d.n_fluid;
         let kernel = self.approx.kernel;
-        // Verlet lists: search within κh + skin and rebuild only once some particle has
-        // moved more than skin/2 since the last search (or the kernel changed), so every
+        // Verlet lists: search within κh + skin and rebuild only once the two largest
+        // displacements since the last search add up to more than the skin (or the
+        // kernel changed): a pair's separation changes by at most d_i + d_j, so every
         // pair within κh is always in the lists; pairs beyond κh contribute W = ∇W = 0.
         let skin = SKIN * self.h;
-        let moved = self.built_at.len() != nf
-            || self.d.x[..nf]
-                .iter()
-                .zip(&self.built_at)
-                .any(|(x, x0)| (x - x0).norm_squared() > 0.25 * skin * skin);
+        let moved = self.built_at.len() != nf || {
+            let (mut d1, mut d2) = (0.0f64, 0.0f64);
+            for (x, x0) in self.d.x[..nf].iter().zip(&self.built_at) {
+                let d = (x - x0).norm_squared();
+                if d > d2 {
+                    if d > d1 {
+                        (d1, d2) = (d, d1);
+                    } else {
+                        d2 = d;
+                    }
+                }
+            }
+            d1.sqrt() + d2.sqrt() > skin
+        };
         if moved || self.built_kernel != Some(kernel) {
             let radius = vec![kernel.support(self.h) + skin; self.d.x.len()];
             let x = &self.d.x;
@@ -902,5 +912,60 @@ impl Simulation {
             None => {}
         }
         m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verlet_lists_always_hold_every_pair_within_the_support() {
+        // The lists are rebuilt only when the two largest displacements since the last
+        // search exceed the skin; between rebuilds every fluid pair closer than the
+        // kernel's support must still be listed (a missing pair silently drops a force).
+        // Coarse dam break through the collapse and the surge (fast, uneven motion),
+        // checked against a brute-force search after every step; the kernel is switched
+        // once to the wider quintic spline mid-run.
+        let scene = Scene::builtin("dam_break").expect("built-in case");
+        let mut sim = Simulation::new(
+            &scene,
+            Overrides {
+                spacing: Some(0.04),
+                scheme: Some(Scheme::Sph),
+                ..Default::default()
+            },
+        );
+        let mut rebuilds = 0;
+        let mut last = Neighbours::default();
+        for step in 0..600 {
+            if step == 300 {
+                sim.apply(Change::Kernel(Kernel::QuinticSpline));
+            }
+            sim.step().expect("the coarse dam break is stable");
+            if sim.d.nb != last {
+                rebuilds += 1;
+                last = sim.d.nb.clone();
+            }
+            let support = sim.approx.kernel.support(sim.h);
+            let nf = sim.d.n_fluid;
+            for i in 0..nf {
+                let listed = sim.d.nb.of(i);
+                for j in 0..sim.d.x.len() {
+                    if j != i && (sim.d.x[i] - sim.d.x[j]).norm() < support {
+                        assert!(
+                            listed.contains(&(j as u32)),
+                            "step {step}: pair ({i}, {j}) within the support but not listed"
+                        );
+                    }
+                }
+            }
+        }
+        // the skin does save searches (and the test saw several rebuilds)
+        assert!(
+            rebuilds > 5 && rebuilds < 600,
+            "{rebuilds} rebuilds in 600 steps"
+        );
+        assert!(sim.time() > 0.1, "t = {}", sim.time());
     }
 }
