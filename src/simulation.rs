@@ -29,7 +29,7 @@ use crate::frame::{Frame, Metrics};
 use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
 use crate::physics::{
-    Fields, Model, TermTimes, continuity, eos::Tait, free_surface, gravity, pairs, pairs::Sweep,
+    Model, Particles, TermTimes, continuity, eos::Tait, free_surface, gravity, pairs, pairs::Sweep,
     pressure, surface_tension, viscosity, walls,
 };
 use crate::scene::{Scene, ValidationKind};
@@ -128,37 +128,6 @@ pub enum Change {
     Kernel(Kernel),
     /// Switch the support split.
     Split(bool),
-}
-
-/// Particle arrays, fluid first, then walls.
-#[derive(Clone)]
-struct Particles {
-    n_fluid: usize,
-    x: Vec<Vector2<f64>>,
-    v: Vec<Vector2<f64>>,
-    rho: Vec<f64>,
-    p: Vec<f64>,
-    mass: Vec<f64>,
-    volume: Vec<f64>,
-    hs: Vec<f64>,
-    nb: Neighbours,
-}
-
-impl Particles {
-    fn fields(&self, kernel: Kernel) -> Fields<'_> {
-        Fields {
-            x: &self.x,
-            v: &self.v,
-            rho: &self.rho,
-            p: &self.p,
-            mass: &self.mass,
-            volume: &self.volume,
-            h: &self.hs,
-            n_fluid: self.n_fluid,
-            neighbours: &self.nb,
-            kernel,
-        }
-    }
 }
 
 /// The simulation state.

@@ -66,6 +66,38 @@ impl<'a> Fields<'a> {
     }
 }
 
+/// The particle arrays behind [`Fields`], fluid first, then walls.
+#[derive(Clone, Default)]
+pub(crate) struct Particles {
+    pub n_fluid: usize,
+    pub x: Vec<Vector2<f64>>,
+    pub v: Vec<Vector2<f64>>,
+    pub rho: Vec<f64>,
+    pub p: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub volume: Vec<f64>,
+    pub hs: Vec<f64>,
+    pub nb: Neighbours,
+}
+
+impl Particles {
+    /// The terms' view of the arrays, with this kernel.
+    pub fn fields(&self, kernel: Kernel) -> Fields<'_> {
+        Fields {
+            x: &self.x,
+            v: &self.v,
+            rho: &self.rho,
+            p: &self.p,
+            mass: &self.mass,
+            volume: &self.volume,
+            h: &self.hs,
+            n_fluid: self.n_fluid,
+            neighbours: &self.nb,
+            kernel,
+        }
+    }
+}
+
 /// Wall-clock time spent per term, accumulated over a run.
 #[derive(Clone, Debug, Default)]
 pub struct TermTimes(BTreeMap<&'static str, Duration>);

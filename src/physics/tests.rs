@@ -2,7 +2,7 @@
 //! away from any surface: what each formula must reproduce before it is used in a flow.
 
 use super::pairs::{Pair, Particle, for_pairs, pack};
-use super::{Fields, continuity, free_surface, pressure, viscosity};
+use super::{Fields, Particles, continuity, free_surface, pressure, viscosity};
 use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
 use nalgebra::Vector2;
@@ -10,14 +10,7 @@ use nalgebra::Vector2;
 /// A (2n+1)² lattice block centred on the origin, with velocity, density and pressure
 /// fields given as functions of position; returns the state and the centre's index.
 struct Block {
-    x: Vec<Vector2<f64>>,
-    v: Vec<Vector2<f64>>,
-    rho: Vec<f64>,
-    p: Vec<f64>,
-    mass: Vec<f64>,
-    vol: Vec<f64>,
-    h: Vec<f64>,
-    nb: Neighbours,
+    d: Particles,
     kernel: Kernel,
 }
 
@@ -37,36 +30,26 @@ impl Block {
         }
         let np = x.len();
         let rho: Vec<f64> = x.iter().map(|&p| rho(p)).collect();
-        Block {
+        let d = Particles {
+            n_fluid: np,
             v: x.iter().map(|&p| v(p)).collect(),
             p: vec![0.0; np],
             mass: rho.clone(),
-            vol: vec![1.0; np],
-            h: vec![h; np],
+            volume: vec![1.0; np],
+            hs: vec![h; np],
             nb: Neighbours::search(&x, &vec![kernel.support(h); np]),
             rho,
             x,
-            kernel,
-        }
+        };
+        Block { d, kernel }
     }
 
     fn fields(&self) -> Fields<'_> {
-        Fields {
-            x: &self.x,
-            v: &self.v,
-            rho: &self.rho,
-            p: &self.p,
-            mass: &self.mass,
-            volume: &self.vol,
-            h: &self.h,
-            n_fluid: self.x.len(),
-            neighbours: &self.nb,
-            kernel: self.kernel,
-        }
+        self.d.fields(self.kernel)
     }
 
     fn centre(&self) -> usize {
-        self.x.len() / 2
+        self.d.x.len() / 2
     }
 }
 
@@ -278,7 +261,7 @@ fn symmetric_pressure_force_is_minus_grad_p_over_rho() {
     let mut b = Block::new(kernel, 1.3, 6, |_| Vector2::zeros(), |_| 1000.0);
     let m = lattice_moment(&b);
     let grad = Vector2::new(300.0, -9810.0);
-    b.p = b.x.iter().map(|x| 5e4 + grad.dot(x)).collect();
+    b.d.p = b.d.x.iter().map(|x| 5e4 + grad.dot(x)).collect();
     let f = b.fields();
     let mut packed = Vec::new();
     pack(&f, &mut packed);
@@ -298,12 +281,12 @@ fn free_surface_detection_flags_the_edge_not_the_bulk() {
     for kernel in [Kernel::CubicSpline, Kernel::QuinticSpline] {
         let b = Block::new(kernel, 1.3, 8, |_| Vector2::zeros(), |_| 1.0);
         let f = b.fields();
-        let np = b.x.len();
+        let np = b.d.x.len();
         let (mut gc, mut dr, mut sf) = (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
         free_surface::detect(&f, &mut gc, &mut dr, &mut sf);
         let support = kernel.support(1.3);
         for i in 0..np {
-            let x = b.x[i];
+            let x = b.d.x[i];
             let edge = x.x.abs().max(x.y.abs());
             if edge == 8.0 {
                 assert!(
