@@ -33,9 +33,7 @@ impl Sums {
     pub fn add(&mut self, p: &Pair) {
         *self += Sums::pair_both(0.0, p).0;
     }
-}
 
-impl Sums {
     /// The pair (i, j) for both particles (each pair visited once): i's and j's
     /// increments (∇ⱼW_ji = −∇ᵢW_ij, x_ji = −x_ij).
     #[inline(always)]

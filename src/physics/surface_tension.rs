@@ -18,8 +18,8 @@
 //!   parallel curve through it, κ_d = κ/(1 − dκ); each value is carried back to the
 //!   interface, κ = κ_d/(1 + dκ_d), with d read from the particle's colour Σ_j V_j W_ij
 //!   (see [`flat_surface_colour`]) and the inward offset of the neighbours the divergence
-//!   is fitted over. The force and the reported curvature are the interface's (measured on ringed discs: +4.6% to +8% without this,
-//!   within 0.5% with it).
+//!   is fitted over. The force and the reported curvature are the interface's
+//!   (measured on ringed discs: +4.6% to +8% without this, within 1.0% with it).
 //! - S normalises the smoothed delta function. With particles on one side only, ∫|∇c| dn
 //!   across a surface is not 1 (the colour only drops from 1 to ≈ ½ inside the fluid), so
 //!   S is that integral measured once on a flat lattice surface of the scene's kernel,
