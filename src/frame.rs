@@ -14,8 +14,11 @@ pub struct Metrics {
     pub total_mass: f64,
     /// Fluid particles whose correction fell back to a simpler scheme in the last step.
     pub fallbacks: usize,
-    /// Fluid particles outside the tank (should stay 0).
+    /// Fluid particles outside the tank that got there through a wall (should stay 0).
     pub escaped: usize,
+    /// Fluid particles outside the tank that left it over the top of a side wall (the
+    /// tank is open: spray may fly over its walls).
+    pub overtopped: usize,
     /// Dam break: the surge front, m (rightmost fluid particle + Δx/2).
     pub front_x: Option<f64>,
     /// Dam break: the residual column height at the left wall, m.

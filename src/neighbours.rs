@@ -2,8 +2,8 @@
 //!
 //! Gather form with variable smoothing length: the neighbours of particle i are all j
 //! (i itself included) with |x_i − x_j| < r_i, where r_i is i's own search radius
-//! (κ h_i for the kernel in use). The grid's cell edge is the largest radius, so every
-//! neighbour of i lies in the 3^d cells around i's cell. Lists are stored compressed
+//! (κ h_i for the kernel in use). The grid's cell edge is half the largest radius, so
+//! every neighbour of i lies in the 5^d cells around i's cell. Lists are stored compressed
 //! (CSR): one offsets array and one index array, ordered by cell and then by index, so
 //! a search is deterministic whatever the number of threads.
 //!
@@ -129,6 +129,9 @@ struct CellGrid<const D: usize> {
     /// `start[c]..start[c+1]` indexes `sorted` for cell c.
     start: Vec<usize>,
     sorted: Vec<u32>,
+    /// The positions in `sorted`'s order: a row of cells is one contiguous run of
+    /// memory, scanned without an index lookup per candidate.
+    xs: Vec<SVector<f64, D>>,
 }
 
 impl<const D: usize> CellGrid<D> {
@@ -147,7 +150,14 @@ impl<const D: usize> CellGrid<D> {
         let extent = (hi - lo).max();
         // Cells no smaller than the largest radius; coarser if the box would need more
         // than ~4 cells per particle (very sparse clouds), so memory stays O(n).
-        let mut cell = if rmax > 0.0 { rmax } else { extent.max(1.0) };
+        // Cells of half the largest radius: a search then scans 5^d cells of area
+        // (r/2)^d, (5/2)^d r^d in all, against 3^d r^d with cells of edge r (2D: 30%
+        // fewer candidates), and each row of cells is one contiguous run.
+        let mut cell = if rmax > 0.0 {
+            0.5 * rmax
+        } else {
+            extent.max(1.0)
+        };
         let budget = (4 * x.len()).max(64) as f64;
         loop {
             let cells: f64 = (0..D)
@@ -169,6 +179,7 @@ impl<const D: usize> CellGrid<D> {
             dims,
             start: vec![0; ncell + 1],
             sorted: vec![0; x.len()],
+            xs: Vec::new(),
         };
         // counting sort by cell; particles with non-finite positions are left out
         let keys: Vec<Option<usize>> = x.iter().map(|p| grid.key(p)).collect();
@@ -186,6 +197,7 @@ impl<const D: usize> CellGrid<D> {
             }
         }
         grid.sorted.truncate(grid.start[ncell]);
+        grid.xs = grid.sorted.iter().map(|&j| x[j as usize]).collect();
         grid
     }
 
@@ -223,7 +235,8 @@ impl<const D: usize> CellGrid<D> {
             return;
         };
         let r2 = r * r;
-        // how many cells to reach on each side (1 unless r exceeds the cell edge)
+        // how many cells to reach on each side (2 for the largest radius, fewer for
+        // smaller ones, more where sparse clouds coarsened the grid)
         let reach = (r / self.cell).ceil().max(1.0) as usize;
         let mut lo = [0usize; D];
         let mut hi = [0usize; D];
@@ -231,21 +244,25 @@ impl<const D: usize> CellGrid<D> {
             lo[d] = c[d].saturating_sub(reach);
             hi[d] = (c[d] + reach).min(self.dims[d] - 1);
         }
-        // iterate the box of cells lo..=hi in the same order as the keys
+        // iterate the rows of cells (lo[0]..=hi[0], contiguous in `sorted`) over the
+        // box of the other coordinates, in the same order as the keys
+        let xi = x[i];
         let mut cur = lo;
         loop {
             let mut k = 0;
-            for d in (0..D).rev() {
+            for d in (1..D).rev() {
                 k = k * self.dims[d] + cur[d];
             }
-            for &j in &self.sorted[self.start[k]..self.start[k + 1]] {
-                if (j as usize) < below && (x[j as usize] - x[i]).norm_squared() < r2 {
+            let row = k * self.dims[0];
+            let (a, b) = (self.start[row + lo[0]], self.start[row + hi[0] + 1]);
+            for (p, &j) in self.xs[a..b].iter().zip(&self.sorted[a..b]) {
+                if (j as usize) < below && (p - xi).norm_squared() < r2 {
                     out.push(j);
                 }
             }
-            let mut d = 0;
+            let mut d = 1;
             loop {
-                if d == D {
+                if d >= D {
                     return;
                 }
                 if cur[d] < hi[d] {

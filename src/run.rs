@@ -196,6 +196,7 @@ fn record(f: &Frame, sim: &Simulation, series: &mut BTreeMap<String, Series>) {
     put("fallbacks", m.fallbacks as f64);
     if sim.scene().file.walls.is_some() {
         put("escaped", m.escaped as f64);
+        put("overtopped", m.overtopped as f64);
     }
     for (name, v) in [
         ("front_x", m.front_x),
@@ -228,11 +229,13 @@ pub fn validate(sim: &Simulation, series: &BTreeMap<String, Series>) -> BTreeMap
     if let (Some(m0), Some(m1)) = (mass.value.first(), mass.value.last()) {
         out.insert("mass_relative_change".into(), (m1 - m0) / m0);
     }
-    if let Some(e) = series.get("escaped") {
-        out.insert(
-            "escaped_max".into(),
-            e.value.iter().cloned().fold(0.0, f64::max),
-        );
+    for name in ["escaped", "overtopped"] {
+        if let Some(e) = series.get(name) {
+            out.insert(
+                format!("{name}_max"),
+                e.value.iter().cloned().fold(0.0, f64::max),
+            );
+        }
     }
     match f.validation {
         Some(ValidationKind::DamBreak) => {

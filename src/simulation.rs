@@ -38,8 +38,13 @@ use nalgebra::Vector2;
 use rayon::prelude::*;
 use std::sync::Arc;
 
-/// Verlet skin of the neighbour lists, in units of h.
-pub const SKIN: f64 = 0.3;
+/// Verlet skin of the neighbour lists, in units of h. Longer lists against fewer
+/// searches: on the sph dam break (Δx = 0.01 m, CFL 0.4, to 1 s) 0.3h spent 2.5 s in
+/// searches and 11.8 s in all, 0.45h 1.75 s and 11.2 s, 0.6h 1.45 s and 11.0–11.3 s (the
+/// pair sweep and the walls pay for the longer lists).
+pub const SKIN: f64 = 0.45;
+// the surface band reaches BAND_REACH·h past the support: the lists must hold it
+const _: () = assert!(SKIN >= free_surface::BAND_REACH);
 
 /// Steps between two spatial sorts of the fluid particles.
 pub const SORT_INTERVAL: u32 = 100;
@@ -168,6 +173,10 @@ pub struct Simulation {
     /// (see [`Simulation::sort_particles`]); frames and messages use ids.
     id: Vec<u32>,
     since_sort: u32,
+    /// Per particle id: left the tank over the top of a side wall (outside the side
+    /// walls while above their top), cleared when back inside the tank. Tells spray that
+    /// flew over a wall from a particle that went through one (see [`crate::frame::Metrics::escaped`]).
+    over_top: Vec<bool>,
 }
 
 impl Simulation {
@@ -276,6 +285,7 @@ impl Simulation {
             moments: Vec::new(),
             id: (0..n_fluid as u32).collect(),
             since_sort: 0,
+            over_top: vec![false; n_fluid],
             scene,
         };
         sim.evaluate();
@@ -609,6 +619,7 @@ impl Simulation {
         self.time += dt;
         self.step += 1;
         self.last = info;
+        self.track_over_top();
         self.check()?;
         Ok(info)
     }
@@ -675,6 +686,23 @@ impl Simulation {
         permute(&mut self.id, &order);
         // the lists index the old order: force a new search
         self.built_at.clear();
+    }
+
+    /// Update [`Simulation::over_top`] (every step: a particle needs several steps to
+    /// cross the walls' thickness, so none passes over a wall unseen).
+    fn track_over_top(&mut self) {
+        let Some(w) = &self.scene.file.walls else {
+            return;
+        };
+        let (lo, hi) = (Vector2::from(w.min), Vector2::from(w.max));
+        for (x, &id) in self.d.x[..self.d.n_fluid].iter().zip(&self.id) {
+            let beside = x.x < lo.x || x.x > hi.x;
+            if beside && x.y > hi.y {
+                self.over_top[id as usize] = true;
+            } else if !beside && x.y >= lo.y {
+                self.over_top[id as usize] = false;
+            }
+        }
     }
 
     fn check(&self) -> Result<(), Divergence> {
@@ -849,10 +877,15 @@ impl Simulation {
         let x = &self.d.x[..nf];
         if let Some(w) = &f.walls {
             let tol = 0.5 * self.dx;
-            m.escaped = x
-                .iter()
-                .filter(|p| p.x < w.min[0] - tol || p.x > w.max[0] + tol || p.y < w.min[1] - tol)
-                .count();
+            for (p, &id) in x.iter().zip(&self.id) {
+                if p.x < w.min[0] - tol || p.x > w.max[0] + tol || p.y < w.min[1] - tol {
+                    if self.over_top[id as usize] {
+                        m.overtopped += 1;
+                    } else {
+                        m.escaped += 1;
+                    }
+                }
+            }
         }
         match f.validation {
             Some(ValidationKind::DamBreak) => {
@@ -887,6 +920,38 @@ impl Simulation {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn particles_over_a_wall_top_are_not_counted_as_through_the_wall() {
+        // The tank (3.0 m × 1.5 m) is open at the top: spray that flies over a side
+        // wall lands outside it without any leak. Particle 0 flies over the right wall
+        // and falls beside it (overtopped); particle 1 appears beside the wall below its
+        // top, as a leak through the wall would (escaped); particle 2 flies over the top
+        // and falls back into the tank, then goes through the wall (escaped: the flag
+        // clears once back inside).
+        let scene = Scene::builtin("dam_break").expect("built-in case");
+        let mut sim = Simulation::new(
+            &scene,
+            Overrides {
+                spacing: Some(0.04),
+                ..Default::default()
+            },
+        );
+        let slot = sim.slot_of_id();
+        let put = |sim: &mut Simulation, id: usize, x: f64, y: f64| {
+            sim.d.x[slot[id]] = Vector2::new(x, y);
+            sim.track_over_top();
+        };
+        put(&mut sim, 0, 2.9, 1.6);
+        put(&mut sim, 0, 3.1, 1.6);
+        put(&mut sim, 0, 3.1, 1.0);
+        put(&mut sim, 1, 3.1, 1.0);
+        put(&mut sim, 2, 3.1, 1.6);
+        put(&mut sim, 2, 2.9, 1.0);
+        put(&mut sim, 2, 3.1, 1.0);
+        let m = sim.metrics();
+        assert_eq!((m.overtopped, m.escaped), (1, 2));
+    }
 
     #[test]
     fn verlet_lists_always_hold_every_pair_within_the_support() {

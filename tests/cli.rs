@@ -142,7 +142,7 @@ fn bad_case_files_are_one_clear_line_and_exit_code_2() {
         ),
         (good.replace("scheme = \"fpm\"", "scheme = \"fmp\""), "fmp"),
         (
-            good.replace("[time]", "[time]\ncfl = 2.0"),
+            good.replace("cfl = 0.4", "cfl = 2.0"),
             "field `time.cfl`",
         ),
         (

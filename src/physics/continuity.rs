@@ -68,7 +68,7 @@ impl Rate {
         let d = (me.v - pj.v).dot(&p.gw);
         let k = if c.delta.is_some() {
             let drho = (pj.rho - me.rho) + c.hydrostatic.dot(&p.xij);
-            2.0 * drho * p.xij.dot(&p.gw) * p.inv_r2
+            2.0 * drho * p.gw_r
         } else {
             0.0
         };

@@ -38,7 +38,7 @@ impl Sums {
     /// increments (∇ⱼW_ji = −∇ᵢW_ij, x_ji = −x_ij).
     #[inline(always)]
     pub fn pair_both(vi: f64, p: &Pair) -> (Sums, Sums) {
-        let d = p.xij.dot(&p.gw);
+        let d = p.r2 * p.gw_r;
         (
             Sums {
                 grad_c: p.gw * p.pj.volume,
@@ -90,14 +90,30 @@ pub fn detect(
     }
 }
 
-/// Free-surface particles and their fluid neighbours: the surface band.
+/// How far beyond the kernel support of a free-surface particle the surface band
+/// reaches, in units of h.
+///
+/// The band decides where a corrected scheme's pressure falls back to the symmetric form
+/// and which particles carry the surface-tension force. It was validated with the band
+/// reaching the Verlet lists' 0.3h skin beyond the support, and it is kept there
+/// explicitly so that it does not change with the skin. Measured with the band ending
+/// at the support instead (kgf, quintic, default spacings): oscillating drop decay rate
+/// −6.0 1/s instead of +0.4 (theory 12.55), period +3.8% instead of +4.3%; square drop
+/// mode-4 RMS over the last quarter 1.01% R instead of 0.89%, interior pressure −3.9%
+/// instead of −2.5%; with 0.45h: oscillating drop −0.5 1/s.
+pub const BAND_REACH: f64 = 0.3;
+
+/// Free-surface particles and the fluid particles within κh + [`BAND_REACH`] h of them:
+/// the surface band.
 pub fn near_surface(f: &Fields<'_>, surface: &[bool]) -> Vec<bool> {
     let nf = f.n_fluid;
     let mut near = surface[..nf].to_vec();
     for (i, _) in surface[..nf].iter().enumerate().filter(|(_, s)| **s) {
+        let s = f.kernel.support(f.h[i]) + BAND_REACH * f.h[i];
         for &j in f.neighbours.of(i) {
-            if (j as usize) < nf {
-                near[j as usize] = true;
+            let j = j as usize;
+            if j < nf && (f.x[j] - f.x[i]).norm_squared() < s * s {
+                near[j] = true;
             }
         }
     }

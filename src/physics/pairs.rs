@@ -70,12 +70,13 @@ pub struct Pair<'a> {
     pub xij: Vector2<f64>,
     /// |x_ij|².
     pub r2: f64,
-    /// 1/|x_ij|².
-    pub inv_r2: f64,
     /// W_ij (0 unless the pass asked for it, see [`pairs_from`]).
     pub w: f64,
     /// ∇ᵢW_ij.
     pub gw: Vector2<f64>,
+    /// ∇ᵢW_ij = `gw_r` x_ij, `gw_r` = W′(r)/r ≤ 0: x_ij·∇ᵢW_ij = r² `gw_r` without a
+    /// dot product.
+    pub gw_r: f64,
     /// Is j a fluid particle?
     pub fluid: bool,
 }
@@ -119,14 +120,15 @@ pub fn pairs_from<const KERNEL_VALUE: bool>(
         }
         let inv_r = 1.0 / r2.sqrt();
         let (w, df) = f.kernel.shape(r2 * inv_r * inv_h, 2);
+        let gw_r = c * df * inv_r;
         body(&Pair {
             j,
             pj,
             xij,
             r2,
-            inv_r2: inv_r * inv_r,
             w: if KERNEL_VALUE { sigma * w } else { 0.0 },
-            gw: xij * (c * df * inv_r),
+            gw: xij * gw_r,
+            gw_r,
             fluid: j < f.n_fluid,
         });
     }
@@ -328,13 +330,22 @@ impl Sweep {
                                 ai.rate += ri;
                                 aj.rate += rj;
                             }
-                            if self.pressure {
-                                let s = pi.shared(p);
-                                ai.force -= s * p.pj.mass;
-                                aj.force += s * me.mass;
-                            }
-                            if let Some(v) = &vis {
-                                let w = v.shared(me, p);
+                            // pressure and viscosity as one vector w along ∇ᵢW_ij
+                            // (and v_ij for Morris): a_i += m_j w, a_j −= m_i w
+                            if self.pressure || vis.is_some() {
+                                let (mut along_gw, mut along_v) = (0.0, 0.0);
+                                if self.pressure {
+                                    along_gw -= pi.factor(p);
+                                }
+                                if let Some(v) = &vis {
+                                    let (a, b) = v.factors(me, p);
+                                    along_gw += a;
+                                    along_v = b;
+                                }
+                                let mut w = p.gw * along_gw;
+                                if vis.as_ref().is_some_and(|v| v.along_v()) {
+                                    w += (me.v - p.pj.v) * along_v;
+                                }
                                 ai.force += w * p.pj.mass;
                                 aj.force -= w * me.mass;
                             }
@@ -345,11 +356,7 @@ impl Sweep {
                             }
                             if MOMENTS {
                                 // t = s ξ: h∇ᵢW (s = −h² x_ij·∇ᵢW/r²) or ξW
-                                let s = if gradient_tests {
-                                    -h * h * p.xij.dot(&p.gw) * p.inv_r2
-                                } else {
-                                    p.w
-                                };
+                                let s = if gradient_tests { -h * h * p.gw_r } else { p.w };
                                 let pj = p.pj;
                                 let mj = &mut mom[j];
                                 let sp = pi.shared(p);

@@ -120,7 +120,13 @@ impl Symmetric {
     /// a_i −= m_j s and a_j += m_i s (the force is antisymmetric).
     #[inline(always)]
     pub fn shared(&self, p: &Pair) -> Vector2<f64> {
-        p.gw * (self.pi + p.pj.p_rho2)
+        p.gw * self.factor(p)
+    }
+
+    /// The factor of ∇ᵢW_ij in [`Self::shared`], p_i/ρ_i² + p_j/ρ_j².
+    #[inline(always)]
+    pub fn factor(&self, p: &Pair) -> f64 {
+        self.pi + p.pj.p_rho2
     }
 
     /// The pair's term (to be subtracted from a_i).

@@ -85,6 +85,25 @@ impl Pairwise {
     /// terms are antisymmetric (2μ/(ρ_iρ_j), Π_ij and h are symmetric in i, j).
     #[inline(always)]
     pub fn shared(&self, me: &Particle, p: &Pair) -> Vector2<f64> {
+        let (along_gw, along_v) = self.factors(me, p);
+        if self.along_v() {
+            p.gw * along_gw + (me.v - p.pj.v) * along_v
+        } else {
+            p.gw * along_gw
+        }
+    }
+
+    /// Does the laminar form have a term along v_ij (Morris)? If not, [`Self::factors`]'
+    /// second factor is 0.
+    #[inline(always)]
+    pub fn along_v(&self) -> bool {
+        self.two_mu_rho.is_some() && self.form == Form::Morris
+    }
+
+    /// [`Self::shared`] as its factors (a, b): w = a ∇ᵢW_ij + b v_ij, so that a pass can
+    /// add the pressure's factor of ∇ᵢW_ij before forming the vector.
+    #[inline(always)]
+    pub fn factors(&self, me: &Particle, p: &Pair) -> (f64, f64) {
         let pj = p.pj;
         let vij = me.v - pj.v;
         let vx = vij.dot(&p.xij);
@@ -101,14 +120,14 @@ impl Pairwise {
             match self.form {
                 // K (μ_i + μ_j)/(2ρ_iρ_j) (v·x)/d with K/2 = 4 in 2D
                 Form::MonaghanCleary => along_gw += 4.0 * k_d * vx,
-                Form::Morris => along_v += k_d * p.xij.dot(&p.gw),
+                Form::Morris => along_v += k_d * p.r2 * p.gw_r,
             }
         }
         if let Some(ac) = self.alpha_c0 {
             // −Π_ij = 2 α c0 μ_ij/ρ̄' with μ_ij = h min(v·x, 0)/d, ρ̄' = ρ_i + ρ_j = 2ρ̄
             along_gw += 2.0 * ac * self.h * vx.min(0.0) * pj.rho * q;
         }
-        p.gw * along_gw + vij * along_v
+        (along_gw, along_v)
     }
 
     /// The pair's contribution to a_i (0 for wall neighbours: the walls are free-slip).
