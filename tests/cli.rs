@@ -141,10 +141,7 @@ fn bad_case_files_are_one_clear_line_and_exit_code_2() {
             "field `method.spacing`",
         ),
         (good.replace("scheme = \"fpm\"", "scheme = \"fmp\""), "fmp"),
-        (
-            good.replace("cfl = 0.4", "cfl = 2.0"),
-            "field `time.cfl`",
-        ),
+        (good.replace("cfl = 0.4", "cfl = 2.0"), "field `time.cfl`"),
         (
             good.replace("[material]", "[material]\ncolour = 1"),
             "colour",
