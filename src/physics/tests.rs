@@ -317,3 +317,34 @@ fn free_surface_detection_flags_the_edge_not_the_bulk() {
         }
     }
 }
+
+#[test]
+fn surface_band_does_not_depend_on_the_lists_skin() {
+    // The band is the flagged particles and every fluid particle within κh + 0.3h of
+    // one, whatever reach the lists have beyond that (the engine's Verlet skin): the
+    // same set with lists of κh + 0.45h and κh + 1.5h, and equal to a brute-force count
+    // over all pairs.
+    let (kernel, h) = (Kernel::CubicSpline, 1.3);
+    let mut b = Block::new(kernel, h, 8, |_| Vector2::zeros(), |_| 1.0);
+    let np = b.d.x.len();
+    let (mut gc, mut dr, mut sf) = (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
+    free_surface::detect(&b.fields(), &mut gc, &mut dr, &mut sf);
+    let reach = kernel.support(h) + free_surface::BAND_REACH * h;
+    let want: Vec<bool> = (0..np)
+        .map(|i| sf[i] || (0..np).any(|j| sf[j] && (b.d.x[i] - b.d.x[j]).norm() < reach))
+        .collect();
+    let mut bands = Vec::new();
+    for skin in [0.45, 1.5] {
+        let r = kernel.support(h) + skin * h;
+        b.d.nb = Neighbours::search(&b.d.x, &vec![r; np]);
+        bands.push(free_surface::near_surface(&b.fields(), &sf));
+    }
+    // the band is more than the flagged layer and less than the block
+    let n = want.iter().filter(|&&w| w).count();
+    assert!(
+        n > sf.iter().filter(|&&s| s).count() && n < np,
+        "{n} of {np}"
+    );
+    assert_eq!(bands[0], want);
+    assert_eq!(bands[1], want);
+}
