@@ -84,6 +84,13 @@ impl Rate {
         )
     }
 
+    /// The sums themselves: Σ (v_i − v_j)·∇ᵢW_ij V_j and Σ ψ_ij·∇ᵢW_ij V_j (for a pass
+    /// that forms them in its own layout, see `pairs::Sweep::fused_batch`).
+    #[inline(always)]
+    pub fn from_sums(div: f64, diff: f64) -> Rate {
+        Rate { div, diff }
+    }
+
     /// dρ_i/dt from the sums, with ρ_i and h_i.
     #[inline]
     pub fn value(&self, c: &Params, rho: f64, h: f64) -> f64 {

@@ -19,6 +19,7 @@
 //! same as over the full lists.
 
 use super::{Fields, continuity, free_surface, pressure, viscosity};
+use crate::kernel::Kernel;
 use crate::scheme::{PairMoments, Tests};
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -180,6 +181,61 @@ pub struct Out<'a> {
     pub moments: &'a mut [PairMoments],
 }
 
+/// List entries compacted at a time by [`Sweep::fused_batch`].
+const BATCH: usize = 64;
+
+/// The coefficients of [`Sweep::fused_batch`] (absent terms are zeros).
+#[derive(Clone, Copy, Debug)]
+struct Batch {
+    delta: bool,
+    hydrostatic: Vector2<f64>,
+    mu: f64,
+    alpha_c0: f64,
+}
+
+/// [`Sweep::fused_batch`]'s per-pair arrays, one per quantity.
+struct Soa {
+    j: [u32; BATCH],
+    dx: [f64; BATCH],
+    dy: [f64; BATCH],
+    r2: [f64; BATCH],
+    dvx: [f64; BATCH],
+    dvy: [f64; BATCH],
+    rho: [f64; BATCH],
+    prho2: [f64; BATCH],
+    mass: [f64; BATCH],
+    vol: [f64; BATCH],
+    div_i: [f64; BATCH],
+    div_j: [f64; BATCH],
+    diff_i: [f64; BATCH],
+    diff_j: [f64; BATCH],
+    wx: [f64; BATCH],
+    wy: [f64; BATCH],
+}
+
+impl Default for Soa {
+    fn default() -> Self {
+        Soa {
+            j: [0; BATCH],
+            dx: [0.0; BATCH],
+            dy: [0.0; BATCH],
+            r2: [0.0; BATCH],
+            dvx: [0.0; BATCH],
+            dvy: [0.0; BATCH],
+            rho: [0.0; BATCH],
+            prho2: [0.0; BATCH],
+            mass: [0.0; BATCH],
+            vol: [0.0; BATCH],
+            div_i: [0.0; BATCH],
+            div_j: [0.0; BATCH],
+            diff_i: [0.0; BATCH],
+            diff_j: [0.0; BATCH],
+            wx: [0.0; BATCH],
+            wy: [0.0; BATCH],
+        }
+    }
+}
+
 /// A corrected scheme's extra sums per particle (see [`Sweep::moments`]): kept apart
 /// from [`Acc`] so that sph's sweep moves no more memory than it needs.
 #[derive(Clone, Copy, Default)]
@@ -290,9 +346,198 @@ impl Sweep {
         }
         if self.moments.is_some() {
             self.fused::<true>(f, packed, out)
+        } else if let Some(b) = self.batch() {
+            match f.kernel {
+                Kernel::CubicSpline => {
+                    self.fused_batch(f, packed, out, b, |q| Kernel::CubicSpline.shape(q, 2).1)
+                }
+                Kernel::QuinticSpline => {
+                    self.fused_batch(f, packed, out, b, |q| Kernel::QuinticSpline.shape(q, 2).1)
+                }
+                Kernel::Gaussian => {
+                    self.fused_batch(f, packed, out, b, |q| Kernel::Gaussian.shape(q, 2).1)
+                }
+                Kernel::WendlandC2 => {
+                    self.fused_batch(f, packed, out, b, |q| Kernel::WendlandC2.shape(q, 2).1)
+                }
+            }
         } else {
             self.fused::<false>(f, packed, out)
         }
+    }
+
+    /// The coefficients of [`Sweep::fused_batch`], if this sweep is one it evaluates:
+    /// continuity, the symmetric pressure and a viscosity without a term along v_ij (the
+    /// Monaghan–Cleary form and/or artificial viscosity), no detection, no moments — scheme
+    /// sph's sweep in a scene without a free-surface model.
+    fn batch(&self) -> Option<Batch> {
+        let c = self.continuity?;
+        if !self.pressure || self.detect || self.moments.is_some() {
+            return None;
+        }
+        let (mu, alpha) = match &self.viscosity {
+            None => (None, None),
+            Some(v) if v.form == viscosity::Form::Morris && v.mu.is_some() => return None,
+            Some(v) => (v.mu, v.alpha.map(|a| a * v.c0)),
+        };
+        Some(Batch {
+            delta: c.delta.is_some(),
+            hydrostatic: c.hydrostatic,
+            mu: mu.unwrap_or(0.0),
+            alpha_c0: alpha.unwrap_or(0.0),
+        })
+    }
+
+    /// The fused pass for the sweep [`Sweep::batch`] describes, in three loops per particle
+    /// and block of its list: (1) the fluid pairs above i within the support are compacted
+    /// into arrays, one per quantity, without a branch; (2) every pair's terms are computed
+    /// from those arrays, a loop of straight-line arithmetic the compiler turns into
+    /// vector instructions (several pairs per instruction); (3) i's sums are added up in
+    /// pair order and j's increments scattered. Wall pairs take the per-pair terms of
+    /// [`Sweep::fused`]. The formulas are the terms' own — continuity with δ-SPH
+    /// (see [`continuity`]), the symmetric pressure ([`pressure::Symmetric`]), the
+    /// Monaghan–Cleary and artificial viscosity ([`viscosity::Pairwise`]) — with absent
+    /// terms as zero coefficients; `tests/engine.rs` checks this pass against the split
+    /// passes, which use the terms' code.
+    fn fused_batch(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        out: &mut Out<'_>,
+        b: Batch,
+        dshape: impl Fn(f64) -> f64 + Sync,
+    ) {
+        let nf = f.n_fluid;
+        let chunk = nf.div_ceil(RANGES).max(1);
+        let cont = self.continuity.expect("batch sweeps have continuity");
+        let parts: Vec<Vec<Acc>> = (0..nf.div_ceil(chunk))
+            .into_par_iter()
+            .map(|t| {
+                let range = t * chunk..((t + 1) * chunk).min(nf);
+                self.batch_range(f, packed, &b, &cont, &dshape, range)
+            })
+            .collect();
+        let mut parts = parts.into_iter();
+        let mut res = parts.next().unwrap_or_default();
+        for p in parts {
+            for (x, y) in res.iter_mut().zip(p) {
+                x.rate += y.rate;
+                x.force += y.force;
+            }
+        }
+        self.write(f, packed, res, out);
+    }
+
+    /// [`Sweep::fused_batch`]'s work for one range of particles, into an array of all
+    /// fluid particles.
+    #[inline(always)]
+    fn batch_range(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        b: &Batch,
+        cont: &continuity::Params,
+        dshape: &impl Fn(f64) -> f64,
+        range: std::ops::Range<usize>,
+    ) -> Vec<Acc> {
+        let nf = f.n_fluid;
+        let mut acc = vec![Acc::default(); nf];
+        let mut s = Soa::default();
+        for i in range {
+            let me = &packed[i];
+            let h = f.h[i];
+            let inv_h = 1.0 / h;
+            let sup = f.kernel.support(h);
+            let s2 = sup * sup;
+            let c = f.kernel.sigma(1.0, 2) * inv_h * inv_h * inv_h;
+            let pi = pressure::Symmetric::new(me);
+            let eta2 = 0.01 * h * h;
+            let two_mu_rho = 2.0 * b.mu / me.rho;
+            let ah = 2.0 * b.alpha_c0 * h;
+            let delta = if b.delta { 1.0 } else { 0.0 };
+            let mut ai = Acc::default();
+            let xi = me.x;
+            for block in f.neighbours.of(i).chunks(BATCH) {
+                // (1) compact
+                let mut n = 0;
+                for &j in block {
+                    let ju = j as usize;
+                    let pj = &packed[ju];
+                    let xij = xi - pj.x;
+                    let r2 = xij.norm_squared();
+                    if ju >= nf {
+                        // walls: per pair, as in `fused`
+                        if r2 < s2 && r2 > 0.0 {
+                            let inv_r = 1.0 / r2.sqrt();
+                            let gw_r = c * dshape(r2 * inv_r * inv_h) * inv_r;
+                            let p = Pair {
+                                j: ju,
+                                pj,
+                                xij,
+                                r2,
+                                w: 0.0,
+                                gw: xij * gw_r,
+                                gw_r,
+                                fluid: false,
+                            };
+                            ai.rate.add(cont, me, &p);
+                            ai.force -= pi.pair(&p);
+                        }
+                        continue;
+                    }
+                    s.j[n] = j;
+                    s.dx[n] = xij.x;
+                    s.dy[n] = xij.y;
+                    s.r2[n] = r2;
+                    s.dvx[n] = me.v.x - pj.v.x;
+                    s.dvy[n] = me.v.y - pj.v.y;
+                    s.rho[n] = pj.rho;
+                    s.prho2[n] = pj.p_rho2;
+                    s.mass[n] = pj.mass;
+                    s.vol[n] = pj.volume;
+                    n += usize::from(ju > i && r2 < s2 && r2 > 0.0);
+                }
+                // (2) the terms, pair by pair, straight-line
+                for k in 0..n {
+                    let (dx, dy, r2) = (s.dx[k], s.dy[k], s.r2[k]);
+                    let inv_r = 1.0 / r2.sqrt();
+                    let gw_r = c * dshape(r2 * inv_r * inv_h) * inv_r;
+                    let vx = s.dvx[k] * dx + s.dvy[k] * dy;
+                    // continuity: (v_i − v_j)·∇W, and δ-SPH's ψ·∇W
+                    let d = vx * gw_r;
+                    let kd = delta
+                        * 2.0
+                        * ((s.rho[k] - me.rho) + b.hydrostatic.x * dx + b.hydrostatic.y * dy)
+                        * gw_r;
+                    s.div_i[k] = d * s.vol[k];
+                    s.div_j[k] = d * me.volume;
+                    s.diff_i[k] = -kd * s.vol[k];
+                    s.diff_j[k] = kd * me.volume;
+                    // viscosity (Monaghan–Cleary, artificial) and pressure along ∇W
+                    let rr = me.rho + s.rho[k];
+                    let q = 1.0 / ((r2 + eta2) * rr * s.rho[k]);
+                    let along = 4.0 * two_mu_rho * rr * q * vx + ah * vx.min(0.0) * s.rho[k] * q
+                        - (pi.factor_of(s.prho2[k]));
+                    let w = along * gw_r;
+                    s.wx[k] = w * dx;
+                    s.wy[k] = w * dy;
+                }
+                // (3) i's sums in order, j's increments
+                for k in 0..n {
+                    let j = s.j[k] as usize;
+                    let (wx, wy) = (s.wx[k], s.wy[k]);
+                    ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
+                    ai.force += Vector2::new(wx, wy) * s.mass[k];
+                    let aj = &mut acc[j];
+                    aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
+                    aj.force -= Vector2::new(wx, wy) * me.mass;
+                }
+            }
+            let a = &mut acc[i];
+            a.rate += ai.rate;
+            a.force += ai.force;
+        }
+        acc
     }
 
     /// The fused pass, with or without the corrected pressure's sums (`MOMENTS`, known at
@@ -472,6 +717,132 @@ impl Sweep {
                 out.grad_c[i] = a.detect.grad_c;
                 out.div_r[i] = a.detect.div_r;
                 out.by_wall[i] = a.by_wall;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::neighbours::Neighbours;
+    use crate::physics::Particles;
+    use crate::rng::SplitMix64;
+
+    /// A jittered lattice block (Δx = 1) with rough velocity, density and pressure fields;
+    /// the last three columns are wall particles.
+    fn cloud(h: f64, kernel: Kernel) -> Particles {
+        let mut rng = SplitMix64::new(7);
+        let n = 9i64;
+        let mut x = Vec::new();
+        for a in -n..=n {
+            for b in -n..=n {
+                x.push(Vector2::new(
+                    a as f64 + 0.2 * (rng.unit() - 0.5),
+                    b as f64 + 0.2 * (rng.unit() - 0.5),
+                ));
+            }
+        }
+        let np = x.len();
+        let n_fluid = np - 3 * (2 * n as usize + 1);
+        let v = (0..np)
+            .map(|i| {
+                if i < n_fluid {
+                    Vector2::new(rng.unit() - 0.5, rng.unit() - 0.5)
+                } else {
+                    Vector2::zeros()
+                }
+            })
+            .collect();
+        let rho: Vec<f64> = (0..np).map(|_| 1000.0 + 20.0 * rng.unit()).collect();
+        let p = rho.iter().map(|r| 50.0 * (r - 1000.0) - 100.0).collect();
+        Particles {
+            n_fluid,
+            v,
+            mass: rho.clone(),
+            volume: vec![1.0; np],
+            hs: vec![h; np],
+            nb: Neighbours::search(&x, &vec![kernel.support(h) + 0.45 * h; np]),
+            rho,
+            p,
+            x,
+        }
+    }
+
+    #[test]
+    fn batched_and_per_pair_fused_passes_agree() {
+        // The batched pass (scheme sph's sweep, formulas laid out for vector
+        // instructions) against the per-pair fused pass, which calls the terms' own code:
+        // every combination of δ-SPH, laminar (Monaghan–Cleary) and artificial viscosity,
+        // every kernel, with walls and with pairs in the lists' skin. Rounding only
+        // (1e-12 relative): a wrong sign, factor or missing term differs by its size.
+        for kernel in Kernel::ALL {
+            let d = cloud(1.3, kernel);
+            let f = d.fields(kernel);
+            let mut packed = Vec::new();
+            pack(&f, &mut packed);
+            let nf = f.n_fluid;
+            for (delta, mu, alpha) in [
+                (Some(0.1), Some(1e-3), Some(0.02)),
+                (None, Some(1e-3), None),
+                (Some(0.1), None, Some(0.02)),
+                (Some(0.1), None, None),
+            ] {
+                let sweep = Sweep {
+                    continuity: Some(continuity::Params::new(
+                        delta,
+                        10.0,
+                        1000.0,
+                        Vector2::new(0.0, -9.81),
+                    )),
+                    viscosity: viscosity::Params::new(
+                        mu,
+                        viscosity::Form::MonaghanCleary,
+                        alpha,
+                        10.0,
+                    ),
+                    pressure: true,
+                    ..Default::default()
+                };
+                assert!(sweep.batch().is_some());
+                let run = |batched: bool| {
+                    let (mut drho, mut acc) = (vec![0.0; nf], vec![Vector2::zeros(); nf]);
+                    let (mut gc, mut dr, mut bw) =
+                        (vec![Vector2::zeros(); nf], vec![0.0; nf], vec![false; nf]);
+                    let mut out = Out {
+                        drho: &mut drho,
+                        acc: &mut acc,
+                        grad_c: &mut gc,
+                        div_r: &mut dr,
+                        by_wall: &mut bw,
+                        p_sym: &mut [],
+                        moments: &mut [],
+                    };
+                    if batched {
+                        sweep.run(&f, &packed, &mut out);
+                    } else {
+                        sweep.fused::<false>(&f, &packed, &mut out);
+                    }
+                    (drho, acc)
+                };
+                let ((d1, a1), (d2, a2)) = (run(true), run(false));
+                let ds = d2.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                let s = a2.iter().map(|v| v.norm()).fold(0.0, f64::max);
+                assert!(ds > 0.0 && s > 0.0);
+                for i in 0..nf {
+                    assert!(
+                        (d1[i] - d2[i]).abs() <= 1e-12 * ds,
+                        "{kernel} {delta:?} {mu:?} {alpha:?}: dρ/dt {} vs {}",
+                        d1[i],
+                        d2[i]
+                    );
+                    assert!(
+                        (a1[i] - a2[i]).norm() <= 1e-12 * s,
+                        "{kernel} {delta:?} {mu:?} {alpha:?}: a {} vs {}",
+                        a1[i],
+                        a2[i]
+                    );
+                }
             }
         }
     }

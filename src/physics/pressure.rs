@@ -126,7 +126,13 @@ impl Symmetric {
     /// The factor of ∇ᵢW_ij in [`Self::shared`], p_i/ρ_i² + p_j/ρ_j².
     #[inline(always)]
     pub fn factor(&self, p: &Pair) -> f64 {
-        self.pi + p.pj.p_rho2
+        self.factor_of(p.pj.p_rho2)
+    }
+
+    /// [`Self::factor`] from p_j/ρ_j².
+    #[inline(always)]
+    pub fn factor_of(&self, pj_rho2: f64) -> f64 {
+        self.pi + pj_rho2
     }
 
     /// The pair's term (to be subtracted from a_i).
