@@ -12,6 +12,9 @@
 use nalgebra::SVector;
 use rayon::prelude::*;
 
+/// Candidates tested at a time in [`CellGrid::gather`].
+const ROW: usize = 32;
+
 /// Particles per parallel work item of the search.
 const CHUNK: usize = 256;
 
@@ -255,10 +258,16 @@ impl<const D: usize> CellGrid<D> {
             }
             let row = k * self.dims[0];
             let (a, b) = (self.start[row + lo[0]], self.start[row + hi[0] + 1]);
-            for (p, &j) in self.xs[a..b].iter().zip(&self.sorted[a..b]) {
-                if (j as usize) < below && (p - xi).norm_squared() < r2 {
-                    out.push(j);
+            // without a branch per candidate: about half the candidates of a row are
+            // within r, in no order a branch predictor can learn
+            for (xs, js) in self.xs[a..b].chunks(ROW).zip(self.sorted[a..b].chunks(ROW)) {
+                let mut buf = [0u32; ROW];
+                let mut n = 0;
+                for (p, &j) in xs.iter().zip(js) {
+                    buf[n] = j;
+                    n += usize::from((j as usize) < below && (p - xi).norm_squared() < r2);
                 }
+                out.extend_from_slice(&buf[..n]);
             }
             let mut d = 1;
             loop {
