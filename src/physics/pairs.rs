@@ -489,13 +489,17 @@ impl Sweep {
                     s.dx[n] = xij.x;
                     s.dy[n] = xij.y;
                     s.r2[n] = r2;
-                    s.dvx[n] = me.v.x - pj.v.x;
-                    s.dvy[n] = me.v.y - pj.v.y;
-                    s.rho[n] = pj.rho;
-                    s.prho2[n] = pj.p_rho2;
-                    s.mass[n] = pj.mass;
-                    s.vol[n] = pj.volume;
                     n += usize::from(ju > i && r2 < s2 && r2 > 0.0);
+                }
+                // the other quantities for the compacted pairs only
+                for k in 0..n {
+                    let pj = &packed[s.j[k] as usize];
+                    s.dvx[k] = me.v.x - pj.v.x;
+                    s.dvy[k] = me.v.y - pj.v.y;
+                    s.rho[k] = pj.rho;
+                    s.prho2[k] = pj.p_rho2;
+                    s.mass[k] = pj.mass;
+                    s.vol[k] = pj.volume;
                 }
                 // (2) the terms, pair by pair, straight-line
                 for k in 0..n {
