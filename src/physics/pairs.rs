@@ -244,6 +244,14 @@ struct Corrected {
     m: PairMoments,
 }
 
+/// What the batched pass sums per particle: half of [`Acc`]'s 64 bytes, so its arrays
+/// (zeroed, scattered into and added every step) move half the memory.
+#[derive(Clone, Copy, Default)]
+struct Lean {
+    rate: continuity::Rate,
+    force: Vector2<f64>,
+}
+
 #[derive(Clone, Copy, Default)]
 struct Acc {
     rate: continuity::Rate,
@@ -410,7 +418,7 @@ impl Sweep {
         let nf = f.n_fluid;
         let chunk = nf.div_ceil(RANGES).max(1);
         let cont = self.continuity.expect("batch sweeps have continuity");
-        let parts: Vec<Vec<Acc>> = (0..nf.div_ceil(chunk))
+        let parts: Vec<Vec<Lean>> = (0..nf.div_ceil(chunk))
             .into_par_iter()
             .map(|t| {
                 let range = t * chunk..((t + 1) * chunk).min(nf);
@@ -425,7 +433,10 @@ impl Sweep {
                 x.force += y.force;
             }
         }
-        self.write(f, packed, res, out);
+        for (i, a) in res.into_iter().enumerate() {
+            out.drho[i] = a.rate.value(&cont, packed[i].rho, f.h[i]);
+            out.acc[i] += a.force;
+        }
     }
 
     /// [`Sweep::fused_batch`]'s work for one range of particles, into an array of all
@@ -439,9 +450,9 @@ impl Sweep {
         cont: &continuity::Params,
         dshape: &impl Fn(f64) -> f64,
         range: std::ops::Range<usize>,
-    ) -> Vec<Acc> {
+    ) -> Vec<Lean> {
         let nf = f.n_fluid;
-        let mut acc = vec![Acc::default(); nf];
+        let mut acc = vec![Lean::default(); nf];
         let mut s = Soa::default();
         for i in range {
             let me = &packed[i];
@@ -455,7 +466,7 @@ impl Sweep {
             let two_mu_rho = 2.0 * b.mu / me.rho;
             let ah = 2.0 * b.alpha_c0 * h;
             let delta = if b.delta { 1.0 } else { 0.0 };
-            let mut ai = Acc::default();
+            let mut ai = Lean::default();
             let xi = me.x;
             for block in f.neighbours.of(i).chunks(BATCH) {
                 // (1) compact
