@@ -532,7 +532,7 @@ impl Sweep {
                     let rr = me.rho + s.rho[k];
                     let q = 1.0 / ((r2 + eta2) * rr * s.rho[k]);
                     let along = 4.0 * two_mu_rho * rr * q * vx + ah * vx.min(0.0) * s.rho[k] * q
-                        - (pi.factor_of(s.prho2[k]));
+                        - pi.factor_of(s.prho2[k]);
                     let w = along * gw_r;
                     s.wx[k] = w * dx;
                     s.wy[k] = w * dy;
