@@ -921,6 +921,19 @@ impl Simulation {
 mod tests {
     use super::*;
 
+    /// The built-in dam break at Δx = 0.04 m, with the case's scheme or `scheme`.
+    fn coarse_dam_break(scheme: Option<Scheme>) -> Simulation {
+        let scene = Scene::builtin("dam_break").expect("built-in case");
+        Simulation::new(
+            &scene,
+            Overrides {
+                spacing: Some(0.04),
+                scheme,
+                ..Default::default()
+            },
+        )
+    }
+
     #[test]
     fn particles_over_a_wall_top_are_not_counted_as_through_the_wall() {
         // The tank (3.0 m × 1.5 m) is open at the top: spray that flies over a side
@@ -929,14 +942,7 @@ mod tests {
         // top, as a leak through the wall would (escaped); particle 2 flies over the top
         // and falls back into the tank, then goes through the wall (escaped: the flag
         // clears once back inside).
-        let scene = Scene::builtin("dam_break").expect("built-in case");
-        let mut sim = Simulation::new(
-            &scene,
-            Overrides {
-                spacing: Some(0.04),
-                ..Default::default()
-            },
-        );
+        let mut sim = coarse_dam_break(None);
         let slot = sim.slot_of_id();
         let put = |sim: &mut Simulation, id: usize, x: f64, y: f64| {
             sim.d.x[slot[id]] = Vector2::new(x, y);
@@ -961,15 +967,7 @@ mod tests {
         // Coarse dam break through the collapse and the surge (fast, uneven motion),
         // checked against a brute-force search after every step; the kernel is switched
         // once to the wider quintic spline mid-run.
-        let scene = Scene::builtin("dam_break").expect("built-in case");
-        let mut sim = Simulation::new(
-            &scene,
-            Overrides {
-                spacing: Some(0.04),
-                scheme: Some(Scheme::Sph),
-                ..Default::default()
-            },
-        );
+        let mut sim = coarse_dam_break(Some(Scheme::Sph));
         let mut rebuilds = 0;
         let mut last = Neighbours::default();
         for step in 0..600 {

@@ -187,8 +187,7 @@ const BATCH: usize = 64;
 /// The coefficients of [`Sweep::fused_batch`] (absent terms are zeros).
 #[derive(Clone, Copy, Debug)]
 struct Batch {
-    delta: bool,
-    hydrostatic: Vector2<f64>,
+    cont: continuity::Params,
     mu: f64,
     alpha_c0: f64,
 }
@@ -385,12 +384,11 @@ impl Sweep {
         }
         let (mu, alpha) = match &self.viscosity {
             None => (None, None),
-            Some(v) if v.form == viscosity::Form::Morris && v.mu.is_some() => return None,
+            Some(v) if v.along_v() => return None,
             Some(v) => (v.mu, v.alpha.map(|a| a * v.c0)),
         };
         Some(Batch {
-            delta: c.delta.is_some(),
-            hydrostatic: c.hydrostatic,
+            cont: c,
             mu: mu.unwrap_or(0.0),
             alpha_c0: alpha.unwrap_or(0.0),
         })
@@ -417,12 +415,12 @@ impl Sweep {
     ) {
         let nf = f.n_fluid;
         let chunk = nf.div_ceil(RANGES).max(1);
-        let cont = self.continuity.expect("batch sweeps have continuity");
+        let cont = b.cont;
         let parts: Vec<Vec<Lean>> = (0..nf.div_ceil(chunk))
             .into_par_iter()
             .map(|t| {
                 let range = t * chunk..((t + 1) * chunk).min(nf);
-                self.batch_range(f, packed, &b, &cont, &dshape, range)
+                self.batch_range(f, packed, &b, &dshape, range)
             })
             .collect();
         let mut parts = parts.into_iter();
@@ -447,7 +445,6 @@ impl Sweep {
         f: &Fields<'_>,
         packed: &[Particle],
         b: &Batch,
-        cont: &continuity::Params,
         dshape: &impl Fn(f64) -> f64,
         range: std::ops::Range<usize>,
     ) -> Vec<Lean> {
@@ -465,7 +462,8 @@ impl Sweep {
             let eta2 = 0.01 * h * h;
             let two_mu_rho = 2.0 * b.mu / me.rho;
             let ah = 2.0 * b.alpha_c0 * h;
-            let delta = if b.delta { 1.0 } else { 0.0 };
+            let cont = &b.cont;
+            let delta = if cont.delta.is_some() { 1.0 } else { 0.0 };
             let mut ai = Lean::default();
             let xi = me.x;
             for block in f.neighbours.of(i).chunks(BATCH) {
@@ -522,7 +520,7 @@ impl Sweep {
                     let d = vx * gw_r;
                     let kd = delta
                         * 2.0
-                        * ((s.rho[k] - me.rho) + b.hydrostatic.x * dx + b.hydrostatic.y * dy)
+                        * ((s.rho[k] - me.rho) + cont.hydrostatic.x * dx + cont.hydrostatic.y * dy)
                         * gw_r;
                     s.div_i[k] = d * s.vol[k];
                     s.div_j[k] = d * me.volume;

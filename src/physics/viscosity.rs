@@ -58,6 +58,14 @@ impl Params {
     }
 }
 
+impl Params {
+    /// Does the laminar term act along v_ij (the Morris form with a viscosity)? The
+    /// central-force terms act along ∇ᵢW_ij only.
+    pub fn along_v(&self) -> bool {
+        self.mu.is_some() && self.form == Form::Morris
+    }
+}
+
 /// The viscous acceleration of particle i, pair by pair.
 #[derive(Clone, Copy, Debug)]
 pub struct Pairwise {
@@ -65,6 +73,7 @@ pub struct Pairwise {
     eta2: f64,
     two_mu_rho: Option<f64>,
     form: Form,
+    along_v: bool,
     alpha_c0: Option<f64>,
 }
 
@@ -77,6 +86,7 @@ impl Pairwise {
             eta2: 0.01 * h * h,
             two_mu_rho: c.mu.map(|mu| 2.0 * mu / me.rho),
             form: c.form,
+            along_v: c.along_v(),
             alpha_c0: c.alpha.map(|a| a * c.c0),
         }
     }
@@ -97,7 +107,7 @@ impl Pairwise {
     /// second factor is 0.
     #[inline(always)]
     pub fn along_v(&self) -> bool {
-        self.two_mu_rho.is_some() && self.form == Form::Morris
+        self.along_v
     }
 
     /// [`Self::shared`] as its factors (a, b): w = a ∇ᵢW_ij + b v_ij, so that a pass can
