@@ -40,6 +40,9 @@ pub struct Metrics {
     pub mode4_amplitude: Option<f64>,
     /// Droplets: mean radius of the free-surface particles, m.
     pub mean_surface_radius: Option<f64>,
+    /// Oscillating drop: each force term's modal acceleration of mode 2, m/s² (see
+    /// [`crate::simulation::Simulation::mode2_forcing`]); empty for other scenes.
+    pub mode2_forcing: Vec<(&'static str, f64)>,
 }
 
 /// One snapshot of the simulation with every per-particle field a view shows.

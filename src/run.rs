@@ -217,6 +217,9 @@ fn record(f: &Frame, sim: &Simulation, series: &mut BTreeMap<String, Series>) {
     if let Some(se) = m.surface_energy {
         put("total_energy", se + m.kinetic_energy);
     }
+    for (term, a) in &m.mode2_forcing {
+        put(&format!("mode2_forcing_{term}"), *a);
+    }
 }
 
 /// The validation metrics of the scene's kind, from the recorded series.
@@ -295,6 +298,28 @@ pub fn validate(sim: &Simulation, series: &BTreeMap<String, Series>) -> BTreeMap
             out.insert("decay_rate_theory".into(), decay);
             out.insert("decay_relative_error".into(), osc.decay_rate / decay - 1.0);
             out.insert("half_periods".into(), osc.half_periods as f64);
+            // the decay split into the force terms' shares (Simulation::mode2_forcing)
+            let amplitude = get("mode2_quadrupole");
+            let (mut decay_sum, mut stiffness_sum, mut fitted) = (0.0, 0.0, 0);
+            for (name, q) in series.iter() {
+                let Some(term) = name.strip_prefix("mode2_forcing_") else {
+                    continue;
+                };
+                if let Some(fit) = validation::modal_fit(&amplitude, q) {
+                    out.insert(format!("decay_rate_{term}"), 0.5 * fit.damping);
+                    decay_sum += 0.5 * fit.damping;
+                    stiffness_sum += fit.stiffness;
+                    fitted += 1;
+                }
+            }
+            if fitted > 0 {
+                out.insert("decay_rate_from_forces".into(), decay_sum);
+                let w2 = stiffness_sum - decay_sum * decay_sum;
+                out.insert(
+                    "period_from_forces".into(),
+                    2.0 * std::f64::consts::PI / w2.max(0.0).sqrt(),
+                );
+            }
             energy_growth(&get("total_energy"), &mut out);
         }
         None => {}

@@ -135,6 +135,10 @@ pub enum Change {
     Split(bool),
 }
 
+/// What [`Simulation::evaluate_with`] calls after each force term: the term's name and
+/// the fluid's accelerations before and after it.
+type Observer<'a> = dyn FnMut(&'static str, &[Vector2<f64>], &[Vector2<f64>]) + 'a;
+
 /// The simulation state.
 #[derive(Clone)]
 pub struct Simulation {
@@ -348,6 +352,66 @@ impl Simulation {
         self.split_terms = on;
     }
 
+    /// The acceleration of every fluid particle (in slot order, like the engine's own
+    /// arrays) by each force term on its own, at the current state: `(term,
+    /// accelerations)` for the terms the scene models, in evaluation order
+    /// (`pressure`, `viscosity` — laminar and artificial —, `surface_tension`,
+    /// `gravity`). Their sum is what the fused evaluation gives at this state, to
+    /// rounding (the step's own accelerations were evaluated at its predicted velocity,
+    /// these at the current one). The simulation itself is left untouched (the terms are evaluated one pass each on
+    /// a copy), so a run that asks for them follows the same trajectory bit for bit.
+    pub fn term_accelerations(&self) -> Vec<(&'static str, Vec<Vector2<f64>>)> {
+        let mut probe = self.clone();
+        probe.split_terms = true;
+        let mut terms: Vec<(&'static str, Vec<Vector2<f64>>)> = Vec::new();
+        let mut observe = |name: &'static str, before: &[Vector2<f64>], after: &[Vector2<f64>]| {
+            let delta: Vec<Vector2<f64>> = after.iter().zip(before).map(|(a, b)| a - b).collect();
+            match terms.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, sum)) => sum.iter_mut().zip(&delta).for_each(|(s, d)| *s += d),
+                None => terms.push((name, delta)),
+            }
+        };
+        probe.evaluate_with(Some(&mut observe));
+        terms
+    }
+
+    /// Each force term's modal acceleration of a drop's mode 2, m/s²: the term's
+    /// accelerations projected on the mode's displacement field ψ = (x, −y)/R (about
+    /// the centre of mass; R the drop's equivalent radius), Σ m a·ψ / Σ m |ψ|². ψ moves
+    /// the surface r = R(1 + ε cos 2θ) by εR cos 2θ and is the potential flow of the
+    /// mode, so the mode's amplitude a = εR (the quadrupole amplitude,
+    /// [`crate::diagnostics::Droplet::mode2_quadrupole`]) obeys ä = Σ of these. A term
+    /// in phase with −a restores (sets the frequency), one in phase with −ȧ damps:
+    /// [`crate::validation::modal_fit`] splits the measured decay into the terms' shares.
+    pub fn mode2_forcing(&self) -> Vec<(&'static str, f64)> {
+        let nf = self.d.n_fluid;
+        let (x, m) = (&self.d.x[..nf], &self.d.mass[..nf]);
+        let mt: f64 = m.iter().sum();
+        let c = x
+            .iter()
+            .zip(m)
+            .fold(Vector2::zeros(), |c, (x, m)| c + x * *m)
+            / mt;
+        let r = self.scene.equivalent_radius();
+        let psi: Vec<Vector2<f64>> = x
+            .iter()
+            .map(|p| Vector2::new(p.x - c.x, c.y - p.y) / r)
+            .collect();
+        let mass: f64 = psi.iter().zip(m).map(|(p, m)| m * p.norm_squared()).sum();
+        self.term_accelerations()
+            .into_iter()
+            .map(|(name, a)| {
+                let q: f64 = a
+                    .iter()
+                    .zip(&psi)
+                    .zip(m)
+                    .map(|((a, p), m)| m * a.dot(p))
+                    .sum();
+                (name, q / mass)
+            })
+            .collect()
+    }
+
     /// Apply a change; it takes effect from the next step on (the forces of the current
     /// state are re-evaluated with it at once, so the next step is consistent).
     pub fn apply(&mut self, change: Change) {
@@ -372,6 +436,14 @@ impl Simulation {
 
     /// Evaluate accelerations and density rates at the current state.
     fn evaluate(&mut self) {
+        self.evaluate_with(None);
+    }
+
+    /// [`Simulation::evaluate`], handing each force term's contribution to the fluid's
+    /// accelerations to `observe` (term name, acceleration before the term, after it).
+    /// Pass-by-pass contributions need the split passes: `observe` is only given with
+    /// `split_terms` on (see [`Simulation::term_accelerations`]).
+    fn evaluate_with(&mut self, mut observe: Option<&mut Observer<'_>>) {
         let nf = self.d.n_fluid;
         let kernel = self.approx.kernel;
         // Verlet lists: search within κh + skin and rebuild only once the two largest
@@ -480,7 +552,13 @@ impl Simulation {
                 moments: &mut moments,
             };
             for (name, pass) in sweep.passes() {
+                let before = observe.as_ref().map(|_| out.acc.to_vec());
                 self.times.time(name, || pass.run(&f, &packed, &mut out));
+                // continuity and detection passes produce rates and flags only
+                let accelerates = pass.pressure || pass.viscosity.is_some();
+                if let (Some(obs), Some(before), true) = (observe.as_mut(), before, accelerates) {
+                    obs(name, &before, out.acc);
+                }
             }
         }
         self.surface_fresh = sweep.detect;
@@ -505,6 +583,7 @@ impl Simulation {
                     .zip(&by_wall)
                     .for_each(|(s, &w)| *s |= w);
             }
+            let before = observe.as_ref().map(|_| acc.clone());
             fallbacks = self.times.time("pressure", || {
                 if sweep.moments.is_some() {
                     pressure::select(&f, &packed, &approx, &symmetric, &p_sym, &moments, &mut acc)
@@ -512,9 +591,13 @@ impl Simulation {
                     pressure::accelerate(&f, &packed, &approx, &symmetric, &mut acc)
                 }
             });
+            if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
+                obs("pressure", &before, &acc);
+            }
         }
         if let Some(sigma) = model.surface_tension {
             let s = sigma / self.st_norm;
+            let before = observe.as_ref().map(|_| acc.clone());
             let band = self.times.time("surface_tension", || {
                 surface_tension::curvature_and_force(
                     &f,
@@ -526,11 +609,18 @@ impl Simulation {
                     self.dx,
                 )
             });
+            if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
+                obs("surface_tension", &before, &acc);
+            }
             fallbacks += band.fallbacks;
             self.curvature = band.curvature;
         }
         if let Some(g) = model.gravity {
+            let before = observe.as_ref().map(|_| acc.clone());
             self.times.time("gravity", || gravity::apply(g, &mut acc));
+            if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
+                obs("gravity", &before, &acc);
+            }
         }
         self.fallbacks = fallbacks;
         self.acc = acc;
@@ -828,7 +918,13 @@ impl Simulation {
                 .map(|i| approx.consistency(&cloud, i))
                 .collect()
         });
-        let metrics = self.metrics();
+        let mut metrics = self.metrics();
+        if self.scene.file.validation == Some(ValidationKind::OscillatingDroplet) {
+            // timed on a copy of the timer: the probe borrows the whole simulation
+            let mut times = std::mem::take(&mut self.times);
+            metrics.mode2_forcing = times.time("diagnostics", || self.mode2_forcing());
+            self.times = times;
+        }
         let slot = self.slot_of_id();
         let un = |v: &[Vector2<f64>]| slot.iter().map(|&k| v[k]).collect::<Vec<_>>();
         let uf = |v: &[f64]| slot.iter().map(|&k| v[k]).collect::<Vec<_>>();
@@ -999,5 +1095,55 @@ mod tests {
             "{rebuilds} rebuilds in 600 steps"
         );
         assert!(sim.time() > 0.1, "t = {}", sim.time());
+    }
+
+    #[test]
+    fn term_accelerations_add_up_to_the_engines_and_leave_it_untouched() {
+        // Every term the scene models appears once, their sum is the acceleration the
+        // fused sweep gives at the same state (to rounding: the split passes add in
+        // another order), and the probe leaves the run as it was. Checked on the dam break (walls,
+        // gravity; sph's symmetric pressure and fpm's corrected one) and on the coarse
+        // oscillating drop (kgf, surface tension, no gravity).
+        let drop = Simulation::new(
+            &Scene::builtin("oscillating_droplet").expect("built-in case"),
+            Overrides {
+                spacing: Some(5e-5),
+                ..Default::default()
+            },
+        );
+        let cases = [
+            (
+                coarse_dam_break(Some(Scheme::Sph)),
+                vec!["pressure", "viscosity", "gravity"],
+            ),
+            (
+                coarse_dam_break(None),
+                vec!["viscosity", "pressure", "gravity"],
+            ),
+            (drop, vec!["viscosity", "pressure", "surface_tension"]),
+        ];
+        for (mut sim, names) in cases {
+            for _ in 0..5 {
+                sim.step().expect("a few steps do not diverge");
+            }
+            let before = sim.acc.clone();
+            let terms = sim.term_accelerations();
+            assert_eq!(sim.acc, before, "the probe must not change the run");
+            // the fused evaluation at the same state (the step's own used its predicted
+            // velocity)
+            let mut fused = sim.clone();
+            fused.evaluate();
+            let acc = fused.acc;
+            let got: Vec<&str> = terms.iter().map(|(n, _)| *n).collect();
+            assert_eq!(got, names);
+            let scale = acc.iter().map(|a| a.norm()).fold(0.0, f64::max);
+            for (i, a) in acc.iter().enumerate() {
+                let sum: Vector2<f64> = terms.iter().map(|(_, t)| t[i]).sum();
+                assert!(
+                    (sum - a).norm() <= 1e-9 * scale,
+                    "particle {i}: {sum} vs {a}"
+                );
+            }
+        }
     }
 }

@@ -280,6 +280,51 @@ pub fn oscillation(s: &Series, mean: f64) -> Oscillation {
     }
 }
 
+/// How one force term drives a mode: its modal acceleration fitted as q = −k a − c ȧ + b
+/// over the frames (least squares; ȧ by central differences of a).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModalFit {
+    /// The term's stiffness k, 1/s²: its share of ω².
+    pub stiffness: f64,
+    /// The term's damping c, 1/s: its share of the amplitude decay rate is c/2
+    /// (negative: the term feeds the mode).
+    pub damping: f64,
+}
+
+/// Fit a term's modal acceleration `q` against the mode's amplitude `a` (at a's frames;
+/// q interpolated where its frames differ). For a ä = −Σ k a − Σ c ȧ mode the amplitude decays at Σ c/2
+/// and oscillates at ω² = Σ k − (Σ c/2)². None with fewer than five frames or a
+/// degenerate fit (no motion).
+pub fn modal_fit(a: &Series, q: &Series) -> Option<ModalFit> {
+    let n = a.t.len();
+    if n < 5 {
+        return None;
+    }
+    // normal equations of q = α a + β ȧ + b over the interior frames
+    let mut m = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for k in 1..n - 1 {
+        let rate = (a.value[k + 1] - a.value[k - 1]) / (a.t[k + 1] - a.t[k - 1]);
+        let row = [a.value[k], rate, 1.0];
+        let Some(qk) = q.at(a.t[k]) else { continue };
+        if row.iter().chain([&qk]).any(|v| !v.is_finite()) {
+            continue;
+        }
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] += row[i] * row[j];
+            }
+            r[i] += row[i] * qk;
+        }
+    }
+    let m = nalgebra::Matrix3::from_fn(|i, j| m[i][j]);
+    let x = m.lu().solve(&nalgebra::Vector3::from(r))?;
+    (x.iter().all(|v| v.is_finite())).then(|| ModalFit {
+        stiffness: -x[0],
+        damping: -x[1],
+    })
+}
+
 /// Lamb's 2D capillary frequency ω for mode n.
 pub fn capillary_omega(n: f64, sigma: f64, rho: f64, r: f64) -> f64 {
     (n * (n * n - 1.0) * sigma / (rho * r * r * r)).sqrt()
@@ -301,6 +346,43 @@ mod tests {
         assert_eq!(mm.height.len(), 17);
         assert_eq!(mm.front[0], (0.41, 1.11));
         assert_eq!(mm.height[16], (7.40, 0.06));
+    }
+
+    #[test]
+    fn modal_fit_recovers_a_known_oscillators_terms() {
+        // a = e^{−γt} cos ωt solves ä = −(ω² + γ²) a − 2γ ȧ: split between a "spring"
+        // term q1 = −(ω² + γ²) a − 2γ_1 ȧ and a "feed" q2 = −2γ_2 ȧ + 3 (γ_1 + γ_2 = γ,
+        // γ_2 < 0; the constant must land in b), sampled like a run's frames.
+        let (w, g1, g2) = (1500.0f64, 20.0f64, -8.0f64);
+        let g = g1 + g2;
+        let (mut a, mut q1, mut q2) = (Series::default(), Series::default(), Series::default());
+        for k in 0..200 {
+            let t = k as f64 * 1e-4;
+            let e = (-g * t).exp();
+            let (x, v) = (
+                e * (w * t).cos(),
+                -e * (g * (w * t).cos() + w * (w * t).sin()),
+            );
+            a.push(t, x);
+            q1.push(t, -(w * w + g * g) * x - 2.0 * g1 * v);
+            q2.push(t, -2.0 * g2 * v + 3.0);
+        }
+        let f1 = modal_fit(&a, &q1).unwrap();
+        let f2 = modal_fit(&a, &q2).unwrap();
+        // central differences at ωΔt = 0.15 bias ȧ by (ωΔt)²/6 ≈ 0.4% (sin x / x)
+        assert!(
+            (f1.stiffness / (w * w + g * g) - 1.0).abs() < 0.01,
+            "{f1:?}"
+        );
+        assert!(
+            (f1.damping / 2.0 - g1).abs() < 0.01 * g1.abs() + 0.2,
+            "{f1:?}"
+        );
+        assert!(
+            (f2.damping / 2.0 - g2).abs() < 0.01 * g2.abs() + 0.2,
+            "{f2:?}"
+        );
+        assert!(f2.stiffness.abs() < 0.001 * w * w, "{f2:?}");
     }
 
     #[test]

@@ -147,6 +147,20 @@ fn oscillating_droplet_has_lambs_period() {
     // without forcing, kinetic + surface energy does not grow: the perimeter estimate of
     // the surface polygon is good to ~0.5% at this resolution
     assert!(v["energy_relative_growth"] <= 0.005, "{v:?}");
+    // The decay split by force term (each term's modal acceleration fitted against the
+    // mode's amplitude and rate). The viscous term alone must dissipate the mode at
+    // Lamb's 2n(n−1)ν/R² = 12.55 1/s within the 25%: the flow is nearly
+    // irrotational, so this is the surface stress the Monaghan–Cleary sum supplies
+    // where the kernel is truncated (measured −14%, the same over 9 and 20 ms).
+    let viscous = v["decay_rate_viscosity"] / v["decay_rate_theory"] - 1.0;
+    assert!(viscous.abs() <= 0.25, "{viscous} {v:?}");
+    // The terms' stiffnesses must give back the period the amplitude shows: a check
+    // that every force term is in the split and the projection's normalisation (the
+    // modal mass Σ m r²/R² of the compressed, deformed drop against the disc's) is
+    // right. Measured −0.7%; 3% allows for the period's resolution from three
+    // crossings at 0.1 ms frames and the 2% between the modal mass and the disc's.
+    let closure = v["period_from_forces"] / v["period"] - 1.0;
+    assert!(closure.abs() <= 0.03, "{closure} {v:?}");
     assert!(
         !sum.term_seconds.contains_key("gravity")
             && sum.term_seconds.contains_key("surface_tension")
