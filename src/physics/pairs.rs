@@ -14,6 +14,13 @@
 //! more in the sweep plus 0.5 s of solves). With [`Sweep::split`] each term gets a pass
 //! of its own, to time the terms one by one.
 //!
+//! The common sweeps run batched: scheme sph's ([`Sweep::fused_batch`]) and the
+//! corrected schemes' ([`Sweep::fused_batch_corrected`]) compact each block of a list
+//! without a branch and compute the pairs' terms in a loop of straight-line arithmetic
+//! the compiler vectorises (measured, dam break to t = 0.5 s: the fpm and kgf sweeps
+//! 5.2–5.5 s per pair → 4.2–4.4 s batched). Sweeps with the Morris form or without
+//! continuity keep the per-pair [`Sweep::fused`].
+//!
 //! Pairs beyond the kernel support (the Verlet lists carry a skin) and coincident pairs
 //! are skipped before any kernel arithmetic: their ∇W is 0, so every term's sum is the
 //! same as over the full lists.
@@ -235,6 +242,29 @@ impl Default for Soa {
     }
 }
 
+/// [`Sweep::fused_batch_corrected`]'s per-pair arrays beside [`Soa`]'s.
+struct SoaCorrected {
+    /// W_ij.
+    w: [f64; BATCH],
+    /// W′(r)/r.
+    gw_r: [f64; BATCH],
+    /// The moments' test scalar s (t = s ξ).
+    test: [f64; BATCH],
+    /// (p_i/ρ_i² + p_j/ρ_j²) W′(r)/r: the symmetric pressure along x_ij.
+    sym: [f64; BATCH],
+}
+
+impl Default for SoaCorrected {
+    fn default() -> Self {
+        SoaCorrected {
+            w: [0.0; BATCH],
+            gw_r: [0.0; BATCH],
+            test: [0.0; BATCH],
+            sym: [0.0; BATCH],
+        }
+    }
+}
+
 /// A corrected scheme's extra sums per particle (see [`Sweep::moments`]): kept apart
 /// from [`Acc`] so that sph's sweep moves no more memory than it needs.
 #[derive(Clone, Copy, Default)]
@@ -351,7 +381,20 @@ impl Sweep {
         if terms <= 1 && self.moments.is_none() {
             return self.run_gather(f, packed, out);
         }
-        if self.moments.is_some() {
+        if let Some(b) = self.batch_corrected() {
+            match f.kernel {
+                Kernel::CubicSpline => self
+                    .fused_batch_corrected(f, packed, out, b, |q| Kernel::CubicSpline.shape(q, 2)),
+                Kernel::QuinticSpline => self.fused_batch_corrected(f, packed, out, b, |q| {
+                    Kernel::QuinticSpline.shape(q, 2)
+                }),
+                Kernel::Gaussian => {
+                    self.fused_batch_corrected(f, packed, out, b, |q| Kernel::Gaussian.shape(q, 2))
+                }
+                Kernel::WendlandC2 => self
+                    .fused_batch_corrected(f, packed, out, b, |q| Kernel::WendlandC2.shape(q, 2)),
+            }
+        } else if self.moments.is_some() {
             self.fused::<true>(f, packed, out)
         } else if let Some(b) = self.batch() {
             match f.kernel {
@@ -378,10 +421,26 @@ impl Sweep {
     /// Monaghan–Cleary form and/or artificial viscosity), no detection, no moments — scheme
     /// sph's sweep in a scene without a free-surface model.
     fn batch(&self) -> Option<Batch> {
-        let c = self.continuity?;
         if !self.pressure || self.detect || self.moments.is_some() {
             return None;
         }
+        self.batch_coefficients()
+    }
+
+    /// The coefficients of [`Sweep::fused_batch_corrected`], if this sweep is one it
+    /// evaluates: a corrected scheme's sweep (moments, no sph pressure) with continuity
+    /// and a viscosity without a term along v_ij, with or without detection.
+    fn batch_corrected(&self) -> Option<Batch> {
+        if self.pressure || self.moments.is_none() {
+            return None;
+        }
+        self.batch_coefficients()
+    }
+
+    /// Continuity's parameters and the viscosity's coefficients of a batched pass (none
+    /// without continuity or with the Morris form's term along v_ij).
+    fn batch_coefficients(&self) -> Option<Batch> {
+        let c = self.continuity?;
         let (mu, alpha) = match &self.viscosity {
             None => (None, None),
             Some(v) if v.along_v() => return None,
@@ -551,6 +610,210 @@ impl Sweep {
             a.force += ai.force;
         }
         acc
+    }
+
+    /// The fused pass of a corrected scheme ([`Sweep::batch_corrected`]), laid out like
+    /// [`Sweep::fused_batch`]: per block of a list, (1) the fluid pairs above i within
+    /// the support compacted without a branch, (2) each pair's kernel value and
+    /// gradient, continuity with δ-SPH, the viscosity and the symmetric pressure's
+    /// factor in a straight-line loop, (3) i's sums in pair order and j's scattered:
+    /// detection, the symmetric pressure into `p_sym` and the pressure's moments
+    /// ([`PairMoments::pair_both`]). Wall pairs take [`Sweep::fused`]'s per-pair terms.
+    /// Checked against [`Sweep::fused`] in this module's tests.
+    fn fused_batch_corrected(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        out: &mut Out<'_>,
+        b: Batch,
+        shape: impl Fn(f64) -> (f64, f64) + Sync,
+    ) {
+        let nf = f.n_fluid;
+        let chunk = nf.div_ceil(RANGES).max(1);
+        let gradient_tests = self.moments == Some(Tests::Gradient);
+        let parts: Vec<(Vec<Acc>, Vec<Corrected>)> = (0..nf.div_ceil(chunk))
+            .into_par_iter()
+            .map(|t| {
+                let range = t * chunk..((t + 1) * chunk).min(nf);
+                self.batch_range_corrected(f, packed, &b, &shape, gradient_tests, range)
+            })
+            .collect();
+        let mut parts = parts.into_iter();
+        let (mut res, mut mom) = parts.next().unwrap_or_default();
+        for (r, m) in parts {
+            for (x, y) in res.iter_mut().zip(r) {
+                x.rate += y.rate;
+                x.force += y.force;
+                x.detect += y.detect;
+                x.by_wall |= y.by_wall;
+            }
+            for (x, y) in mom.iter_mut().zip(m) {
+                x.p_sym += y.p_sym;
+                x.m += y.m;
+            }
+        }
+        for (i, c) in mom.iter().enumerate() {
+            out.p_sym[i] = c.p_sym;
+            out.moments[i] = c.m;
+        }
+        self.write(f, packed, res, out);
+    }
+
+    /// [`Sweep::fused_batch_corrected`]'s work for one range of particles, into arrays of
+    /// all fluid particles.
+    #[inline(always)]
+    fn batch_range_corrected(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        b: &Batch,
+        shape: &impl Fn(f64) -> (f64, f64),
+        gradient_tests: bool,
+        range: std::ops::Range<usize>,
+    ) -> (Vec<Acc>, Vec<Corrected>) {
+        let nf = f.n_fluid;
+        let mut acc = vec![Acc::default(); nf];
+        let mut mom = vec![Corrected::default(); nf];
+        let mut s = Soa::default();
+        let mut e = SoaCorrected::default();
+        for i in range {
+            let me = &packed[i];
+            let h = f.h[i];
+            let inv_h = 1.0 / h;
+            let sup = f.kernel.support(h);
+            let s2 = sup * sup;
+            let sigma = f.kernel.sigma(1.0, 2) * inv_h * inv_h;
+            let c = sigma * inv_h;
+            let pi = pressure::Symmetric::new(me);
+            let eta2 = 0.01 * h * h;
+            let two_mu_rho = 2.0 * b.mu / me.rho;
+            let ah = 2.0 * b.alpha_c0 * h;
+            let cont = &b.cont;
+            let delta = if cont.delta.is_some() { 1.0 } else { 0.0 };
+            let p_own = me.p_rho2 * me.rho * me.rho;
+            let mut ai = Acc::default();
+            let mut mi = Corrected::default();
+            let xi = me.x;
+            for block in f.neighbours.of(i).chunks(BATCH) {
+                // (1) compact
+                let mut n = 0;
+                for &j in block {
+                    let ju = j as usize;
+                    let pj = &packed[ju];
+                    let xij = xi - pj.x;
+                    let r2 = xij.norm_squared();
+                    if ju >= nf {
+                        // walls: per pair, as in `fused`
+                        if r2 < s2 && r2 > 0.0 {
+                            let inv_r = 1.0 / r2.sqrt();
+                            let gw_r = c * shape(r2 * inv_r * inv_h).1 * inv_r;
+                            let p = Pair {
+                                j: ju,
+                                pj,
+                                xij,
+                                r2,
+                                w: 0.0,
+                                gw: xij * gw_r,
+                                gw_r,
+                                fluid: false,
+                            };
+                            ai.rate.add(cont, me, &p);
+                            mi.p_sym -= pi.pair(&p);
+                            ai.detect.add(&p);
+                            ai.by_wall = true;
+                        }
+                        continue;
+                    }
+                    s.j[n] = j;
+                    s.dx[n] = xij.x;
+                    s.dy[n] = xij.y;
+                    s.r2[n] = r2;
+                    n += usize::from(ju > i && r2 < s2 && r2 > 0.0);
+                }
+                for k in 0..n {
+                    let pj = &packed[s.j[k] as usize];
+                    s.dvx[k] = me.v.x - pj.v.x;
+                    s.dvy[k] = me.v.y - pj.v.y;
+                    s.rho[k] = pj.rho;
+                    s.prho2[k] = pj.p_rho2;
+                    s.mass[k] = pj.mass;
+                    s.vol[k] = pj.volume;
+                }
+                // (2) straight-line per pair
+                for k in 0..n {
+                    let (dx, dy, r2) = (s.dx[k], s.dy[k], s.r2[k]);
+                    let inv_r = 1.0 / r2.sqrt();
+                    let (wf, df) = shape(r2 * inv_r * inv_h);
+                    let gw_r = c * df * inv_r;
+                    let w = sigma * wf;
+                    let vx = s.dvx[k] * dx + s.dvy[k] * dy;
+                    let d = vx * gw_r;
+                    let kd = delta
+                        * 2.0
+                        * ((s.rho[k] - me.rho) + cont.hydrostatic.x * dx + cont.hydrostatic.y * dy)
+                        * gw_r;
+                    s.div_i[k] = d * s.vol[k];
+                    s.div_j[k] = d * me.volume;
+                    s.diff_i[k] = -kd * s.vol[k];
+                    s.diff_j[k] = kd * me.volume;
+                    let rr = me.rho + s.rho[k];
+                    let q = 1.0 / ((r2 + eta2) * rr * s.rho[k]);
+                    let along = 4.0 * two_mu_rho * rr * q * vx + ah * vx.min(0.0) * s.rho[k] * q;
+                    let wv = along * gw_r;
+                    s.wx[k] = wv * dx;
+                    s.wy[k] = wv * dy;
+                    e.w[k] = w;
+                    e.gw_r[k] = gw_r;
+                    e.test[k] = if gradient_tests { -h * h * gw_r } else { w };
+                    e.sym[k] = pi.factor_of(s.prho2[k]) * gw_r;
+                }
+                // (3) i's sums in order, j's increments
+                for k in 0..n {
+                    let j = s.j[k] as usize;
+                    let (dx, dy, gw_r) = (s.dx[k], s.dy[k], e.gw_r[k]);
+                    let (vol_j, mass_j) = (s.vol[k], s.mass[k]);
+                    let force = Vector2::new(s.wx[k], s.wy[k]);
+                    let gw = Vector2::new(dx, dy) * gw_r;
+                    let dd = s.r2[k] * gw_r;
+                    let sp = Vector2::new(dx, dy) * e.sym[k];
+                    ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
+                    ai.force += force * mass_j;
+                    ai.detect += free_surface::Sums {
+                        grad_c: gw * vol_j,
+                        div_r: -dd * vol_j,
+                    };
+                    mi.p_sym -= sp * mass_j;
+                    let aj = &mut acc[j];
+                    aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
+                    aj.force -= force * me.mass;
+                    aj.detect += free_surface::Sums {
+                        grad_c: -gw * me.volume,
+                        div_r: -dd * me.volume,
+                    };
+                    let mj = &mut mom[j];
+                    mj.p_sym += sp * me.mass;
+                    mi.m.pair_both(
+                        &mut mj.m,
+                        Vector2::new(-dx * inv_h, -dy * inv_h),
+                        e.w[k],
+                        e.test[k],
+                        p_own,
+                        s.prho2[k] * s.rho[k] * s.rho[k],
+                        me.volume,
+                        vol_j,
+                    );
+                }
+            }
+            let a = &mut acc[i];
+            a.rate += ai.rate;
+            a.force += ai.force;
+            a.detect += ai.detect;
+            a.by_wall |= ai.by_wall;
+            let m = &mut mom[i];
+            m.p_sym += mi.p_sym;
+            m.m += mi.m;
+        }
+        (acc, mom)
     }
 
     /// The fused pass, with or without the corrected pressure's sums (`MOMENTS`, known at
@@ -855,6 +1118,134 @@ mod tests {
                         a1[i],
                         a2[i]
                     );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn batched_and_per_pair_corrected_passes_agree() {
+        // The corrected schemes' batched pass against the per-pair fused pass with the
+        // moments: every kernel, both test-function families (∇W for dsph/fpm, ξW for
+        // kgf), with and without detection, δ-SPH and the two viscosities, walls and skin
+        // pairs. Rounding only (1e-12 of each output's largest value): a wrong sign,
+        // factor or missing term differs by its size.
+        let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-12 * scale;
+        for kernel in Kernel::ALL {
+            let d = cloud(1.3, kernel);
+            let f = d.fields(kernel);
+            let mut packed = Vec::new();
+            pack(&f, &mut packed);
+            let nf = f.n_fluid;
+            for tests in [Tests::Gradient, Tests::Position] {
+                for (delta, mu, alpha, detect) in [
+                    (Some(0.1), Some(1e-3), Some(0.02), true),
+                    (None, Some(1e-3), None, false),
+                    (Some(0.1), None, Some(0.02), true),
+                ] {
+                    let sweep = Sweep {
+                        continuity: Some(continuity::Params::new(
+                            delta,
+                            10.0,
+                            1000.0,
+                            Vector2::new(0.0, -9.81),
+                        )),
+                        viscosity: viscosity::Params::new(
+                            mu,
+                            viscosity::Form::MonaghanCleary,
+                            alpha,
+                            10.0,
+                        ),
+                        moments: Some(tests),
+                        detect,
+                        ..Default::default()
+                    };
+                    assert!(sweep.batch_corrected().is_some());
+                    type Outputs = (
+                        Vec<f64>,
+                        Vec<Vector2<f64>>,
+                        Vec<Vector2<f64>>,
+                        Vec<f64>,
+                        Vec<bool>,
+                        Vec<Vector2<f64>>,
+                        Vec<PairMoments>,
+                    );
+                    let run = |batched: bool| -> Outputs {
+                        let (mut drho, mut acc) = (vec![0.0; nf], vec![Vector2::zeros(); nf]);
+                        let (mut gc, mut dr, mut bw) =
+                            (vec![Vector2::zeros(); nf], vec![0.0; nf], vec![false; nf]);
+                        let mut ps = vec![Vector2::zeros(); nf];
+                        let mut mo = vec![PairMoments::default(); nf];
+                        let mut out = Out {
+                            drho: &mut drho,
+                            acc: &mut acc,
+                            grad_c: &mut gc,
+                            div_r: &mut dr,
+                            by_wall: &mut bw,
+                            p_sym: &mut ps,
+                            moments: &mut mo,
+                        };
+                        if batched {
+                            sweep.run(&f, &packed, &mut out);
+                        } else {
+                            sweep.fused::<true>(&f, &packed, &mut out);
+                        }
+                        (drho, acc, gc, dr, bw, ps, mo)
+                    };
+                    let (b, r) = (run(true), run(false));
+                    let what = format!("{kernel} {tests:?} {delta:?} {mu:?} {alpha:?} {detect}");
+                    let max = |v: &[f64]| v.iter().map(|x| x.abs()).fold(0.0, f64::max);
+                    let vmax = |v: &[Vector2<f64>]| v.iter().map(|x| x.norm()).fold(0.0, f64::max);
+                    let (sd, sa, sg, sr, sp) =
+                        (max(&r.0), vmax(&r.1), vmax(&r.2), max(&r.3), vmax(&r.5));
+                    assert!(sd > 0.0 && sa > 0.0 && sp > 0.0, "{what}");
+                    assert_eq!(sg > 0.0, detect, "{what}");
+                    let ms: Vec<[f64; 12]> = r.6.iter().map(|m| m.sums()).collect();
+                    let mscale: Vec<f64> = (0..12)
+                        .map(|c| ms.iter().map(|m| m[c].abs()).fold(0.0, f64::max))
+                        .collect();
+                    for (i, want) in ms.iter().enumerate() {
+                        assert!(
+                            close(b.0[i], r.0[i], sd),
+                            "{what}: dρ/dt {} vs {}",
+                            b.0[i],
+                            r.0[i]
+                        );
+                        assert!(
+                            (b.1[i] - r.1[i]).norm() <= 1e-12 * sa,
+                            "{what}: a {} vs {}",
+                            b.1[i],
+                            r.1[i]
+                        );
+                        assert!(
+                            (b.2[i] - r.2[i]).norm() <= 1e-12 * sg,
+                            "{what}: ∇c {} vs {}",
+                            b.2[i],
+                            r.2[i]
+                        );
+                        assert!(
+                            close(b.3[i], r.3[i], sr),
+                            "{what}: ∇·r {} vs {}",
+                            b.3[i],
+                            r.3[i]
+                        );
+                        assert_eq!(b.4[i], r.4[i], "{what}: by_wall");
+                        assert!(
+                            (b.5[i] - r.5[i]).norm() <= 1e-12 * sp,
+                            "{what}: p_sym {} vs {}",
+                            b.5[i],
+                            r.5[i]
+                        );
+                        let got = b.6[i].sums();
+                        for c in 0..12 {
+                            assert!(
+                                close(got[c], want[c], mscale[c]),
+                                "{what}: moment {c} {} vs {}",
+                                got[c],
+                                want[c]
+                            );
+                        }
+                    }
                 }
             }
         }

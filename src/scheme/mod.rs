@@ -405,6 +405,25 @@ impl PairMoments {
         }
     }
 
+    /// The sums as one array (m00, row, col, low, b0, bg), for comparisons in tests.
+    #[cfg(test)]
+    pub(crate) fn sums(&self) -> [f64; 12] {
+        [
+            self.m00,
+            self.row.x,
+            self.row.y,
+            self.col.x,
+            self.col.y,
+            self.low[0],
+            self.low[1],
+            self.low[2],
+            self.b0,
+            self.bg.x,
+            self.bg.y,
+            0.0,
+        ]
+    }
+
     /// The moments, with i's own term W(0) V_i f_i (`w0` = W(0)).
     pub(crate) fn finish(&self, h: f64, w0: f64, vi: f64, fi: f64) -> Moments<1> {
         let mut m = SmallMat::zeros(3);
