@@ -242,7 +242,105 @@ impl Default for Soa {
     }
 }
 
-/// [`Sweep::fused_batch_corrected`]'s per-pair arrays beside [`Soa`]'s.
+/// What the batched passes' per-pair formulas need of particle i.
+struct PerI {
+    /// δ-SPH on (1) or off (0).
+    delta: f64,
+    /// ρ0 g/c0² (δ-SPH's hydrostatic part).
+    hydrostatic: Vector2<f64>,
+    /// 0.01 h²: the viscous terms' regularisation.
+    eta2: f64,
+    /// 2μ/ρ_i.
+    two_mu_rho: f64,
+    /// 2 α c0 h.
+    ah: f64,
+}
+
+impl PerI {
+    fn new(b: &Batch, me: &Particle, h: f64) -> Self {
+        PerI {
+            delta: if b.cont.delta.is_some() { 1.0 } else { 0.0 },
+            hydrostatic: b.cont.hydrostatic,
+            eta2: 0.01 * h * h,
+            two_mu_rho: 2.0 * b.mu / me.rho,
+            ah: 2.0 * b.alpha_c0 * h,
+        }
+    }
+}
+
+impl Soa {
+    /// (1) of a batched pass: compact the fluid pairs (i, j > i) of one block of i's list
+    /// within the support (`s2` its square) into the arrays without a branch, then gather
+    /// the other quantities for those pairs only; wall pairs within the support go to
+    /// `wall(j, particle j, x_ij, r²)` at once. Returns how many pairs were compacted.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn fill<'p>(
+        &mut self,
+        block: &[u32],
+        i: usize,
+        nf: usize,
+        packed: &'p [Particle],
+        s2: f64,
+        mut wall: impl FnMut(usize, &'p Particle, Vector2<f64>, f64),
+    ) -> usize {
+        let me = &packed[i];
+        let mut n = 0;
+        for &j in block {
+            let ju = j as usize;
+            let pj = &packed[ju];
+            let xij = me.x - pj.x;
+            let r2 = xij.norm_squared();
+            if ju >= nf {
+                if r2 < s2 && r2 > 0.0 {
+                    wall(ju, pj, xij, r2);
+                }
+                continue;
+            }
+            self.j[n] = j;
+            self.dx[n] = xij.x;
+            self.dy[n] = xij.y;
+            self.r2[n] = r2;
+            n += usize::from(ju > i && r2 < s2 && r2 > 0.0);
+        }
+        for k in 0..n {
+            let pj = &packed[self.j[k] as usize];
+            self.dvx[k] = me.v.x - pj.v.x;
+            self.dvy[k] = me.v.y - pj.v.y;
+            self.rho[k] = pj.rho;
+            self.prho2[k] = pj.p_rho2;
+            self.mass[k] = pj.mass;
+            self.vol[k] = pj.volume;
+        }
+        n
+    }
+
+    /// Pair k's continuity sums (δ-SPH included; into `div_*`, `diff_*`) and its
+    /// viscous factor along ∇W (Monaghan–Cleary and artificial viscosity), from W′(r)/r:
+    /// the terms' formulas (see [`continuity::Rate::pair_both`],
+    /// [`viscosity::Pairwise`]) in straight-line form for the vectorised loops.
+    #[inline(always)]
+    fn continuity_and_viscosity(&mut self, k: usize, gw_r: f64, me: &Particle, c: &PerI) -> f64 {
+        let (dx, dy, r2) = (self.dx[k], self.dy[k], self.r2[k]);
+        let vx = self.dvx[k] * dx + self.dvy[k] * dy;
+        // continuity: (v_i − v_j)·∇W, and δ-SPH's ψ·∇W
+        let d = vx * gw_r;
+        let kd = c.delta
+            * 2.0
+            * ((self.rho[k] - me.rho) + c.hydrostatic.x * dx + c.hydrostatic.y * dy)
+            * gw_r;
+        self.div_i[k] = d * self.vol[k];
+        self.div_j[k] = d * me.volume;
+        self.diff_i[k] = -kd * self.vol[k];
+        self.diff_j[k] = kd * me.volume;
+        let rr = me.rho + self.rho[k];
+        let q = 1.0 / ((r2 + c.eta2) * rr * self.rho[k]);
+        4.0 * c.two_mu_rho * rr * q * vx + c.ah * vx.min(0.0) * self.rho[k] * q
+    }
+}
+
+/// [`Sweep::fused_batch_corrected`]'s per-pair arrays beside [`Soa`]'s (apart: with
+/// these four arrays in [`Soa`] scheme sph's batched sweep measured 15% slower).
 struct SoaCorrected {
     /// W_ij.
     w: [f64; BATCH],
@@ -518,81 +616,38 @@ impl Sweep {
             let s2 = sup * sup;
             let c = f.kernel.sigma(1.0, 2) * inv_h * inv_h * inv_h;
             let pi = pressure::Symmetric::new(me);
-            let eta2 = 0.01 * h * h;
-            let two_mu_rho = 2.0 * b.mu / me.rho;
-            let ah = 2.0 * b.alpha_c0 * h;
+            let per_i = PerI::new(b, me, h);
             let cont = &b.cont;
-            let delta = if cont.delta.is_some() { 1.0 } else { 0.0 };
             let mut ai = Lean::default();
-            let xi = me.x;
             for block in f.neighbours.of(i).chunks(BATCH) {
-                // (1) compact
-                let mut n = 0;
-                for &j in block {
-                    let ju = j as usize;
-                    let pj = &packed[ju];
-                    let xij = xi - pj.x;
-                    let r2 = xij.norm_squared();
-                    if ju >= nf {
-                        // walls: per pair, as in `fused`
-                        if r2 < s2 && r2 > 0.0 {
-                            let inv_r = 1.0 / r2.sqrt();
-                            let gw_r = c * dshape(r2 * inv_r * inv_h) * inv_r;
-                            let p = Pair {
-                                j: ju,
-                                pj,
-                                xij,
-                                r2,
-                                w: 0.0,
-                                gw: xij * gw_r,
-                                gw_r,
-                                fluid: false,
-                            };
-                            ai.rate.add(cont, me, &p);
-                            ai.force -= pi.pair(&p);
-                        }
-                        continue;
-                    }
-                    s.j[n] = j;
-                    s.dx[n] = xij.x;
-                    s.dy[n] = xij.y;
-                    s.r2[n] = r2;
-                    n += usize::from(ju > i && r2 < s2 && r2 > 0.0);
-                }
-                // the other quantities for the compacted pairs only
-                for k in 0..n {
-                    let pj = &packed[s.j[k] as usize];
-                    s.dvx[k] = me.v.x - pj.v.x;
-                    s.dvy[k] = me.v.y - pj.v.y;
-                    s.rho[k] = pj.rho;
-                    s.prho2[k] = pj.p_rho2;
-                    s.mass[k] = pj.mass;
-                    s.vol[k] = pj.volume;
-                }
-                // (2) the terms, pair by pair, straight-line
-                for k in 0..n {
-                    let (dx, dy, r2) = (s.dx[k], s.dy[k], s.r2[k]);
+                // (1) compact; walls per pair, as in `fused`
+                let n = s.fill(block, i, nf, packed, s2, |j, pj, xij, r2| {
                     let inv_r = 1.0 / r2.sqrt();
                     let gw_r = c * dshape(r2 * inv_r * inv_h) * inv_r;
-                    let vx = s.dvx[k] * dx + s.dvy[k] * dy;
-                    // continuity: (v_i − v_j)·∇W, and δ-SPH's ψ·∇W
-                    let d = vx * gw_r;
-                    let kd = delta
-                        * 2.0
-                        * ((s.rho[k] - me.rho) + cont.hydrostatic.x * dx + cont.hydrostatic.y * dy)
-                        * gw_r;
-                    s.div_i[k] = d * s.vol[k];
-                    s.div_j[k] = d * me.volume;
-                    s.diff_i[k] = -kd * s.vol[k];
-                    s.diff_j[k] = kd * me.volume;
-                    // viscosity (Monaghan–Cleary, artificial) and pressure along ∇W
-                    let rr = me.rho + s.rho[k];
-                    let q = 1.0 / ((r2 + eta2) * rr * s.rho[k]);
-                    let along = 4.0 * two_mu_rho * rr * q * vx + ah * vx.min(0.0) * s.rho[k] * q
-                        - pi.factor_of(s.prho2[k]);
+                    let p = Pair {
+                        j,
+                        pj,
+                        xij,
+                        r2,
+                        w: 0.0,
+                        gw: xij * gw_r,
+                        gw_r,
+                        fluid: false,
+                    };
+                    ai.rate.add(cont, me, &p);
+                    ai.force -= pi.pair(&p);
+                });
+                // (2) the terms, pair by pair, straight-line
+                for k in 0..n {
+                    let r2 = s.r2[k];
+                    let inv_r = 1.0 / r2.sqrt();
+                    let gw_r = c * dshape(r2 * inv_r * inv_h) * inv_r;
+                    // viscosity and pressure along ∇W
+                    let along =
+                        s.continuity_and_viscosity(k, gw_r, me, &per_i) - pi.factor_of(s.prho2[k]);
                     let w = along * gw_r;
-                    s.wx[k] = w * dx;
-                    s.wy[k] = w * dy;
+                    s.wx[k] = w * s.dx[k];
+                    s.wy[k] = w * s.dy[k];
                 }
                 // (3) i's sums in order, j's increments
                 for k in 0..n {
@@ -685,83 +740,41 @@ impl Sweep {
             let sigma = f.kernel.sigma(1.0, 2) * inv_h * inv_h;
             let c = sigma * inv_h;
             let pi = pressure::Symmetric::new(me);
-            let eta2 = 0.01 * h * h;
-            let two_mu_rho = 2.0 * b.mu / me.rho;
-            let ah = 2.0 * b.alpha_c0 * h;
+            let per_i = PerI::new(b, me, h);
             let cont = &b.cont;
-            let delta = if cont.delta.is_some() { 1.0 } else { 0.0 };
             let p_own = me.p_rho2 * me.rho * me.rho;
             let mut ai = Acc::default();
             let mut mi = Corrected::default();
-            let xi = me.x;
             for block in f.neighbours.of(i).chunks(BATCH) {
-                // (1) compact
-                let mut n = 0;
-                for &j in block {
-                    let ju = j as usize;
-                    let pj = &packed[ju];
-                    let xij = xi - pj.x;
-                    let r2 = xij.norm_squared();
-                    if ju >= nf {
-                        // walls: per pair, as in `fused`
-                        if r2 < s2 && r2 > 0.0 {
-                            let inv_r = 1.0 / r2.sqrt();
-                            let gw_r = c * shape(r2 * inv_r * inv_h).1 * inv_r;
-                            let p = Pair {
-                                j: ju,
-                                pj,
-                                xij,
-                                r2,
-                                w: 0.0,
-                                gw: xij * gw_r,
-                                gw_r,
-                                fluid: false,
-                            };
-                            ai.rate.add(cont, me, &p);
-                            mi.p_sym -= pi.pair(&p);
-                            ai.detect.add(&p);
-                            ai.by_wall = true;
-                        }
-                        continue;
-                    }
-                    s.j[n] = j;
-                    s.dx[n] = xij.x;
-                    s.dy[n] = xij.y;
-                    s.r2[n] = r2;
-                    n += usize::from(ju > i && r2 < s2 && r2 > 0.0);
-                }
-                for k in 0..n {
-                    let pj = &packed[s.j[k] as usize];
-                    s.dvx[k] = me.v.x - pj.v.x;
-                    s.dvy[k] = me.v.y - pj.v.y;
-                    s.rho[k] = pj.rho;
-                    s.prho2[k] = pj.p_rho2;
-                    s.mass[k] = pj.mass;
-                    s.vol[k] = pj.volume;
-                }
+                // (1) compact; walls per pair, as in `fused`
+                let n = s.fill(block, i, nf, packed, s2, |j, pj, xij, r2| {
+                    let inv_r = 1.0 / r2.sqrt();
+                    let gw_r = c * shape(r2 * inv_r * inv_h).1 * inv_r;
+                    let p = Pair {
+                        j,
+                        pj,
+                        xij,
+                        r2,
+                        w: 0.0,
+                        gw: xij * gw_r,
+                        gw_r,
+                        fluid: false,
+                    };
+                    ai.rate.add(cont, me, &p);
+                    mi.p_sym -= pi.pair(&p);
+                    ai.detect.add(&p);
+                    ai.by_wall = true;
+                });
                 // (2) straight-line per pair
                 for k in 0..n {
-                    let (dx, dy, r2) = (s.dx[k], s.dy[k], s.r2[k]);
+                    let r2 = s.r2[k];
                     let inv_r = 1.0 / r2.sqrt();
                     let (wf, df) = shape(r2 * inv_r * inv_h);
                     let gw_r = c * df * inv_r;
                     let w = sigma * wf;
-                    let vx = s.dvx[k] * dx + s.dvy[k] * dy;
-                    let d = vx * gw_r;
-                    let kd = delta
-                        * 2.0
-                        * ((s.rho[k] - me.rho) + cont.hydrostatic.x * dx + cont.hydrostatic.y * dy)
-                        * gw_r;
-                    s.div_i[k] = d * s.vol[k];
-                    s.div_j[k] = d * me.volume;
-                    s.diff_i[k] = -kd * s.vol[k];
-                    s.diff_j[k] = kd * me.volume;
-                    let rr = me.rho + s.rho[k];
-                    let q = 1.0 / ((r2 + eta2) * rr * s.rho[k]);
-                    let along = 4.0 * two_mu_rho * rr * q * vx + ah * vx.min(0.0) * s.rho[k] * q;
-                    let wv = along * gw_r;
-                    s.wx[k] = wv * dx;
-                    s.wy[k] = wv * dy;
+                    let wv = s.continuity_and_viscosity(k, gw_r, me, &per_i) * gw_r;
+                    s.wx[k] = wv * s.dx[k];
+                    s.wy[k] = wv * s.dy[k];
                     e.w[k] = w;
                     e.gw_r[k] = gw_r;
                     e.test[k] = if gradient_tests { -h * h * gw_r } else { w };
