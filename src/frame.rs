@@ -40,9 +40,21 @@ pub struct Metrics {
     pub mode4_amplitude: Option<f64>,
     /// Droplets: mean radius of the free-surface particles, m.
     pub mean_surface_radius: Option<f64>,
-    /// Oscillating drop: each force term's modal acceleration of mode 2, m/s² (see
-    /// [`crate::simulation::Simulation::mode2_forcing`]); empty for other scenes.
-    pub mode2_forcing: Vec<(&'static str, f64)>,
+    /// Oscillating drop: how each force term drives mode 2 (see
+    /// [`crate::simulation::Simulation::mode2_forcing`]); `None` for other scenes.
+    pub mode2_forcing: Option<ModeForcing>,
+}
+
+/// A shape mode's modal rate, modal mass and each force term's modal acceleration: the
+/// power a term puts into the mode is `mass × acceleration × rate`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ModeForcing {
+    /// ȧ = Σ m v·ψ / Σ m |ψ|², m/s.
+    pub rate: f64,
+    /// Σ m |ψ|², kg/m.
+    pub mass: f64,
+    /// (term, Σ m a·ψ / Σ m |ψ|² in m/s²), in evaluation order.
+    pub terms: Vec<(&'static str, f64)>,
 }
 
 /// One snapshot of the simulation with every per-particle field a view shows.

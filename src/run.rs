@@ -217,8 +217,11 @@ fn record(f: &Frame, sim: &Simulation, series: &mut BTreeMap<String, Series>) {
     if let Some(se) = m.surface_energy {
         put("total_energy", se + m.kinetic_energy);
     }
-    for (term, a) in &m.mode2_forcing {
-        put(&format!("mode2_forcing_{term}"), *a);
+    if let Some(mf) = &m.mode2_forcing {
+        put("mode2_rate", mf.rate);
+        for (term, a) in &mf.terms {
+            put(&format!("mode2_forcing_{term}"), *a);
+        }
     }
 }
 

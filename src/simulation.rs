@@ -25,7 +25,7 @@
 //! cause.
 
 use crate::diagnostics;
-use crate::frame::{Frame, Metrics};
+use crate::frame::{Frame, Metrics, ModeForcing};
 use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
 use crate::physics::{
@@ -375,15 +375,17 @@ impl Simulation {
         terms
     }
 
-    /// Each force term's modal acceleration of a drop's mode 2, m/s²: the term's
-    /// accelerations projected on the mode's displacement field ψ = (x, −y)/R (about
+    /// How each force term drives a drop's mode 2: the term's modal acceleration (m/s²),
+    /// its accelerations projected on the mode's displacement field ψ = (x, −y)/R (about
     /// the centre of mass; R the drop's equivalent radius), Σ m a·ψ / Σ m |ψ|². ψ moves
     /// the surface r = R(1 + ε cos 2θ) by εR cos 2θ and is the potential flow of the
     /// mode, so the mode's amplitude a = εR (the quadrupole amplitude,
     /// [`crate::diagnostics::Droplet::mode2_quadrupole`]) obeys ä = Σ of these. A term
     /// in phase with −a restores (sets the frequency), one in phase with −ȧ damps:
     /// [`crate::validation::modal_fit`] splits the measured decay into the terms' shares.
-    pub fn mode2_forcing(&self) -> Vec<(&'static str, f64)> {
+    /// With them the modal rate ȧ (the velocities projected the same way) and the modal
+    /// mass Σ m |ψ|²: a term's power into the mode is mass × acceleration × ȧ.
+    pub fn mode2_forcing(&self) -> ModeForcing {
         let nf = self.d.n_fluid;
         let (x, m) = (&self.d.x[..nf], &self.d.mass[..nf]);
         let mt: f64 = m.iter().sum();
@@ -398,18 +400,23 @@ impl Simulation {
             .map(|p| Vector2::new(p.x - c.x, c.y - p.y) / r)
             .collect();
         let mass: f64 = psi.iter().zip(m).map(|(p, m)| m * p.norm_squared()).sum();
-        self.term_accelerations()
-            .into_iter()
-            .map(|(name, a)| {
-                let q: f64 = a
-                    .iter()
-                    .zip(&psi)
-                    .zip(m)
-                    .map(|((a, p), m)| m * a.dot(p))
-                    .sum();
-                (name, q / mass)
-            })
-            .collect()
+        let project = |a: &[Vector2<f64>]| -> f64 {
+            a.iter()
+                .zip(&psi)
+                .zip(m)
+                .map(|((a, p), m)| m * a.dot(p))
+                .sum::<f64>()
+                / mass
+        };
+        ModeForcing {
+            rate: project(&self.d.v[..nf]),
+            mass,
+            terms: self
+                .term_accelerations()
+                .into_iter()
+                .map(|(name, a)| (name, project(&a)))
+                .collect(),
+        }
     }
 
     /// Apply a change; it takes effect from the next step on (the forces of the current
@@ -922,7 +929,7 @@ impl Simulation {
         if self.scene.file.validation == Some(ValidationKind::OscillatingDroplet) {
             // timed on a copy of the timer: the probe borrows the whole simulation
             let mut times = std::mem::take(&mut self.times);
-            metrics.mode2_forcing = times.time("diagnostics", || self.mode2_forcing());
+            metrics.mode2_forcing = Some(times.time("diagnostics", || self.mode2_forcing()));
             self.times = times;
         }
         let slot = self.slot_of_id();

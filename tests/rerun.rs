@@ -340,6 +340,68 @@ fn a_droplet_recording_has_the_young_laplace_references() {
 }
 
 #[test]
+fn an_oscillating_drop_records_the_work_of_each_force_on_its_mode() {
+    // The sink integrates each term's power into mode 2 (modal mass × modal acceleration
+    // × modal rate, trapezoid rule between frames): the file must hold exactly that
+    // integral of the frames the engine handed out, for every term the drop models, and
+    // viscosity must have taken energy out (it dissipates; the mode moves from the
+    // first step on).
+    let dir = scratch("mode-work");
+    let path = dir.join("drop.rrd");
+    let scene = Scene::builtin("oscillating_droplet").expect("built-in drop");
+    let mut sim = Simulation::new(
+        &scene,
+        Overrides {
+            spacing: Some(5e-5),
+            ..Default::default()
+        },
+    );
+    let (collect, _, divergence) = record(&mut sim, &path, 1e-3);
+    assert!(divergence.is_none());
+    let chunks = read_chunks(&path).unwrap();
+    let forcing: Vec<_> = collect
+        .frames
+        .iter()
+        .map(|f| {
+            (
+                f.time,
+                f.metrics.mode2_forcing.clone().expect("a drop's forcing"),
+            )
+        })
+        .collect();
+    let terms: Vec<&str> = forcing[0].1.terms.iter().map(|(n, _)| *n).collect();
+    assert_eq!(terms, ["viscosity", "pressure", "surface_tension"]);
+    for (k, term) in terms.iter().enumerate() {
+        let power = |m: &sphlab::frame::ModeForcing| m.mass * m.terms[k].1 * m.rate;
+        let mut work = vec![0.0];
+        for w in forcing.windows(2) {
+            let (t0, m0) = &w[0];
+            let (t1, m1) = &w[1];
+            work.push(work.last().unwrap() + 0.5 * (power(m0) + power(m1)) * (t1 - t0));
+        }
+        let got = scalars(&chunks, &format!("/plots/mode2_work/{term}"));
+        assert_eq!(got.len(), work.len(), "{term}");
+        let scale = work.iter().map(|w| w.abs()).fold(0.0, f64::max);
+        assert!(scale > 0.0, "{term}");
+        for (g, w) in got.iter().zip(&work) {
+            assert!(
+                (g - 1e9 * w).abs() <= 1e-9 * 1e9 * scale,
+                "{term}: {g} vs {}",
+                1e9 * w
+            );
+        }
+        if *term == "viscosity" {
+            assert!(
+                *work.last().unwrap() < 0.0,
+                "viscosity fed the mode: {work:?}"
+            );
+        }
+    }
+    verify_with_cli(&path);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
 fn a_diverging_run_leaves_every_frame_up_to_the_divergence() {
     let dir = scratch("diverge");
     // the dam break with a fixed step ~30× above its acoustic limit

@@ -17,6 +17,7 @@
 //! | `plots/surface_curvature/{simulation,young_laplace}` | droplets: mean surface curvature and 1/R | every frame |
 //! | `plots/interior_pressure/{simulation,laplace}` | droplets: interior pressure and σ/R | every frame |
 //! | `plots/shape_modes/{mode2,mode4}` | droplets: mode-2 amplitude (mass quadrupole) and mode-4 amplitude (surface radius), % of R | every frame |
+//! | `plots/mode2_work/{pressure,viscosity,surface_tension,…}` | oscillating drop: the work each force term has done on mode 2 since t = 0, nJ/m (viscosity's falls steadily; a conservative restoring force's returns to 0 at every turning point of the motion) | every frame |
 //!
 //! Timelines: `step` (sequence: steps taken) and `sim_time` (duration: simulated seconds).
 //! rerun's wall-clock `log_time` timeline is switched off so that the data of a recording
@@ -454,6 +455,36 @@ struct Droplet {
     sigma: f64,
 }
 
+/// The work each force term has done on an oscillating drop's mode 2 since the start:
+/// each frame's power (modal mass × the term's modal acceleration × the modal rate)
+/// integrated by the trapezoid rule between frames.
+#[derive(Default)]
+struct ModeWork {
+    /// The previous frame's time and powers, W/m.
+    last: Option<(f64, Vec<f64>)>,
+    /// (term, work so far in J/m).
+    work: Vec<(&'static str, f64)>,
+}
+
+impl ModeWork {
+    /// Add the interval up to this frame; the works so far (J/m) and whether the terms
+    /// are new (their lines still to be styled).
+    fn add(&mut self, t: f64, m: &crate::frame::ModeForcing) -> (&[(&'static str, f64)], bool) {
+        let power: Vec<f64> = m.terms.iter().map(|(_, a)| m.mass * a * m.rate).collect();
+        let fresh = self.work.is_empty();
+        if fresh {
+            self.work = m.terms.iter().map(|(n, _)| (*n, 0.0)).collect();
+        }
+        if let Some((t0, p0)) = &self.last {
+            for ((_, w), (a, b)) in self.work.iter_mut().zip(p0.iter().zip(&power)) {
+                *w += 0.5 * (a + b) * (t - t0);
+            }
+        }
+        self.last = Some((t, power));
+        (&self.work, fresh)
+    }
+}
+
 /// A [`Sink`] that records a run with rerun. See the module docs for what it logs.
 pub struct RerunSink {
     rec: RecordingStream,
@@ -461,6 +492,7 @@ pub struct RerunSink {
     radius: f32,
     dam_break: Option<DamBreak>,
     droplet: Option<Droplet>,
+    mode_work: Option<ModeWork>,
     last: Option<(u64, f64, Instant)>,
     approximation: Option<crate::scheme::Approximation>,
     frames: u64,
@@ -482,6 +514,7 @@ impl RerunSink {
             radius: 0.0,
             dam_break: None,
             droplet: None,
+            mode_work: None,
             last: None,
             approximation: None,
             frames: 0,
@@ -614,6 +647,12 @@ impl RerunSink {
             ));
             plots.push(series("interior pressure, Pa", "/plots/interior_pressure"));
             plots.push(series("shape modes, % of R", "/plots/shape_modes"));
+        }
+        if self.mode_work.is_some() {
+            plots.push(series(
+                "work on mode 2 by each force since t = 0, nJ/m",
+                "/plots/mode2_work",
+            ));
         }
         plots.push(series("kinetic energy, J/m", "/plots/kinetic_energy"));
         plots.push(series("total mass, kg/m", "/plots/total_mass"));
@@ -771,6 +810,8 @@ impl Sink for RerunSink {
                 h,
             )?;
         }
+        self.mode_work =
+            (f.validation == Some(ValidationKind::OscillatingDroplet)).then(ModeWork::default);
         self.droplet = None;
         if matches!(
             f.validation,
@@ -866,6 +907,18 @@ impl Sink for RerunSink {
             }
             if let Some(a) = m.mode4_amplitude {
                 self.scalar("plots/shape_modes/mode4", 100.0 * a / d.radius)?;
+            }
+        }
+        if let (Some(mw), Some(mf)) = (self.mode_work.as_mut(), &m.mode2_forcing) {
+            let (work, fresh) = mw.add(f.time, mf);
+            let work = work.to_vec();
+            for (k, (term, w)) in work.iter().enumerate() {
+                let entity = format!("plots/mode2_work/{term}");
+                if fresh {
+                    let colour = VIRIDIS[(2 + 3 * k).min(VIRIDIS.len() - 1)];
+                    self.line_style(&entity, &format!("{term} (nJ/m)"), colour)?;
+                }
+                self.scalar(&entity, 1e9 * w)?;
             }
         }
         self.frames += 1;
