@@ -26,16 +26,22 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>) -> Vec<
         .into_par_iter()
         .map(|w| {
             let h = f.h[w];
+            let s2 = f.kernel.support(h).powi(2);
             let (mut sw, mut sp, mut sr) = (0.0, 0.0, Vector2::zeros());
             // the engine's lists of wall particles hold fluid neighbours only
-            // (Neighbours::search_with_sources); other lists may hold walls too
+            // (Neighbours::search_with_sources); other lists may hold walls too. The
+            // lists' skin pairs (a third of them) are skipped before the square root.
             for &j in f.neighbours.of(w) {
                 let j = j as usize;
                 if j >= nf {
                     continue;
                 }
                 let d = f.x[w] - f.x[j];
-                let wk = f.kernel.w(d.norm(), h, 2);
+                let r2 = d.norm_squared();
+                if r2 >= s2 {
+                    continue;
+                }
+                let wk = f.kernel.w(r2.sqrt(), h, 2);
                 sw += wk;
                 sp += f.p[j] * wk;
                 sr += d * (f.rho[j] * wk);
