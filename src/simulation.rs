@@ -354,12 +354,13 @@ impl Simulation {
 
     /// The acceleration of every fluid particle (in slot order, like the engine's own
     /// arrays) by each force term on its own, at the current state: `(term,
-    /// accelerations)` for the terms the scene models, in evaluation order
-    /// (`pressure`, `viscosity` — laminar and artificial —, `surface_tension`,
-    /// `gravity`). Their sum is what the fused evaluation gives at this state, to
-    /// rounding (the step's own accelerations were evaluated at its predicted velocity,
-    /// these at the current one). The simulation itself is left untouched (the terms are evaluated one pass each on
-    /// a copy), so a run that asks for them follows the same trajectory bit for bit.
+    /// accelerations)` for the terms the scene models, in evaluation order — sph:
+    /// `pressure`, `viscosity` (laminar and artificial); the corrected schemes:
+    /// `viscosity`, then their `pressure`; then `surface_tension`, `gravity`. Their sum
+    /// is what the fused evaluation gives at this state, to rounding (the step's own
+    /// accelerations were evaluated at its predicted velocity, these at the current
+    /// one). The terms are evaluated one pass each on a copy, so the simulation is left
+    /// untouched and a run that asks for them follows the same trajectory bit for bit.
     pub fn term_accelerations(&self) -> Vec<(&'static str, Vec<Vector2<f64>>)> {
         let mut probe = self.clone();
         probe.split_terms = true;
@@ -1108,9 +1109,9 @@ mod tests {
     fn term_accelerations_add_up_to_the_engines_and_leave_it_untouched() {
         // Every term the scene models appears once, their sum is the acceleration the
         // fused sweep gives at the same state (to rounding: the split passes add in
-        // another order), and the probe leaves the run as it was. Checked on the dam break (walls,
-        // gravity; sph's symmetric pressure and fpm's corrected one) and on the coarse
-        // oscillating drop (kgf, surface tension, no gravity).
+        // another order), and the probe leaves the run as it was. Checked on the dam
+        // break (walls, gravity; sph's symmetric pressure and fpm's corrected one) and
+        // on the coarse oscillating drop (kgf, surface tension, no gravity).
         let drop = Simulation::new(
             &Scene::builtin("oscillating_droplet").expect("built-in case"),
             Overrides {

@@ -292,9 +292,9 @@ pub struct ModalFit {
 }
 
 /// Fit a term's modal acceleration `q` against the mode's amplitude `a` (at a's frames;
-/// q interpolated where its frames differ). For a ä = −Σ k a − Σ c ȧ mode the amplitude decays at Σ c/2
-/// and oscillates at ω² = Σ k − (Σ c/2)². None with fewer than five frames or a
-/// degenerate fit (no motion).
+/// q interpolated where its frames differ). For a mode ä = −Σ k a − Σ c ȧ the amplitude
+/// decays at Σ c/2 and oscillates at ω² = Σ k − (Σ c/2)². None with fewer than five
+/// frames or a degenerate fit (no motion).
 pub fn modal_fit(a: &Series, q: &Series) -> Option<ModalFit> {
     let n = a.t.len();
     if n < 5 {
