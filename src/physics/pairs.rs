@@ -18,7 +18,7 @@
 //! corrected schemes' ([`Sweep::fused_batch_corrected`]) compact each block of a list
 //! without a branch and compute the pairs' terms in a loop of straight-line arithmetic
 //! the compiler vectorises (measured, dam break to t = 0.5 s: the fpm and kgf sweeps
-//! 5.2–5.5 s per pair → 4.2–4.4 s batched). Sweeps with the Morris form or without
+//! 5.2–5.5 s pair by pair, 4.2–4.4 s batched). Sweeps with the Morris form or without
 //! continuity keep the per-pair [`Sweep::fused`].
 //!
 //! Pairs beyond the kernel support (the Verlet lists carry a skin) and coincident pairs
