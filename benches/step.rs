@@ -1,5 +1,5 @@
 //! One full step of the dam break at Δx = 0.01 m (5,000 fluid + 2,432 wall particles) per
-//! scheme, after 50 warm-up steps so the column is moving. Throughput in fluid
+//! scheme, after 50 warm-up steps so the column is moving, over the case's 1.7 s. Throughput in fluid
 //! particle-steps per second.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
@@ -21,8 +21,16 @@ fn bench(c: &mut Criterion) {
                 .expect("the dam break does not diverge in 50 steps");
         }
         g.throughput(Throughput::Elements(sim.fluid_particles() as u64));
+        // a fast machine steps past the case's end time within the bench: the state
+        // starts over from the warmed-up one there (once in ~16,000 steps)
+        let (start, end) = (sim.clone(), scene.file.time.end);
         g.bench_function(BenchmarkId::from_parameter(scheme.name()), |b| {
-            b.iter(|| sim.step().expect("stable"))
+            b.iter(|| {
+                if sim.time() >= end {
+                    sim = start.clone();
+                }
+                sim.step().expect("stable")
+            })
         });
     }
     g.finish();

@@ -181,6 +181,12 @@ pub struct Simulation {
     /// walls while above their top), cleared when back inside the tank. Tells spray that
     /// flew over a wall from a particle that went through one (see [`crate::frame::Metrics::escaped`]).
     over_top: Vec<bool>,
+    /// Per particle id: flew over a side wall and fell beyond the reach of the walls
+    /// (see [`Simulation::track_over_top`]): out of the flow for good, frozen where it
+    /// left.
+    left: Vec<bool>,
+    /// How many particles have left.
+    n_left: usize,
 }
 
 impl Simulation {
@@ -290,6 +296,8 @@ impl Simulation {
             id: (0..n_fluid as u32).collect(),
             since_sort: 0,
             over_top: vec![false; n_fluid],
+            left: vec![false; n_fluid],
+            n_left: 0,
             scene,
         };
         sim.evaluate();
@@ -633,6 +641,7 @@ impl Simulation {
         self.fallbacks = fallbacks;
         self.acc = acc;
         self.drho = drho;
+        self.freeze_left();
         self.packed = packed;
         self.p_sym = p_sym;
         self.moments = moments;
@@ -787,18 +796,57 @@ impl Simulation {
     }
 
     /// Update [`Simulation::over_top`] (every step: a particle needs several steps to
-    /// cross the walls' thickness, so none passes over a wall unseen).
+    /// cross the walls' thickness, so none passes over a wall unseen), and take out of
+    /// the flow the particles that flew over a side wall and then fell beyond the reach
+    /// of every wall particle (the walls' thickness plus the lists' radius outside the
+    /// tank): the tank is open, so such spray never comes back, and left to itself a
+    /// cluster of two or three particles holds a tension nothing resists (measured:
+    /// −234 kPa, density −23%, orbiting at 10–20 m/s until one reached the sound speed
+    /// and stopped the sph dam break at t = 1.686 s). A particle that left is frozen
+    /// where it left (v = 0, no more rates): it still counts as `overtopped`, its mass
+    /// stays in the total, and it can no longer act on the tank's flow.
     fn track_over_top(&mut self) {
         let Some(w) = &self.scene.file.walls else {
             return;
         };
         let (lo, hi) = (Vector2::from(w.min), Vector2::from(w.max));
-        for (x, &id) in self.d.x[..self.d.n_fluid].iter().zip(&self.id) {
+        let reach = crate::scene::geometry::wall_layers(self.scene.file.method.h_factor) as f64
+            * self.dx
+            + self.approx.kernel.support(self.h)
+            + SKIN * self.h;
+        let mut newly = false;
+        for (k, &id) in self.id.iter().enumerate() {
+            let x = self.d.x[k];
             let beside = x.x < lo.x || x.x > hi.x;
+            let id = id as usize;
             if beside && x.y > hi.y {
-                self.over_top[id as usize] = true;
+                self.over_top[id] = true;
             } else if !beside && x.y >= lo.y {
-                self.over_top[id as usize] = false;
+                self.over_top[id] = false;
+            }
+            let away = x.x < lo.x - reach || x.x > hi.x + reach || x.y < lo.y - reach;
+            if self.over_top[id] && away && !self.left[id] {
+                self.left[id] = true;
+                self.n_left += 1;
+                newly = true;
+            }
+        }
+        if newly {
+            self.freeze_left();
+        }
+    }
+
+    /// Hold the particles that left the flow (see [`Simulation::track_over_top`]) where
+    /// they are: no acceleration, no density rate.
+    fn freeze_left(&mut self) {
+        if self.n_left == 0 {
+            return;
+        }
+        for (k, &id) in self.id.iter().enumerate() {
+            if self.left[id as usize] {
+                self.acc[k] = Vector2::zeros();
+                self.drho[k] = 0.0;
+                self.d.v[k] = Vector2::zeros();
             }
         }
     }
@@ -1103,6 +1151,49 @@ mod tests {
             "{rebuilds} rebuilds in 600 steps"
         );
         assert!(sim.time() > 0.1, "t = {}", sim.time());
+    }
+
+    #[test]
+    fn spray_that_fell_beyond_the_walls_reach_is_frozen_and_leaks_are_not() {
+        // Particle 0 flies over the right wall and falls beyond the reach of its wall
+        // particles: it leaves the flow, frozen where it is, still counted overtopped.
+        // Particle 1 appears equally far out without having passed over a wall (as a
+        // leak would): it stays in the flow and counts as escaped. Particle 2 went over
+        // the top but is still beside the wall, within its reach: not frozen yet.
+        let mut sim = coarse_dam_break(None);
+        let slot = sim.slot_of_id();
+        let put = |sim: &mut Simulation, id: usize, x: f64, y: f64| {
+            sim.d.x[slot[id]] = Vector2::new(x, y);
+            sim.d.v[slot[id]] = Vector2::new(1.0, -2.0);
+            sim.track_over_top();
+        };
+        put(&mut sim, 0, 2.9, 1.6);
+        put(&mut sim, 0, 3.1, 1.6);
+        put(&mut sim, 0, 3.6, 0.5);
+        put(&mut sim, 1, 3.6, 0.3);
+        put(&mut sim, 2, 3.05, 1.6);
+        put(&mut sim, 2, 3.05, 1.2);
+        assert!(sim.left[0] && !sim.left[1] && !sim.left[2]);
+        assert_eq!(sim.n_left, 1);
+        let m = sim.metrics();
+        assert_eq!((m.overtopped, m.escaped), (2, 1));
+        // (the positions set by hand need a new neighbour search)
+        sim.built_at.clear();
+        sim.evaluate();
+        sim.step().expect("one step");
+        let slot = sim.slot_of_id();
+        assert_eq!(sim.d.x[slot[0]], Vector2::new(3.6, 0.5));
+        assert_eq!(sim.d.v[slot[0]], Vector2::zeros());
+        assert_ne!(
+            sim.d.x[slot[1]],
+            Vector2::new(3.6, 0.3),
+            "a leak keeps moving"
+        );
+        assert_ne!(
+            sim.d.x[slot[2]],
+            Vector2::new(3.05, 1.2),
+            "spray within reach moves"
+        );
     }
 
     #[test]

@@ -127,6 +127,42 @@ fn dam_break_at_coarse_spacing() {
 }
 
 #[test]
+fn the_default_dam_break_runs_to_its_end_with_sph() {
+    // The case as shipped (Δx = 0.01 m, CFL 0.4, 1.7 s) with the cheapest scheme, about
+    // 15–25 s on 2 cores: late in the run spray flies over the right wall, and a cluster
+    // of two or three particles falling outside once held enough tension to reach the
+    // sound speed at t = 1.686 s (the engine now takes spray that fell beyond the walls'
+    // reach out of the flow). The run must end without a divergence, with no particle
+    // through a wall, the mass unchanged and the residual height within the 0.05
+    // of Martin & Moyce (measured 0.020).
+    let s = Scene::builtin("dam_break").unwrap();
+    let mut sim = Simulation::new(
+        &s,
+        Overrides {
+            scheme: Some(Scheme::Sph),
+            ..Default::default()
+        },
+    );
+    let (sum, div) = run::run(
+        &mut sim,
+        &RunOptions::default(),
+        &mut [],
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    assert!(div.is_none(), "{div:?}");
+    assert!(sim.time() >= 1.7 * (1.0 - 1e-9), "t = {}", sim.time());
+    let v = &sum.validation;
+    assert_eq!(v["escaped_max"], 0.0, "{v:?}");
+    assert_eq!(v["mass_relative_change"], 0.0, "{v:?}");
+    assert!(v["height_max_dh"] <= 0.05, "{v:?}");
+    assert!(
+        v["overtopped_max"] > 0.0,
+        "the splash this test is about: {v:?}"
+    );
+}
+
+#[test]
 fn oscillating_droplet_has_lambs_period() {
     // At the case's own spacing (Δx = R/22.6, 1,600 particles), two periods: about 8 s
     // on 2 cores. Lamb's 2D mode-2 period 2π/ω, ω² = n(n²−1)σ/(ρR³), is 4.055 ms; the
