@@ -4,8 +4,9 @@
 //! (i itself included) with |x_i − x_j| < r_i, where r_i is i's own search radius
 //! (κ h_i for the kernel in use). The grid's cell edge is half the largest radius, so
 //! every neighbour of i lies in the 5^d cells around i's cell. Lists are stored compressed
-//! (CSR): one offsets array and one index array, ordered by cell and then by index, so
-//! a search is deterministic whatever the number of threads.
+//! (CSR): one offsets array and one index array. Each list holds its entries j ≤ i
+//! first, then j > i, each part ordered by cell and then by index, so a search is
+//! deterministic whatever the number of threads.
 //!
 //! [`Neighbours::brute_force`] is the O(n²) oracle the tests compare against.
 
@@ -18,11 +19,37 @@ const ROW: usize = 32;
 /// Particles per parallel work item of the search.
 const CHUNK: usize = 256;
 
-/// Neighbour lists of every particle, in CSR form.
+/// Neighbour lists of every particle, in CSR form. Each list holds its entries j ≤ i
+/// first and j > i after them ([`Neighbours::above`]: a pass that visits each pair once,
+/// from its lower index, reads only that part).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Neighbours {
     offsets: Vec<usize>,
     indices: Vec<u32>,
+    /// Where each list's entries j > i start (an index into `indices`).
+    above: Vec<usize>,
+}
+
+/// Reorder `list` (particle i's) so the entries j ≤ i come first, each part in its
+/// original order; returns how many are ≤ i.
+fn split_at_self(list: &mut [u32], i: usize, scratch: &mut Vec<u32>) -> usize {
+    // without a branch per entry (j ≤ i is a coin toss to a branch predictor): each
+    // entry is written to both ends of the scratch and kept at the one it belongs to
+    let n = list.len();
+    scratch.clear();
+    scratch.resize(2 * n, 0);
+    let (lower, upper) = scratch.split_at_mut(n);
+    let (mut a, mut b) = (0, 0);
+    for &j in list.iter() {
+        let high = usize::from(j as usize > i);
+        lower[a] = j;
+        upper[b] = j;
+        a += 1 - high;
+        b += high;
+    }
+    list[..a].copy_from_slice(&lower[..a]);
+    list[a..].copy_from_slice(&upper[..b]);
+    a
 }
 
 impl Neighbours {
@@ -30,6 +57,12 @@ impl Neighbours {
     #[inline]
     pub fn of(&self, i: usize) -> &[u32] {
         &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// The neighbours j > i of particle `i` (the tail of [`Neighbours::of`]).
+    #[inline]
+    pub fn above(&self, i: usize) -> &[u32] {
+        &self.indices[self.above[i]..self.offsets[i + 1]]
     }
 
     /// Number of particles.
@@ -52,11 +85,20 @@ impl Neighbours {
         let mut offsets = Vec::with_capacity(lists.len() + 1);
         offsets.push(0);
         let mut indices = Vec::new();
-        for l in lists {
+        let mut above = Vec::with_capacity(lists.len());
+        let mut scratch = Vec::new();
+        for (i, l) in lists.into_iter().enumerate() {
+            let start = indices.len();
             indices.extend_from_slice(&l);
+            let low = split_at_self(&mut indices[start..], i, &mut scratch);
+            above.push(start + low);
             offsets.push(indices.len());
         }
-        Neighbours { offsets, indices }
+        Neighbours {
+            offsets,
+            indices,
+            above,
+        }
     }
 
     /// The O(n²) reference search with the same predicate as [`Neighbours::search`].
@@ -93,34 +135,44 @@ impl Neighbours {
     ) -> Self {
         let grid = CellGrid::new(x, radius);
         let n = x.len();
-        let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+        // per chunk: each list's (length, entries j ≤ i), and the entries
+        type Chunk = (Vec<(usize, usize)>, Vec<u32>);
+        let chunks: Vec<Chunk> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let lo = c * CHUNK;
                 let hi = (lo + CHUNK).min(n);
                 let mut counts = Vec::with_capacity(hi - lo);
                 let mut idx = Vec::with_capacity((hi - lo) * 32);
+                let mut scratch = Vec::new();
                 for (i, &r) in radius.iter().enumerate().take(hi).skip(lo) {
                     let before = idx.len();
                     let below = if i < sources { n } else { sources };
                     grid.gather(x, i, r, below, &mut idx);
-                    counts.push(idx.len() - before);
+                    let low = split_at_self(&mut idx[before..], i, &mut scratch);
+                    counts.push((idx.len() - before, low));
                 }
                 (counts, idx)
             })
             .collect();
         let mut offsets = Vec::with_capacity(n + 1);
+        let mut above = Vec::with_capacity(n);
         offsets.push(0);
         let total: usize = chunks.iter().map(|c| c.1.len()).sum();
         let mut indices = Vec::with_capacity(total);
         for (counts, idx) in chunks {
-            for c in counts {
+            for (c, low) in counts {
                 let last = *offsets.last().unwrap_or(&0);
+                above.push(last + low);
                 offsets.push(last + c);
             }
             indices.extend_from_slice(&idx);
         }
-        Neighbours { offsets, indices }
+        Neighbours {
+            offsets,
+            indices,
+            above,
+        }
     }
 }
 
@@ -372,6 +424,41 @@ mod tests {
                 full[i].iter().copied().filter(|&j| j < 400).collect()
             };
             assert_eq!(part[i], want, "row {i}");
+        }
+    }
+
+    #[test]
+    fn each_list_holds_its_lower_entries_first_and_above_the_rest() {
+        // A pass from the lower index reads `above(i)` only: it must be exactly the
+        // entries j > i, after every j ≤ i, for the searched lists and for lists built
+        // by hand alike.
+        let mut rng = SplitMix64::new(11);
+        let x: Vec<SVector<f64, 2>> = (0..600)
+            .map(|_| SVector::from([10.0 * rng.unit(), 10.0 * rng.unit()]))
+            .collect();
+        let r = vec![1.0; x.len()];
+        let searched = Neighbours::search(&x, &r);
+        let lists: Vec<Vec<u32>> = (0..x.len())
+            .map(|i| searched.of(i).iter().rev().copied().collect())
+            .collect();
+        for n in [searched.clone(), Neighbours::from_lists(lists)] {
+            for i in 0..x.len() {
+                let all = n.of(i);
+                let above = n.above(i);
+                let low = all.len() - above.len();
+                assert!(all[..low].iter().all(|&j| j as usize <= i), "particle {i}");
+                assert!(above.iter().all(|&j| j as usize > i), "particle {i}");
+                let mut want: Vec<u32> = searched
+                    .of(i)
+                    .iter()
+                    .copied()
+                    .filter(|&j| j as usize > i)
+                    .collect();
+                let mut got = above.to_vec();
+                want.sort_unstable();
+                got.sort_unstable();
+                assert_eq!(got, want, "particle {i}");
+            }
         }
     }
 

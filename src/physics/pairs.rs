@@ -115,7 +115,13 @@ pub fn pairs_from<const KERNEL_VALUE: bool>(
     let sigma = f.kernel.sigma(1.0, 2) * inv_h * inv_h;
     let c = sigma * inv_h;
     let xi = packed[i].x;
-    for &j in f.neighbours.of(i) {
+    // from i + 1 on: the lists' upper part holds exactly the j > i
+    let list = if from == i + 1 {
+        f.neighbours.above(i)
+    } else {
+        f.neighbours.of(i)
+    };
+    for &j in list {
         let j = j as usize;
         if j < from {
             continue;
@@ -619,7 +625,7 @@ impl Sweep {
             let per_i = PerI::new(b, me, h);
             let cont = &b.cont;
             let mut ai = Lean::default();
-            for block in f.neighbours.of(i).chunks(BATCH) {
+            for block in f.neighbours.above(i).chunks(BATCH) {
                 // (1) compact; walls per pair, as in `fused`
                 let n = s.fill(block, i, nf, packed, s2, |j, pj, xij, r2| {
                     let inv_r = 1.0 / r2.sqrt();
@@ -745,7 +751,7 @@ impl Sweep {
             let p_own = me.p_rho2 * me.rho * me.rho;
             let mut ai = Acc::default();
             let mut mi = Corrected::default();
-            for block in f.neighbours.of(i).chunks(BATCH) {
+            for block in f.neighbours.above(i).chunks(BATCH) {
                 // (1) compact; walls per pair, as in `fused`
                 let n = s.fill(block, i, nf, packed, s2, |j, pj, xij, r2| {
                     let inv_r = 1.0 / r2.sqrt();
