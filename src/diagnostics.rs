@@ -73,6 +73,15 @@ pub struct Droplet {
     pub mode2_quadrupole: f64,
 }
 
+/// The centre of mass Σ m x / Σ m.
+pub fn centre_of_mass(x: &[Vector2<f64>], mass: &[f64]) -> Vector2<f64> {
+    let mt: f64 = mass.iter().sum();
+    x.iter()
+        .zip(mass)
+        .fold(Vector2::zeros(), |c, (x, m)| c + x * *m)
+        / mt
+}
+
 /// Diagnose a drop. `radius` is its equivalent radius (for the interior region).
 pub fn droplet(
     x: &[Vector2<f64>],
@@ -83,11 +92,7 @@ pub fn droplet(
     radius: f64,
 ) -> Droplet {
     let mt: f64 = mass.iter().sum();
-    let centre = x
-        .iter()
-        .zip(mass)
-        .fold(Vector2::zeros(), |c, (x, m)| c + x * *m)
-        / mt;
+    let centre = centre_of_mass(x, mass);
     let ks: Vec<f64> = (0..x.len())
         .filter(|&i| surface[i] && curvature[i].is_finite())
         .map(|i| curvature[i])

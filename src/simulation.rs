@@ -397,12 +397,7 @@ impl Simulation {
     pub fn mode2_forcing(&self) -> ModeForcing {
         let nf = self.d.n_fluid;
         let (x, m) = (&self.d.x[..nf], &self.d.mass[..nf]);
-        let mt: f64 = m.iter().sum();
-        let c = x
-            .iter()
-            .zip(m)
-            .fold(Vector2::zeros(), |c, (x, m)| c + x * *m)
-            / mt;
+        let c = diagnostics::centre_of_mass(x, m);
         let r = self.scene.equivalent_radius();
         let psi: Vec<Vector2<f64>> = x
             .iter()
