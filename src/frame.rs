@@ -19,6 +19,9 @@ pub struct Metrics {
     /// Fluid particles outside the tank that left it over the top of a side wall (the
     /// tank is open: spray may fly over its walls).
     pub overtopped: usize,
+    /// Fluid particles in spray clusters, flying ballistically (see
+    /// [`crate::physics::spray`]).
+    pub spray: usize,
     /// Dam break: the surge front, m (rightmost fluid particle + Δx/2).
     pub front_x: Option<f64>,
     /// Dam break: the residual column height at the left wall, m.
@@ -94,6 +97,9 @@ pub struct Frame {
     pub condition: Vec<f64>,
     /// The particle's correction fell back to a simpler scheme.
     pub fallback: Vec<bool>,
+    /// The particle is in a spray cluster and flies ballistically (see
+    /// [`crate::physics::spray`]).
+    pub spray: Vec<bool>,
     /// Wall particle positions (static; shared between frames).
     pub walls: Arc<Vec<Vector2<f64>>>,
     /// Scalar metrics.

@@ -133,10 +133,24 @@ impl Neighbours {
         radius: &[f64],
         sources: usize,
     ) -> Self {
+        Self::search_counting(x, radius, sources, 0.0).0
+    }
+
+    /// [`Neighbours::search_with_sources`], and for each particle i < `sources` how many
+    /// of its neighbours j ≠ i lie within `inner` (≤ its radius) of it, strictly (0 for
+    /// the others): counted in the search's own distance tests, at no extra pass over
+    /// the lists.
+    pub fn search_counting<const D: usize>(
+        x: &[SVector<f64, D>],
+        radius: &[f64],
+        sources: usize,
+        inner: f64,
+    ) -> (Self, Vec<u32>) {
         let grid = CellGrid::new(x, radius);
         let n = x.len();
-        // per chunk: each list's (length, entries j ≤ i), and the entries
-        type Chunk = (Vec<(usize, usize)>, Vec<u32>);
+        let inner2 = inner * inner;
+        // per chunk: each list's (length, entries j ≤ i, inner counts), and the entries
+        type Chunk = (Vec<(usize, usize, u32)>, Vec<u32>);
         let chunks: Vec<Chunk> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -148,9 +162,15 @@ impl Neighbours {
                 for (i, &r) in radius.iter().enumerate().take(hi).skip(lo) {
                     let before = idx.len();
                     let below = if i < sources { n } else { sources };
-                    grid.gather(x, i, r, below, &mut idx);
+                    // the lists of particles `sources..` are not counted
+                    let inner2 = if i < sources { inner2 } else { 0.0 };
+                    let mut inner = grid.gather(x, i, r, below, inner2.min(r * r), &mut idx);
+                    // i itself (distance 0) was counted when `inner` > 0
+                    if inner2 > 0.0 && x[i].iter().all(|v| v.is_finite()) {
+                        inner -= 1;
+                    }
                     let low = split_at_self(&mut idx[before..], i, &mut scratch);
-                    counts.push((idx.len() - before, low));
+                    counts.push((idx.len() - before, low, inner));
                 }
                 (counts, idx)
             })
@@ -160,19 +180,22 @@ impl Neighbours {
         offsets.push(0);
         let total: usize = chunks.iter().map(|c| c.1.len()).sum();
         let mut indices = Vec::with_capacity(total);
+        let mut inner = Vec::with_capacity(n);
         for (counts, idx) in chunks {
-            for (c, low) in counts {
+            for (c, low, k) in counts {
                 let last = *offsets.last().unwrap_or(&0);
                 above.push(last + low);
                 offsets.push(last + c);
+                inner.push(k);
             }
             indices.extend_from_slice(&idx);
         }
-        Neighbours {
+        let nb = Neighbours {
             offsets,
             indices,
             above,
-        }
+        };
+        (nb, inner)
     }
 }
 
@@ -281,14 +304,24 @@ impl<const D: usize> CellGrid<D> {
     }
 
     /// Append to `out` the neighbours j < `below` of i within `r` (i itself when
-    /// i < `below`).
-    fn gather(&self, x: &[SVector<f64, D>], i: usize, r: f64, below: usize, out: &mut Vec<u32>) {
+    /// i < `below`); returns how many candidates of any index lie within √`inner2`
+    /// (≤ `r`; i itself included).
+    fn gather(
+        &self,
+        x: &[SVector<f64, D>],
+        i: usize,
+        r: f64,
+        below: usize,
+        inner2: f64,
+        out: &mut Vec<u32>,
+    ) -> u32 {
         let Some(c) = self.coords(&x[i]) else {
             if i < below {
                 out.push(i as u32);
             }
-            return;
+            return 0;
         };
+        let mut count = 0u32;
         let r2 = r * r;
         // how many cells to reach on each side (2 for the largest radius, fewer for
         // smaller ones, more where sparse clouds coarsened the grid)
@@ -317,14 +350,16 @@ impl<const D: usize> CellGrid<D> {
                 let mut n = 0;
                 for (p, &j) in xs.iter().zip(js) {
                     buf[n] = j;
-                    n += usize::from((j as usize) < below && (p - xi).norm_squared() < r2);
+                    let d2 = (p - xi).norm_squared();
+                    n += usize::from((j as usize) < below && d2 < r2);
+                    count += u32::from(d2 < inner2);
                 }
                 out.extend_from_slice(&buf[..n]);
             }
             let mut d = 1;
             loop {
                 if d >= D {
-                    return;
+                    return count;
                 }
                 if cur[d] < hi[d] {
                     cur[d] += 1;
@@ -341,6 +376,26 @@ impl<const D: usize> CellGrid<D> {
 mod tests {
     use super::*;
     use crate::rng::SplitMix64;
+
+    #[test]
+    fn inner_counts_match_a_brute_force_count() {
+        let mut rng = SplitMix64::new(7);
+        let x: Vec<SVector<f64, 2>> = (0..500)
+            .map(|_| SVector::from_fn(|_, _| rng.uniform(-1.0, 1.0)))
+            .collect();
+        let (sources, inner) = (300, 0.11);
+        let radius = vec![0.15; x.len()];
+        let (nb, counts) = Neighbours::search_counting(&x, &radius, sources, inner);
+        assert_eq!(nb, Neighbours::search_with_sources(&x, &radius, sources));
+        for i in 0..x.len() {
+            let below = if i < sources { x.len() } else { 0 };
+            let want = (0..below)
+                .filter(|&j| j != i && (x[j] - x[i]).norm() < inner)
+                .count();
+            assert_eq!(counts[i] as usize, want, "particle {i}");
+        }
+        assert!(counts[..sources].iter().any(|&c| c > 0));
+    }
 
     fn sorted(n: &Neighbours) -> Vec<Vec<u32>> {
         (0..n.len())

@@ -194,6 +194,7 @@ fn record(f: &Frame, sim: &Simulation, series: &mut BTreeMap<String, Series>) {
     put("kinetic_energy", m.kinetic_energy);
     put("total_mass", m.total_mass);
     put("fallbacks", m.fallbacks as f64);
+    put("spray", m.spray as f64);
     if sim.scene().file.walls.is_some() {
         put("escaped", m.escaped as f64);
         put("overtopped", m.overtopped as f64);

@@ -30,7 +30,7 @@ use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
 use crate::physics::{
     Model, Particles, TermTimes, continuity, eos::Tait, free_surface, gravity, pairs, pairs::Sweep,
-    pressure, surface_tension, viscosity, walls,
+    pressure, spray, surface_tension, viscosity, walls,
 };
 use crate::scene::{Scene, ValidationKind};
 use crate::scheme::{Approximation, Cloud, PairMoments, Scheme};
@@ -187,6 +187,8 @@ pub struct Simulation {
     left: Vec<bool>,
     /// How many particles have left.
     n_left: usize,
+    /// The spray clusters, flying ballistically (see [`crate::physics::spray`]).
+    spray: spray::Clusters,
 }
 
 impl Simulation {
@@ -298,6 +300,7 @@ impl Simulation {
             over_top: vec![false; n_fluid],
             left: vec![false; n_fluid],
             n_left: 0,
+            spray: spray::Clusters::none(n_fluid),
             scene,
         };
         sim.evaluate();
@@ -481,12 +484,25 @@ impl Simulation {
             let x = &self.d.x;
             // wall particles need only their fluid neighbours (the wall condition sums
             // over the fluid; walls never interact with walls)
-            let nb = self.times.time("neighbours", || {
-                Neighbours::search_with_sources(x, &radius, nf)
+            // with each fluid particle's neighbour counts within the support, from
+            // which the spray clusters are found (physics::spray)
+            let support = kernel.support(self.h);
+            let (nb, counts) = self.times.time("neighbours", || {
+                Neighbours::search_counting(x, &radius, nf, support)
             });
             self.d.nb = nb;
             self.built_at = self.d.x[..nf].to_vec();
             self.built_kernel = Some(kernel);
+            let max = spray::max_cluster(support, self.dx);
+            let (x, nb) = (&self.d.x, &self.d.nb);
+            self.spray = self.times.time("spray", || {
+                spray::Clusters::find(x, nb, nf, support, max, &counts)
+            });
+        } else if !self.spray.members().is_empty() {
+            let support = kernel.support(self.h);
+            let (x, nb, sp) = (&self.d.x, &self.d.nb, &mut self.spray);
+            self.times
+                .time("spray", || sp.release_touched(x, nb, nf, support));
         }
         let eos = self.model.eos;
         {
@@ -636,6 +652,7 @@ impl Simulation {
         self.fallbacks = fallbacks;
         self.acc = acc;
         self.drho = drho;
+        self.fly_spray();
         self.freeze_left();
         self.packed = packed;
         self.p_sym = p_sym;
@@ -700,6 +717,8 @@ impl Simulation {
         let info = self.time_step();
         let dt = info.dt;
         let nf = self.d.n_fluid;
+        // spray clusters move as one body (physics::spray)
+        self.spray.move_together(&self.d.mass, &mut self.d.v);
         self.times.time("integration", || {
             for i in 0..nf {
                 self.v_half[i] = self.d.v[i] + self.acc[i] * (0.5 * dt);
@@ -718,6 +737,11 @@ impl Simulation {
                 self.d.p[i] = eos.pressure(self.d.rho[i]);
             }
         });
+        // spray is a drop at the ambient pressure (see physics::spray)
+        for &k in self.spray.members() {
+            self.d.rho[k] = eos.rho0;
+            self.d.p[k] = eos.pressure(eos.rho0);
+        }
         self.time += dt;
         self.step += 1;
         self.last = info;
@@ -785,6 +809,8 @@ impl Simulation {
         permute(&mut self.div_r, &order);
         permute(&mut self.surface, &order);
         permute(&mut self.curvature, &order);
+        // (the slots changed: the clusters are found again at the search)
+        self.spray = spray::Clusters::none(nf);
         permute(&mut self.id, &order);
         // the lists index the old order: force a new search
         self.built_at.clear();
@@ -828,6 +854,17 @@ impl Simulation {
         }
         if newly {
             self.freeze_left();
+        }
+    }
+
+    /// Let the spray clusters (see [`crate::physics::spray`]) fly: the body force alone
+    /// accelerates their particles, their density no longer changes (the step then
+    /// holds it at ρ0).
+    fn fly_spray(&mut self) {
+        let g = self.model.gravity.unwrap_or_else(Vector2::zeros);
+        for &k in self.spray.members() {
+            self.acc[k] = g;
+            self.drho[k] = 0.0;
         }
     }
 
@@ -993,6 +1030,7 @@ impl Simulation {
             pressure: uf(&self.d.p[..nf]),
             curvature: uf(&self.curvature),
             free_surface: ub(&self.surface),
+            spray: ub(&self.spray.flags()),
             zeroth_error: slot.iter().map(|&k| cons[k].zeroth).collect(),
             first_error: slot
                 .iter()
@@ -1019,6 +1057,7 @@ impl Simulation {
             // the rounding of a conserved quantity
             total_mass: self.slot_of_id().iter().map(|&k| self.d.mass[k]).sum(),
             fallbacks: self.fallbacks,
+            spray: self.spray.members().len(),
             ..Default::default()
         };
         let x = &self.d.x[..nf];
@@ -1189,6 +1228,58 @@ mod tests {
             Vector2::new(3.05, 1.2),
             "spray within reach moves"
         );
+    }
+
+    #[test]
+    fn a_small_cluster_in_flight_flies_ballistically() {
+        // Three particles taken out of the column, put in mid-air far from the fluid and
+        // the walls, flying apart with a 10% density deficit (a tension of −30 kPa): a
+        // spray cluster, so it moves as one body at its centre-of-mass velocity v0
+        // (here (0, 0.2) m/s) and gravity alone accelerates it — leapfrog integrates a
+        // constant acceleration exactly, so each particle follows x0 + v0 t + ½ g t² to
+        // rounding — and its density is held at ρ0. Left to SPH the tension would pull
+        // the particles together; free of each other they would fly apart.
+        let mut sim = coarse_dam_break(None);
+        let rho0 = sim.model.eos.rho0;
+        let g = sim.model.gravity.expect("gravity");
+        let slot = sim.slot_of_id();
+        let start: Vec<(Vector2<f64>, Vector2<f64>)> = (0..3)
+            .map(|k| {
+                let k = k as f64;
+                (
+                    Vector2::new(1.5 + 0.04 * k, 1.0),
+                    Vector2::new(0.5 * (k - 1.0), 0.2),
+                )
+            })
+            .collect();
+        for (id, &(x, v)) in start.iter().enumerate() {
+            sim.d.x[slot[id]] = x;
+            sim.d.v[slot[id]] = v;
+            sim.d.rho[slot[id]] = 0.9 * rho0;
+        }
+        sim.built_at.clear();
+        sim.evaluate();
+        for _ in 0..40 {
+            sim.step().expect("a step");
+        }
+        let (t, slot) = (sim.time, sim.slot_of_id());
+        assert_eq!(sim.metrics().spray, 3);
+        // (the particles' masses differ a little: they came from different depths)
+        let m: Vec<f64> = (0..3).map(|id| sim.d.mass[slot[id]]).collect();
+        let v0 = (0..3).map(|id| start[id].1 * m[id]).sum::<Vector2<f64>>() / m.iter().sum::<f64>();
+        assert!((v0 - Vector2::new(0.0, 0.2)).norm() < 1e-3);
+        for (id, &(x0, _)) in start.iter().enumerate() {
+            let k = slot[id];
+            assert!(sim.spray.is_spray(k));
+            let want = x0 + v0 * t + g * (0.5 * t * t);
+            assert!(
+                (sim.d.x[k] - want).norm() < 1e-12,
+                "particle {id} at {:?}, ballistic {want:?}",
+                sim.d.x[k]
+            );
+            assert!((sim.d.v[k] - (v0 + g * t)).norm() < 1e-12);
+            assert_eq!(sim.d.rho[k], rho0);
+        }
     }
 
     #[test]

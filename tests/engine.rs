@@ -159,6 +159,42 @@ fn the_default_dam_break_runs_to_its_end_with_sph() {
 }
 
 #[test]
+fn the_fpm_dam_break_at_a_coarser_spacing_runs_to_its_end() {
+    // The case with its own scheme at Δx = 0.015 m (2,211 particles, about 8–12 s on 2
+    // cores). Before spray clusters flew on their own (physics::spray) this run stopped
+    // at t = 1.692 s: three particles in flight above the surge held a tension of
+    // −280 kPa and orbited each other until one reached the sound speed. The run must
+    // end without a divergence, with spray having flown (the series counts it), no
+    // particle through a wall and the mass unchanged.
+    let s = Scene::builtin("dam_break").unwrap();
+    let mut sim = Simulation::new(
+        &s,
+        Overrides {
+            spacing: Some(0.015),
+            ..Default::default()
+        },
+    );
+    let (sum, div) = run::run(
+        &mut sim,
+        &RunOptions::default(),
+        &mut [],
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    assert!(div.is_none(), "{div:?}");
+    assert!(sim.time() >= 1.7 * (1.0 - 1e-9), "t = {}", sim.time());
+    let spray = sum.series["spray"]
+        .value
+        .iter()
+        .cloned()
+        .fold(0.0, f64::max);
+    assert!(spray > 0.0, "no spray flew");
+    let v = &sum.validation;
+    assert_eq!(v["escaped_max"], 0.0, "{v:?}");
+    assert_eq!(v["mass_relative_change"], 0.0, "{v:?}");
+}
+
+#[test]
 fn oscillating_droplet_has_lambs_period() {
     // At the case's own spacing (Δx = R/22.6, 1,600 particles), two periods: about 8 s
     // on 2 cores. Lamb's 2D mode-2 period 2π/ω, ω² = n(n²−1)σ/(ρR³), is 4.055 ms; the

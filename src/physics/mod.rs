@@ -11,6 +11,7 @@ pub mod free_surface;
 pub mod gravity;
 pub mod pairs;
 pub mod pressure;
+pub mod spray;
 pub mod surface_tension;
 pub mod viscosity;
 pub mod walls;

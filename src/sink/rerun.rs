@@ -8,7 +8,7 @@
 //! | `info` | markdown: case, scheme, kernel, Δx, h, c0, physics terms, colouring | static |
 //! | `fluid` | a transform that flips y (rerun's 2D views draw y downwards) | static |
 //! | `fluid/walls` | wall particles, grey points of radius Δx/2 | static |
-//! | `fluid/particles` | fluid particles, radius Δx/2, coloured by one field through a viridis-like map; per particle also `pressure` (Pa), `density` (kg/m³), `speed` (m/s), `curvature` (1/m), `zeroth_error`, `first_error`, `condition`, `free_surface`, `fallback` — click a particle to see them | every frame |
+//! | `fluid/particles` | fluid particles, radius Δx/2, coloured by one field through a viridis-like map; per particle also `pressure` (Pa), `density` (kg/m³), `speed` (m/s), `curvature` (1/m), `zeroth_error`, `first_error`, `condition`, `free_surface`, `fallback`, `spray` — click a particle to see them | every frame |
 //! | `events` | text log: live scheme/kernel changes, divergence, how the run ended | at the step |
 //! | `plots/colour_range/{min,max}` | the field values mapped to the two ends of the colour map | every frame |
 //! | `plots/{kinetic_energy,total_mass,fallbacks,steps_per_second}` | time series | every frame |
@@ -716,7 +716,8 @@ impl RerunSink {
             .with_component_from_data("first_error", f64s(f.first_error.clone()))
             .with_component_from_data("condition", f64s(f.condition.clone()))
             .with_component_from_data("free_surface", bools(&f.free_surface))
-            .with_component_from_data("fallback", bools(&f.fallback));
+            .with_component_from_data("fallback", bools(&f.fallback))
+            .with_component_from_data("spray", bools(&f.spray));
         self.rec
             .log(PARTICLES, &[&points as &dyn AsComponents, &extras])
             .map_err(stream_error)?;
