@@ -212,6 +212,7 @@ fn a_short_run_reads_back_with_the_engines_values() {
         "/plots/kinetic_energy",
         "/plots/total_mass",
         "/plots/fallbacks",
+        "/plots/spray",
         "/plots/steps_per_second",
         "/plots/colour_range/min",
         "/plots/colour_range/max",

@@ -11,7 +11,7 @@
 //! | `fluid/particles` | fluid particles, radius Δx/2, coloured by one field through a viridis-like map; per particle also `pressure` (Pa), `density` (kg/m³), `speed` (m/s), `curvature` (1/m), `zeroth_error`, `first_error`, `condition`, `free_surface`, `fallback`, `spray` — click a particle to see them | every frame |
 //! | `events` | text log: live scheme/kernel changes, divergence, how the run ended | at the step |
 //! | `plots/colour_range/{min,max}` | the field values mapped to the two ends of the colour map | every frame |
-//! | `plots/{kinetic_energy,total_mass,fallbacks,steps_per_second}` | time series | every frame |
+//! | `plots/{kinetic_energy,total_mass,fallbacks,spray,steps_per_second}` | time series (`spray`: fluid particles flying in spray clusters) | every frame |
 //! | `plots/surge_front/{simulation,martin_moyce}` | dam break: Z = x/a, and Martin & Moyce's points at t = T/√(2g/a) | every frame / once |
 //! | `plots/residual_height/{simulation,martin_moyce}` | dam break: H = y/(n²a), reference at t = τ/√(g/a) | every frame / once |
 //! | `plots/surface_curvature/{simulation,young_laplace}` | droplets: mean surface curvature and 1/R | every frame |
@@ -293,6 +293,8 @@ pub enum ColourBy {
     FreeSurface,
     /// Fallback flag (0 or 1).
     Fallback,
+    /// Spray flag (0 or 1): the particle flies in a spray cluster.
+    Spray,
 }
 
 impl ColourBy {
@@ -308,6 +310,7 @@ impl ColourBy {
             ColourBy::Condition => "condition",
             ColourBy::FreeSurface => "free_surface",
             ColourBy::Fallback => "fallback",
+            ColourBy::Spray => "spray",
         }
     }
 
@@ -327,7 +330,7 @@ impl ColourBy {
             ColourBy::Speed => "m/s",
             ColourBy::Curvature => "1/m",
             ColourBy::ZerothError | ColourBy::FirstError | ColourBy::Condition => "log10",
-            ColourBy::FreeSurface | ColourBy::Fallback => "flag",
+            ColourBy::FreeSurface | ColourBy::Fallback | ColourBy::Spray => "flag",
         }
     }
 
@@ -346,6 +349,7 @@ impl ColourBy {
             ColourBy::Condition => log(&f.condition),
             ColourBy::FreeSurface => flag(&f.free_surface),
             ColourBy::Fallback => flag(&f.fallback),
+            ColourBy::Spray => flag(&f.spray),
         }
     }
 }
@@ -657,6 +661,7 @@ impl RerunSink {
         plots.push(series("kinetic energy, J/m", "/plots/kinetic_energy"));
         plots.push(series("total mass, kg/m", "/plots/total_mass"));
         plots.push(series("fallback particles", "/plots/fallbacks"));
+        plots.push(series("spray particles", "/plots/spray"));
         plots.push(series("steps per second", "/plots/steps_per_second"));
         plots.push(series(
             &format!("colour range: {}", self.colouring.by.name()),
@@ -686,7 +691,13 @@ impl RerunSink {
                 Some((lo.max(1e-300).log10(), hi.max(1e-300).log10()))
             }
             Some(r) => Some(r),
-            None if matches!(by, ColourBy::FreeSurface | ColourBy::Fallback) => Some((0.0, 1.0)),
+            None if matches!(
+                by,
+                ColourBy::FreeSurface | ColourBy::Fallback | ColourBy::Spray
+            ) =>
+            {
+                Some((0.0, 1.0))
+            }
             None => finite_range(&values),
         };
         let (lo, hi) = range.unwrap_or((0.0, 1.0));
@@ -756,6 +767,11 @@ impl Sink for RerunSink {
         self.line_style("plots/kinetic_energy", "kinetic energy (J/m)", VIRIDIS[2])?;
         self.line_style("plots/total_mass", "total mass (kg/m)", VIRIDIS[2])?;
         self.line_style("plots/fallbacks", "fallback particles", VIRIDIS[2])?;
+        self.line_style(
+            "plots/spray",
+            "fluid particles flying in spray clusters",
+            VIRIDIS[2],
+        )?;
         self.line_style(
             "plots/steps_per_second",
             "steps per wall second",
@@ -878,6 +894,7 @@ impl Sink for RerunSink {
         self.scalar("plots/kinetic_energy", m.kinetic_energy)?;
         self.scalar("plots/total_mass", m.total_mass)?;
         self.scalar("plots/fallbacks", m.fallbacks as f64)?;
+        self.scalar("plots/spray", m.spray as f64)?;
         let now = Instant::now();
         if let Some((step, _, then)) = self.last {
             let wall = now.duration_since(then).as_secs_f64();
