@@ -23,6 +23,11 @@
 //! |ρ/ρ0 − 1| > 20%; the first offender stops
 //! the run with a [`Divergence`] naming the particle, the field, the time and the likely
 //! cause.
+//!
+//! **Spray**: small clusters of fluid particles cut off from the rest of the fluid and
+//! from the walls fly as one body under gravity alone, their density held at ρ0 (see
+//! [`crate::physics::spray`]); particles that flew over a side wall and fell beyond the
+//! walls' reach are frozen where they left (see [`Simulation::track_over_top`]).
 
 use crate::diagnostics;
 use crate::frame::{Frame, Metrics, ModeForcing};
@@ -494,9 +499,15 @@ impl Simulation {
             self.built_at = self.d.x[..nf].to_vec();
             self.built_kernel = Some(kernel);
             let max = spray::max_cluster(support, self.dx);
+            // particles that left the tank stay frozen, in no cluster
+            let out: Vec<bool> = if self.n_left > 0 {
+                self.id.iter().map(|&id| self.left[id as usize]).collect()
+            } else {
+                Vec::new()
+            };
             let (x, nb) = (&self.d.x, &self.d.nb);
             self.spray = self.times.time("spray", || {
-                spray::Clusters::find(x, nb, nf, support, max, &counts)
+                spray::Clusters::find(x, nb, nf, support, max, &counts, &out)
             });
         } else if !self.spray.members().is_empty() {
             let support = kernel.support(self.h);

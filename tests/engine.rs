@@ -126,6 +126,26 @@ fn dam_break_at_coarse_spacing() {
     }
 }
 
+/// Run the built-in dam break with `over` to its end time: no divergence, no particle
+/// through a wall, the mass unchanged. Returns the summary.
+fn dam_break_to_its_end(over: Overrides) -> run::Summary {
+    let s = Scene::builtin("dam_break").unwrap();
+    let mut sim = Simulation::new(&s, over);
+    let (sum, div) = run::run(
+        &mut sim,
+        &RunOptions::default(),
+        &mut [],
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    assert!(div.is_none(), "{div:?}");
+    assert!(sim.time() >= 1.7 * (1.0 - 1e-9), "t = {}", sim.time());
+    let v = &sum.validation;
+    assert_eq!(v["escaped_max"], 0.0, "{v:?}");
+    assert_eq!(v["mass_relative_change"], 0.0, "{v:?}");
+    sum
+}
+
 #[test]
 fn the_default_dam_break_runs_to_its_end_with_sph() {
     // The case as shipped (Δx = 0.01 m, CFL 0.4, 1.7 s) with the cheapest scheme, about
@@ -135,26 +155,11 @@ fn the_default_dam_break_runs_to_its_end_with_sph() {
     // reach out of the flow). The run must end without a divergence, with no particle
     // through a wall, the mass unchanged and the residual height within the 0.05
     // of Martin & Moyce (measured 0.020).
-    let s = Scene::builtin("dam_break").unwrap();
-    let mut sim = Simulation::new(
-        &s,
-        Overrides {
-            scheme: Some(Scheme::Sph),
-            ..Default::default()
-        },
-    );
-    let (sum, div) = run::run(
-        &mut sim,
-        &RunOptions::default(),
-        &mut [],
-        &AtomicBool::new(false),
-    )
-    .unwrap();
-    assert!(div.is_none(), "{div:?}");
-    assert!(sim.time() >= 1.7 * (1.0 - 1e-9), "t = {}", sim.time());
+    let sum = dam_break_to_its_end(Overrides {
+        scheme: Some(Scheme::Sph),
+        ..Default::default()
+    });
     let v = &sum.validation;
-    assert_eq!(v["escaped_max"], 0.0, "{v:?}");
-    assert_eq!(v["mass_relative_change"], 0.0, "{v:?}");
     assert!(v["height_max_dh"] <= 0.05, "{v:?}");
 }
 
@@ -164,34 +169,18 @@ fn the_fpm_dam_break_at_a_coarser_spacing_runs_to_its_end() {
     // cores). Before spray clusters flew on their own (physics::spray) this run stopped
     // at t = 1.692 s: three particles in flight above the surge held a tension of
     // −280 kPa and orbited each other until one reached the sound speed. The run must
-    // end without a divergence, with spray having flown (the series counts it), no
-    // particle through a wall and the mass unchanged.
-    let s = Scene::builtin("dam_break").unwrap();
-    let mut sim = Simulation::new(
-        &s,
-        Overrides {
-            spacing: Some(0.015),
-            ..Default::default()
-        },
-    );
-    let (sum, div) = run::run(
-        &mut sim,
-        &RunOptions::default(),
-        &mut [],
-        &AtomicBool::new(false),
-    )
-    .unwrap();
-    assert!(div.is_none(), "{div:?}");
-    assert!(sim.time() >= 1.7 * (1.0 - 1e-9), "t = {}", sim.time());
+    // end without a divergence, no particle through a wall, the mass unchanged, and
+    // spray must have flown (the series counts it).
+    let sum = dam_break_to_its_end(Overrides {
+        spacing: Some(0.015),
+        ..Default::default()
+    });
     let spray = sum.series["spray"]
         .value
         .iter()
         .cloned()
         .fold(0.0, f64::max);
     assert!(spray > 0.0, "no spray flew");
-    let v = &sum.validation;
-    assert_eq!(v["escaped_max"], 0.0, "{v:?}");
-    assert_eq!(v["mass_relative_change"], 0.0, "{v:?}");
 }
 
 #[test]

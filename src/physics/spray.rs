@@ -100,7 +100,10 @@ impl Clusters {
     /// them), connected within `support`, with no wall particle within `support` of any
     /// member. `nb` must hold every pair within `support` (lists may be longer);
     /// `counts[i]` is i's number of neighbours, fluid or wall, within `support`
-    /// ([`Neighbours::search_counting`] with `inner = support`).
+    /// ([`Neighbours::search_counting`] with `inner = support`). Particles with
+    /// `out[i]` (taken out of the flow; an empty `out` for none) belong to no cluster,
+    /// and neither does any particle connected to one.
+    #[allow(clippy::too_many_arguments)]
     pub fn find(
         x: &[Vector2<f64>],
         nb: &Neighbours,
@@ -108,13 +111,15 @@ impl Clusters {
         support: f64,
         max: usize,
         counts: &[u32],
+        out: &[bool],
     ) -> Self {
         let r2 = support * support;
         let within = |i: usize, j: usize| (x[j] - x[i]).norm_squared() < r2;
         // a particle with `max` neighbours either touches a wall or is in a cluster of
         // more than `max`; below that the list tells (walls are `n_fluid..`)
         let open = |i: usize| {
-            (counts[i] as usize) < max
+            !out.get(i).copied().unwrap_or(false)
+                && (counts[i] as usize) < max
                 && !nb
                     .of(i)
                     .iter()
@@ -238,7 +243,7 @@ mod tests {
         // lists longer than the support, as the engine's are (Verlet skin)
         let radius = vec![1.4 * support; x.len()];
         let (nb, counts) = Neighbours::search_counting(x, &radius, n_fluid, support);
-        let c = Clusters::find(x, &nb, n_fluid, support, max, &counts);
+        let c = Clusters::find(x, &nb, n_fluid, support, max, &counts, &[]);
         // the members list and the flags agree
         let flagged: Vec<usize> = (0..n_fluid).filter(|&i| c.is_spray(i)).collect();
         let mut members = c.members().to_vec();
@@ -298,6 +303,13 @@ mod tests {
             !s[n_fluid - 2] && !s[n_fluid - 1],
             "the wall holds the pair"
         );
+        // a particle out of the flow is in no cluster, nor is one connected to it
+        let radius = vec![1.4 * support; x.len()];
+        let (nb, counts) = Neighbours::search_counting(&x, &radius, n_fluid, support);
+        let mut out = vec![false; n_fluid];
+        out[100] = true;
+        let c = Clusters::find(&x, &nb, n_fluid, support, max, &counts, &out);
+        assert!(!c.is_spray(100) && !c.is_spray(101) && c.is_spray(102));
     }
 
     #[test]
