@@ -375,7 +375,8 @@ impl Simulation {
     /// `viscosity`, then their `pressure`; then `surface_tension`, `gravity`. Their sum
     /// is what the fused evaluation gives at this state, to rounding (the step's own
     /// accelerations were evaluated at its predicted velocity, these at the current
-    /// one). The terms are evaluated one pass each on a copy, so the simulation is left
+    /// one), except for spray (see [`crate::physics::spray`]), which the engine then
+    /// moves by gravity alone whatever its terms. The terms are evaluated one pass each on a copy, so the simulation is left
     /// untouched and a run that asks for them follows the same trajectory bit for bit.
     pub fn term_accelerations(&self) -> Vec<(&'static str, Vec<Vector2<f64>>)> {
         let mut probe = self.clone();
