@@ -236,7 +236,7 @@ pub fn validate(sim: &Simulation, series: &BTreeMap<String, Series>) -> BTreeMap
     if let (Some(m0), Some(m1)) = (mass.value.first(), mass.value.last()) {
         out.insert("mass_relative_change".into(), (m1 - m0) / m0);
     }
-    for name in ["escaped", "overtopped"] {
+    for name in ["escaped", "overtopped", "spray"] {
         if let Some(e) = series.get(name) {
             out.insert(
                 format!("{name}_max"),

@@ -170,17 +170,13 @@ fn the_fpm_dam_break_at_a_coarser_spacing_runs_to_its_end() {
     // at t = 1.692 s: three particles in flight above the surge held a tension of
     // −280 kPa and orbited each other until one reached the sound speed. The run must
     // end without a divergence, no particle through a wall, the mass unchanged, and
-    // spray must have flown (the series counts it).
+    // spray must have flown (`spray_max`).
     let sum = dam_break_to_its_end(Overrides {
         spacing: Some(0.015),
         ..Default::default()
     });
-    let spray = sum.series["spray"]
-        .value
-        .iter()
-        .cloned()
-        .fold(0.0, f64::max);
-    assert!(spray > 0.0, "no spray flew");
+    let v = &sum.validation;
+    assert!(v["spray_max"] > 0.0, "no spray flew: {v:?}");
 }
 
 #[test]
