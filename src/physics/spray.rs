@@ -117,17 +117,17 @@ impl Clusters {
         let within = |i: usize, j: usize| (x[j] - x[i]).norm_squared() < r2;
         // a particle with `max` neighbours either touches a wall or is in a cluster of
         // more than `max`; below that the list tells (walls are `n_fluid..`)
-        let open = |i: usize| {
-            !out.get(i).copied().unwrap_or(false)
-                && (counts[i] as usize) < max
-                && !nb
-                    .of(i)
-                    .iter()
-                    .any(|&j| j as usize >= n_fluid && within(i, j as usize))
-        };
-        let open: Vec<bool> = (0..n_fluid).map(open).collect();
-        let open = |i: usize| open[i];
-        let mut out = Clusters::none(n_fluid);
+        let open: Vec<bool> = (0..n_fluid)
+            .map(|i| {
+                !out.get(i).copied().unwrap_or(false)
+                    && (counts[i] as usize) < max
+                    && !nb
+                        .of(i)
+                        .iter()
+                        .any(|&j| j as usize >= n_fluid && within(i, j as usize))
+            })
+            .collect();
+        let mut found = Clusters::none(n_fluid);
         // 0: not visited, 1: visited, in the walk under way or a spray cluster, 2:
         // visited, in a cluster that is not spray
         let mut state = vec![0u8; n_fluid];
@@ -135,7 +135,7 @@ impl Clusters {
         let mut stack = Vec::new();
         let mut next_id = 0u32;
         for start in 0..n_fluid {
-            if !open(start) || state[start] != 0 {
+            if !open[start] || state[start] != 0 {
                 continue;
             }
             walk.clear();
@@ -158,7 +158,7 @@ impl Clusters {
                         }
                         _ => {}
                     }
-                    if !open(j) || walk.len() + stack.len() >= max {
+                    if !open[j] || walk.len() + stack.len() >= max {
                         ok = false;
                         break 'walk;
                     }
@@ -168,8 +168,8 @@ impl Clusters {
             }
             if ok {
                 for &i in &walk {
-                    out.cluster[i] = next_id;
-                    out.members.push(i);
+                    found.cluster[i] = next_id;
+                    found.members.push(i);
                 }
                 next_id += 1;
             } else {
@@ -179,7 +179,7 @@ impl Clusters {
                 }
             }
         }
-        out
+        found
     }
 
     /// Return to the flow every cluster that has come within `support` of a fluid
@@ -202,14 +202,10 @@ impl Clusters {
                     && (j >= n_fluid || self.cluster[j] != c)
                     && (x[j] - x[i]).norm_squared() < r2
             });
+            // (two clusters that meet both see a foreign particle: the lists are
+            // symmetric, every particle searching the same radius)
             if foreign {
                 touched.push(c);
-                // a touched particle of another cluster releases that one too
-                touched.extend(nb.of(i).iter().filter_map(|&j| {
-                    let j = j as usize;
-                    (j < n_fluid && self.cluster[j] != NONE && self.cluster[j] != c)
-                        .then(|| self.cluster[j])
-                }));
             }
         }
         if touched.is_empty() {
