@@ -168,7 +168,6 @@ pub struct Simulation {
     fallbacks: usize,
     curvature_diagnostic: bool,
     walls: Arc<Vec<Vector2<f64>>>,
-    st_norm: f64,
     times: TermTimes,
     built_at: Vec<Vector2<f64>>,
     built_kernel: Option<Kernel>,
@@ -259,7 +258,6 @@ impl Simulation {
         }
         let p = rho.iter().map(|&r| eos.pressure(r)).collect();
         let mut sim = Simulation {
-            st_norm: surface_tension::flat_surface_integral(approx.kernel, h, dx),
             approx,
             model,
             time: 0.0,
@@ -437,10 +435,7 @@ impl Simulation {
     pub fn apply(&mut self, change: Change) {
         match change {
             Change::Scheme(s) => self.approx.scheme = s,
-            Change::Kernel(k) => {
-                self.approx.kernel = k;
-                self.st_norm = surface_tension::flat_surface_integral(k, self.h, self.dx);
-            }
+            Change::Kernel(k) => self.approx.kernel = k,
             Change::Split(s) => self.approx.split = s,
         }
         self.scene.file.method.scheme = self.approx.scheme;
@@ -635,7 +630,6 @@ impl Simulation {
             }
         }
         if let Some(sigma) = model.surface_tension {
-            let s = sigma / self.st_norm;
             let before = observe.as_ref().map(|_| acc.clone());
             let band = self.times.time("surface_tension", || {
                 surface_tension::curvature_and_force(
@@ -643,7 +637,7 @@ impl Simulation {
                     &approx,
                     &self.grad_c,
                     &self.surface,
-                    Some(s),
+                    Some(sigma),
                     Some(&mut acc),
                     self.dx,
                 )

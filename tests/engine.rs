@@ -180,38 +180,51 @@ fn the_fpm_dam_break_at_a_coarser_spacing_runs_to_its_end() {
 }
 
 #[test]
-fn oscillating_droplet_has_lambs_period() {
-    // At the case's own spacing (Δx = R/22.6, 1,600 particles), two periods: about 8 s
-    // on 2 cores. Lamb's 2D mode-2 period 2π/ω, ω² = n(n²−1)σ/(ρR³), is 4.055 ms; the
-    // issue's tolerance is 5%. The SPH period is long and converges slowly (measured:
-    // +6.8% at R/11, +5.3% at R/16, +4.5% here), so a coarser CI test could not hold
-    // the bound.
+fn oscillating_droplet_has_lambs_period_and_decay() {
+    // The case as shipped (Δx = R/22.6, 1,600 particles, 20 ms: about 12 s on 2 cores).
+    // Lamb's 2D mode-2 period 2π/ω, ω² = n(n²−1)σ/(ρR³), is 4.055 ms; the issue's
+    // tolerance is 5%. The SPH period is long and converges slowly (measured: +6.8% at
+    // R/11, +5.3% at R/16, +4.2% here), so a coarser CI test could not hold the issue's
+    // bound.
     let s = Scene::builtin("oscillating_droplet").unwrap();
     let mut sim = Simulation::new(&s, Overrides::default());
-    let opts = RunOptions {
-        until: Some(0.009),
-        ..Default::default()
-    };
-    let (sum, div) = run::run(&mut sim, &opts, &mut [], &AtomicBool::new(false)).unwrap();
+    let (sum, div) = run::run(
+        &mut sim,
+        &RunOptions::default(),
+        &mut [],
+        &AtomicBool::new(false),
+    )
+    .unwrap();
     assert!(div.is_none(), "{div:?}");
     let v = &sum.validation;
-    assert!(v["half_periods"] >= 3.0, "{v:?}");
+    assert!(v["half_periods"] >= 8.0, "{v:?}");
     assert!(v["period_relative_error"].abs() <= 0.05, "{v:?}");
+    // The amplitude must decay at Lamb's viscous rate 2n(n−1)ν/R² = 12.55 1/s within
+    // the 25%. Measured +18.9% (14.9 1/s from the extrema over 20 ms; the force
+    // split below sums to 12.5). Before the surface-tension delta was normalised where
+    // it is sampled (physics::surface_tension) the drop did not decay at all: +0.40 1/s.
+    assert!(v["decay_relative_error"].abs() <= 0.25, "{v:?}");
     // without forcing, kinetic + surface energy does not grow: the perimeter estimate of
     // the surface polygon is good to ~0.5% at this resolution
     assert!(v["energy_relative_growth"] <= 0.005, "{v:?}");
     // The decay split by force term (each term's modal acceleration fitted against the
     // mode's amplitude and rate). The viscous term alone must dissipate the mode at
-    // Lamb's 2n(n−1)ν/R² = 12.55 1/s within the 25%: the flow is nearly
-    // irrotational, so this is the surface stress the Monaghan–Cleary sum supplies
-    // where the kernel is truncated (measured −14%, the same over 9 and 20 ms).
+    // Lamb's rate within the 25%: the flow is nearly irrotational, so this is
+    // the surface stress the Monaghan–Cleary sum supplies where the kernel is truncated
+    // (measured −13%).
     let viscous = v["decay_rate_viscosity"] / v["decay_rate_theory"] - 1.0;
     assert!(viscous.abs() <= 0.25, "{viscous} {v:?}");
+    // Surface tension is a force set by the shape alone: over a cycle it must do no net
+    // work on the mode, so its share of the decay rate must be small beside Lamb's rate —
+    // at most a quarter of it (3.1 1/s), the tolerance on the decay. Measured
+    // +0.64 1/s; with the flat lattice's delta |∇c|/S it was −15.1 1/s.
+    let st = v["decay_rate_surface_tension"] / v["decay_rate_theory"];
+    assert!(st.abs() <= 0.25, "{st} {v:?}");
     // The terms' stiffnesses must give back the period the amplitude shows: a check
     // that every force term is in the split and the projection's normalisation (the
     // modal mass Σ m r²/R² of the compressed, deformed drop against the disc's) is
-    // right. Measured −0.7%; 3% allows for the period's resolution from three
-    // crossings at 0.1 ms frames and the 2% between the modal mass and the disc's.
+    // right. 3% allows for the period's resolution from the crossings at 0.1 ms frames
+    // and the 2% between the modal mass and the disc's.
     let closure = v["period_from_forces"] / v["period"] - 1.0;
     assert!(closure.abs() <= 0.03, "{closure} {v:?}");
     assert!(

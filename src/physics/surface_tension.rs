@@ -2,9 +2,10 @@
 //! in SPH Morris 2000), for a free surface (one fluid, nothing outside):
 //!
 //! ```text
-//! f_i = σ κ_i ∇c_i / S          a_i += f_i / ρ_i
-//! n̂_i = −∇c_i / |∇c_i|          (outward unit normal)
-//! κ_i = ∇·n̂ at i                (1/R > 0 for a convex drop)
+//! f_i = −σ κ_i δ_i n̂_i           a_i += f_i / ρ_i   (inward for κ > 0)
+//! n̂_i = −∇c_i / |∇c_i|           (outward unit normal, filtered over the band)
+//! κ_i = ∇·n̂ at i                 (1/R > 0 for a convex drop)
+//! δ_i = w |∇c_i| / L_i,  L_i = Σ_j V_j |∇c_j| K(t_ij)   (the smoothed delta)
 //! ```
 //!
 //! - ∇c_i = Σ_j V_j ∇ᵢW_ij is the SPH colour gradient (see [`super::free_surface`]).
@@ -20,11 +21,20 @@
 //!   (see [`flat_surface_colour`]) and the inward offset of the neighbours the divergence
 //!   is fitted over. The force and the reported curvature are the interface's
 //!   (measured on ringed discs: +4.6% to +8% without this, within 1.0% with it).
-//! - S normalises the smoothed delta function. With particles on one side only, ∫|∇c| dn
-//!   across a surface is not 1 (the colour only drops from 1 to ≈ ½ inside the fluid), so
-//!   S is that integral measured once on a flat lattice surface of the scene's kernel,
-//!   h and Δx ([`flat_surface_integral`]). Then Σ f_i V_i over a strip of surface is σκ per
-//!   unit length, and the pressure jump across the surface is σκ.
+//! - δ is the smoothed delta function, normalised where it is sampled. With particles
+//!   on one side only, ∫|∇c| dn across a surface is not 1 (the colour only drops from 1
+//!   to ≈ ½ inside the fluid), and how much it is depends on how densely the band's
+//!   particles sample the surface along it: a surface just stretched by the flow carries
+//!   fewer particles per unit length, each seeing fewer neighbours (∫ falls as 1/s² for
+//!   a stretch s). So each band particle divides |∇c_i| by the measure it samples along
+//!   the surface, L_i = Σ_j V_j |∇c_j| K(t_ij) over band neighbours j, with t_ij the
+//!   offset along the surface (⟂ n̂_i) and K the 1D cubic spline of the scene's h; w
+//!   ([`flat_window`]) makes δ integrate to exactly 1 across a flat lattice surface.
+//!   Then Σ f_i V_i over a strip of surface is σκ per unit length, and the pressure jump
+//!   across the surface is σκ, however the surface is sampled. With the flat lattice's
+//!   |∇c|/S instead, the force did net work over each cycle of an oscillating drop (its
+//!   particles rearrange with a lag behind the motion) and fed the mode as fast as
+//!   viscosity damps it (measured; see the README).
 
 use super::Fields;
 use crate::kernel::Kernel;
@@ -36,30 +46,73 @@ use rayon::prelude::*;
 /// Band threshold on |∇c| h.
 pub const BAND: f64 = 0.05;
 
+/// |∇c| at each row of a flat free surface of a square lattice with spacing `dx` and
+/// smoothing length `h`: row k at depth (k + ½)Δx, from the surface row down to where
+/// the support no longer reaches the surface.
+pub fn flat_surface_gradient(kernel: Kernel, h: f64, dx: f64) -> Vec<f64> {
+    let reach = (kernel.support(h) / dx).ceil() as i64 + 1;
+    (0..=reach)
+        .map(|k| {
+            // particle at (0, −(k+½)dx); neighbours at (a dx, −(b+½)dx), b ≥ 0
+            let yi = -(k as f64 + 0.5) * dx;
+            let mut gy = 0.0;
+            for a in -reach..=reach {
+                for b in 0..=(k + reach) {
+                    let xj = a as f64 * dx;
+                    let yj = -(b as f64 + 0.5) * dx;
+                    let (dxij, dyij) = (-xj, yi - yj);
+                    let r = (dxij * dxij + dyij * dyij).sqrt();
+                    if r > 0.0 {
+                        gy += kernel.dw_dr(r, h, 2) * dyij / r * dx * dx;
+                    }
+                }
+            }
+            gy.abs()
+        })
+        .collect()
+}
+
 /// ∫|∇c| dn across a flat free surface of a square lattice with spacing `dx`, smoothing
 /// length `h` and the given kernel: the rows at depths (k + ½)Δx each sample |∇c| once per
 /// Δx of depth.
 pub fn flat_surface_integral(kernel: Kernel, h: f64, dx: f64) -> f64 {
-    let reach = (kernel.support(h) / dx).ceil() as i64 + 1;
-    let mut total = 0.0;
-    for k in 0..=reach {
-        // particle at (0, −(k+½)dx); neighbours at (a dx, −(b+½)dx), b ≥ 0
-        let yi = -(k as f64 + 0.5) * dx;
-        let mut gy = 0.0;
+    flat_surface_gradient(kernel, h, dx).iter().sum::<f64>() * dx
+}
+
+/// The window along the surface over which a band particle samples the surface measure
+/// (see [`surface_sample`]): the 1D cubic spline with the scene's smoothing length
+/// (support 2h either side).
+#[inline]
+fn along(t: f64, h: f64) -> f64 {
+    Kernel::CubicSpline.w(t.abs(), h, 1)
+}
+
+/// The window factor of the delta's normalisation on a flat lattice surface: a band
+/// particle there samples the surface measure L = Σ_j V_j |∇c_j| K(t_ij) over the band
+/// particles j within its support (K [`along`]; see [`surface_sample`]), and this is
+/// L / ∫|∇c| dn with the integral taken over the band's rows (those with |∇c| h ≥
+/// [`BAND`]). It is the same for every row of the band to within 0.1% (the window
+/// reaches all of it) and a little below 1 where the support cuts the window's tails.
+/// Then δ_i = w |∇c_i| / L_i integrates to exactly 1 across the band of a flat lattice,
+/// and to 1 wherever the surface is sampled more sparsely or densely along it.
+pub fn flat_window(kernel: Kernel, h: f64, dx: f64) -> f64 {
+    let g = flat_surface_gradient(kernel, h, dx);
+    let support = kernel.support(h);
+    let reach = (support / dx).ceil() as i64 + 1;
+    let (mut sample, mut band) = (0.0, 0.0);
+    for (b, gb) in g.iter().enumerate() {
+        if gb * h < BAND {
+            continue;
+        }
+        band += gb * dx;
         for a in -reach..=reach {
-            for b in 0..=(k + reach) {
-                let xj = a as f64 * dx;
-                let yj = -(b as f64 + 0.5) * dx;
-                let (dxij, dyij) = (-xj, yi - yj);
-                let r = (dxij * dxij + dyij * dyij).sqrt();
-                if r > 0.0 {
-                    gy += kernel.dw_dr(r, h, 2) * dyij / r * dx * dx;
-                }
+            let (t, d) = (a as f64 * dx, b as f64 * dx);
+            if t * t + d * d < support * support {
+                sample += dx * dx * gb * along(t, h);
             }
         }
-        total += gy.abs() * dx;
     }
-    total
+    sample / band
 }
 
 /// The colour Σ_j V_j W_ij that a particle sees at each row below a flat free surface of
@@ -110,13 +163,14 @@ pub struct Band {
     pub fallbacks: usize,
 }
 
-/// Compute κ on the surface band and, if `sigma` is given, add σκ∇c/(Sρ) to `acc`.
+/// Compute κ on the surface band and, if `sigma` is given, add σκ n̂ δ/ρ to `acc`
+/// (the module's documentation gives δ).
 pub fn curvature_and_force(
     f: &Fields<'_>,
     approx: &Approximation,
     grad_c: &[Vector2<f64>],
     surface: &[bool],
-    sigma_over_s: Option<f64>,
+    sigma: Option<f64>,
     acc: Option<&mut [Vector2<f64>]>,
     dx: f64,
 ) -> Band {
@@ -221,15 +275,63 @@ pub fn curvature_and_force(
     // also damps the curvature perturbation that drives capillary waves. Measured with
     // the filter: mode-2 period +5.1% (oscillating drop, R/22.6), square-drop scatter
     // 12%; without: +4.3%, scatter 22%.
-    if let (Some(s), Some(acc)) = (sigma_over_s, acc) {
-        for &i in &members {
-            acc[i] += grad_c[i] * (s * curvature[i] / f.rho[i]);
+    // The smoothed delta function, normalised where it is sampled. |∇c_i|/S is the
+    // surface's delta only where the band's particles sample it as a flat lattice does:
+    // where the surface has just been stretched fewer particles per unit length carry
+    // it, where compressed more, and the particles rearrange with a lag behind the
+    // motion, so the force does work over a cycle of a drop's oscillation. Each band
+    // particle therefore divides by the measure it samples along the surface,
+    // L_i = Σ_j V_j |∇c_j| K(t_ij) ([`surface_sample`]), times the flat lattice's
+    // [`flat_window`], and the force acts along the filtered normal whose divergence is
+    // κ. Measured on the oscillating drop (kgf, R/22.6): the surface-tension share of the
+    // mode-2 decay rate went from −15.1 1/s (feeding the mode nearly as fast as viscosity
+    // damps it) to +0.6 1/s.
+    if let (Some(sigma), Some(acc)) = (sigma, acc) {
+        let window = flat_window(f.kernel, f.h[members[0]], dx);
+        let sample = surface_sample(f, &members, &local, grad_c, &nx, &ny);
+        for (k, &i) in members.iter().enumerate() {
+            let inward = -Vector2::new(nx[k], ny[k]);
+            let delta = window * grad_c[i].norm() / sample[k];
+            acc[i] += inward * (sigma * delta * curvature[i] / f.rho[i]);
         }
     }
     Band {
         curvature,
         fallbacks,
     }
+}
+
+/// The surface measure each band member samples, Σ_j V_j |∇c_j| K(t_ij) over the band
+/// members j within its support, t_ij = (x_j − x_i)·t̂_i along the surface (t̂ ⟂ n̂) and
+/// K the window [`along`]; it includes the member itself, so it is never 0.
+fn surface_sample(
+    f: &Fields<'_>,
+    members: &[usize],
+    local: &[u32],
+    grad_c: &[Vector2<f64>],
+    nx: &[f64],
+    ny: &[f64],
+) -> Vec<f64> {
+    let nf = f.n_fluid;
+    members
+        .par_iter()
+        .enumerate()
+        .map(|(k, &i)| {
+            let tangent = Vector2::new(-ny[k], nx[k]);
+            let (h, support) = (f.h[i], f.kernel.support(f.h[i]));
+            let mut sum = 0.0;
+            for &j in f.neighbours.of(i) {
+                let j = j as usize;
+                if j < nf && local[j] != u32::MAX {
+                    let d = f.x[j] - f.x[i];
+                    if d.norm_squared() < support * support {
+                        sum += f.volume[j] * grad_c[j].norm() * along(d.dot(&tangent), h);
+                    }
+                }
+            }
+            sum
+        })
+        .collect()
 }
 
 /// One Shepard filter over the band: Σ_j v_j W_ij V_j / Σ_j W_ij V_j over band neighbours.
@@ -289,13 +391,13 @@ mod tests {
     }
 
     /// Particles at rest at `x` (Δx = 1, ρ = 1, smoothing length `h`): the band's
-    /// curvature, the free-surface flags and, with `sigma_over_s`, the CSF acceleration.
+    /// curvature, the free-surface flags and, with `sigma`, the CSF acceleration.
     fn at_rest(
         x: &[Vector2<f64>],
         kernel: Kernel,
         h: f64,
         scheme: Scheme,
-        sigma_over_s: Option<f64>,
+        sigma: Option<f64>,
     ) -> (Band, Vec<bool>, Vec<Vector2<f64>>) {
         let np = x.len();
         let (v, rho, p, vol) = (
@@ -322,7 +424,7 @@ mod tests {
         super::super::free_surface::detect(&f, &mut gc, &mut dr, &mut sf);
         let mut acc = vec![Vector2::zeros(); np];
         let approx = Approximation::new(scheme, kernel);
-        let band = curvature_and_force(&f, &approx, &gc, &sf, sigma_over_s, Some(&mut acc), 1.0);
+        let band = curvature_and_force(&f, &approx, &gc, &sf, sigma, Some(&mut acc), 1.0);
         (band, sf, acc)
     }
 
@@ -372,17 +474,17 @@ mod tests {
 
     #[test]
     fn csf_force_on_a_ringed_disc_is_the_laplace_jump() {
-        // With κ carried to the interface and S from the flat lattice, the CSF force
-        // across the band must hold the Laplace jump: Δp = ∫ f_r dr = σ/R, summed as each
-        // particle's radial force spread over its ring. Measured within 1.1% (kgf,
-        // quintic, h = 1.3Δx and 2Δx, R = 22.6Δx and 45Δx); the tolerance 2% is under the
+        // With κ carried to the interface and the delta normalised where it is sampled,
+        // the CSF force across the band must hold the Laplace jump: Δp = ∫ f_r dr = σ/R,
+        // summed as each particle's radial force spread over its ring. Measured within
+        // 0.2% (kgf, quintic, h = 1.3Δx and 2Δx, R = 22.6Δx and 45Δx; 1.1% with the
+        // delta |∇c|/S of the flat lattice); the tolerance 2% is under the
         // issue's 5% for the square drop's interior pressure, which this balance sets.
         for (h, r) in [(2.0, 22.6), (1.3, 22.6), (2.0, 45.0)] {
             let kernel = Kernel::QuinticSpline;
             let x = ringed_disc(r);
             let np = x.len();
-            let s = flat_surface_integral(kernel, h, 1.0);
-            let (_, _, acc) = at_rest(&x, kernel, h, Scheme::Kgf, Some(1.0 / s));
+            let (_, _, acc) = at_rest(&x, kernel, h, Scheme::Kgf, Some(1.0));
             let vol = vec![1.0; np];
             let dp: f64 = (0..np)
                 .map(|i| {
@@ -396,6 +498,114 @@ mod tests {
                 dp * r
             );
         }
+    }
+
+    #[test]
+    fn the_delta_integrates_to_one_across_a_surface_stretched_or_compressed_along_it() {
+        // A flat free surface whose lattice is stretched (or compressed) along the
+        // surface by a factor s, the particles' volumes unchanged: what a drop's surface
+        // looks like where it has just been stretched and the layer below has not yet
+        // risen. The smoothed delta of the force must integrate across the surface per
+        // unit length to what it does on the unstretched lattice (so that the force per
+        // unit length is σκ however the surface is sampled). |∇c|/S alone gives 1/s² of
+        // it (fewer particles per length, each seeing fewer neighbours); the normalised
+        // delta |∇c| L_flat/(L_i S) must give 1. Measured: within 0.5% for s = 0.85 to
+        // 1.25 (the 1D window's sum over the stretched lattice is not exactly 1/s); 1.5%
+        // tolerance, against the 36–60% by which |∇c|/S is off here. (On the unstretched
+        // lattice both integrate to 0.98–0.99, not 1: the band leaves out the rows where
+        // |∇c| h < BAND.)
+        for kernel in [Kernel::QuinticSpline, Kernel::CubicSpline] {
+            for h in [1.3, 2.0] {
+                let window = flat_window(kernel, h, 1.0);
+                let big_s = flat_surface_integral(kernel, h, 1.0);
+                let mut unstretched = None;
+                for stretch in [1.0, 0.85, 1.25] {
+                    let mut x = Vec::new();
+                    for a in -40i32..=40 {
+                        for b in 0..14 {
+                            x.push(Vector2::new(a as f64 * stretch, -(b as f64 + 0.5)));
+                        }
+                    }
+                    let (members, local, grad_c) = stretched_band(&x, kernel, h);
+                    let n = members.len();
+                    let (nx, ny) = (vec![0.0; n], vec![1.0; n]);
+                    let hs = vec![h; x.len()];
+                    let vol = vec![1.0; x.len()];
+                    let rho = vec![1.0; x.len()];
+                    let v = vec![Vector2::zeros(); x.len()];
+                    let nb = Neighbours::search(&x, &vec![kernel.support(h); x.len()]);
+                    let f = Fields {
+                        x: &x,
+                        v: &v,
+                        rho: &rho,
+                        p: &rho,
+                        mass: &vol,
+                        volume: &vol,
+                        h: &hs,
+                        n_fluid: x.len(),
+                        neighbours: &nb,
+                        kernel,
+                    };
+                    let sample = surface_sample(&f, &members, &local, &grad_c, &nx, &ny);
+                    // the column at the centre, top surface only (the strip's bottom is a
+                    // surface too): Σ_b V δ_b per length `stretch` of surface
+                    let (mut normalised, mut plain) = (0.0, 0.0);
+                    for (k, &i) in members.iter().enumerate() {
+                        if x[i].x.abs() < 1e-9 && x[i].y > -7.0 {
+                            normalised += window * grad_c[i].norm() / sample[k] / stretch;
+                            plain += grad_c[i].norm() / big_s / stretch;
+                        }
+                    }
+                    let at = format!("{kernel}, h = {h}Δx, stretch {stretch}");
+                    let (n1, p1) = *unstretched.get_or_insert((normalised, plain));
+                    assert!(
+                        (normalised / n1 - 1.0).abs() < 0.015,
+                        "{at}: {normalised}/{n1}"
+                    );
+                    // and without the normalisation it is off by about 1/s²
+                    if stretch != 1.0 {
+                        let off = plain / p1 * stretch * stretch - 1.0;
+                        assert!(off.abs() < 0.1, "{at}: {plain}/{p1}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// The band members (|∇c| h ≥ [`BAND`]) of a lattice at rest with unit volumes, their
+    /// local indices and every particle's colour gradient.
+    fn stretched_band(
+        x: &[Vector2<f64>],
+        kernel: Kernel,
+        h: f64,
+    ) -> (Vec<usize>, Vec<u32>, Vec<Vector2<f64>>) {
+        let np = x.len();
+        let (v, one) = (vec![Vector2::zeros(); np], vec![1.0; np]);
+        let hs = vec![h; np];
+        let nb = Neighbours::search(x, &vec![kernel.support(h); np]);
+        let f = Fields {
+            x,
+            v: &v,
+            rho: &one,
+            p: &one,
+            mass: &one,
+            volume: &one,
+            h: &hs,
+            n_fluid: np,
+            neighbours: &nb,
+            kernel,
+        };
+        let (mut gc, mut dr, mut sf) = (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
+        super::super::free_surface::detect(&f, &mut gc, &mut dr, &mut sf);
+        let mut local = vec![u32::MAX; np];
+        let mut members = Vec::new();
+        for i in 0..np {
+            if gc[i].norm() * h >= BAND {
+                local[i] = members.len() as u32;
+                members.push(i);
+            }
+        }
+        (members, local, gc)
     }
 
     #[test]
