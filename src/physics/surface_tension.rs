@@ -50,24 +50,36 @@ pub const BAND: f64 = 0.05;
 /// smoothing length `h`: row k at depth (k + ½)Δx, from the surface row down to where
 /// the support no longer reaches the surface.
 pub fn flat_surface_gradient(kernel: Kernel, h: f64, dx: f64) -> Vec<f64> {
+    flat_rows(kernel, h, dx, |dxij, dyij| {
+        let r = (dxij * dxij + dyij * dyij).sqrt();
+        if r > 0.0 {
+            kernel.dw_dr(r, h, 2) * dyij / r
+        } else {
+            0.0
+        }
+    })
+    .into_iter()
+    .map(|(_, gy)| gy.abs())
+    .collect()
+}
+
+/// For each row k of a flat free surface of a square lattice (particle i at depth
+/// (k + ½)Δx, below the surface at y = 0), `(depth, Σ_j term(x_i − x_j) Δx²)` over the
+/// lattice's particles j, rows k = 0 to where the support no longer reaches the surface.
+fn flat_rows(kernel: Kernel, h: f64, dx: f64, term: impl Fn(f64, f64) -> f64) -> Vec<(f64, f64)> {
     let reach = (kernel.support(h) / dx).ceil() as i64 + 1;
     (0..=reach)
         .map(|k| {
             // particle at (0, −(k+½)dx); neighbours at (a dx, −(b+½)dx), b ≥ 0
             let yi = -(k as f64 + 0.5) * dx;
-            let mut gy = 0.0;
+            let mut sum = 0.0;
             for a in -reach..=reach {
                 for b in 0..=(k + reach) {
-                    let xj = a as f64 * dx;
-                    let yj = -(b as f64 + 0.5) * dx;
-                    let (dxij, dyij) = (-xj, yi - yj);
-                    let r = (dxij * dxij + dyij * dyij).sqrt();
-                    if r > 0.0 {
-                        gy += kernel.dw_dr(r, h, 2) * dyij / r * dx * dx;
-                    }
+                    let (dxij, dyij) = (-(a as f64) * dx, yi + (b as f64 + 0.5) * dx);
+                    sum += term(dxij, dyij) * dx * dx;
                 }
             }
-            gy.abs()
+            (-yi, sum)
         })
         .collect()
 }
@@ -120,20 +132,9 @@ pub fn flat_window(kernel: Kernel, h: f64, dx: f64) -> f64 {
 /// depth (k + ½)Δx below the surface, from the surface row (above the interface's ½)
 /// to the bulk (≈ 1).
 pub fn flat_surface_colour(kernel: Kernel, h: f64, dx: f64) -> Vec<(f64, f64)> {
-    let reach = (kernel.support(h) / dx).ceil() as i64 + 1;
-    (0..=reach)
-        .map(|k| {
-            let yi = -(k as f64 + 0.5) * dx;
-            let mut c = 0.0;
-            for a in -reach..=reach {
-                for b in 0..=(k + reach) {
-                    let (dxij, dyij) = (-(a as f64) * dx, yi + (b as f64 + 0.5) * dx);
-                    c += kernel.w((dxij * dxij + dyij * dyij).sqrt(), h, 2) * dx * dx;
-                }
-            }
-            (-yi, c)
-        })
-        .collect()
+    flat_rows(kernel, h, dx, |dxij, dyij| {
+        kernel.w((dxij * dxij + dyij * dyij).sqrt(), h, 2)
+    })
 }
 
 /// Depth below the surface of a particle with colour `c`, by linear interpolation in
