@@ -101,7 +101,8 @@ pub fn detect(
 /// −6.0 1/s instead of +0.2 to +0.4 (theory 12.55), period +3.8% instead of +4.1 to +4.3%;
 /// square drop mode-4 RMS over the last quarter 1.01% R instead of 0.79–0.89% (the target
 /// is 1%), interior pressure −3.9% instead of −1.9 to −2.5%; with 0.45h: oscillating drop
-/// −0.5 1/s.
+/// −0.5 1/s. (Those were measured while the surface-tension delta was the flat lattice's
+/// |∇c|/S; see [`super::surface_tension`] for the normalised delta and the decay now.)
 pub const BAND_REACH: f64 = 0.3;
 
 /// Free-surface particles and the fluid particles within κh + [`BAND_REACH`] h of them:
