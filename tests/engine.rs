@@ -234,6 +234,36 @@ fn oscillating_droplet_has_lambs_period_and_decay() {
 }
 
 #[test]
+fn square_droplet_relaxes_to_a_round_drop_at_the_laplace_pressure() {
+    // The case as shipped (Δx = 1 mm/40, h = 2Δx, 1,600 particles, 60 ms: about 2
+    // minutes on 2 cores, the longest test; no coarser spacing holds the bounds).
+    // Once the square has relaxed (the mode-4 ripple decays as exp(−2n(n−1)νt/R²), 1/e in
+    // 13 ms; the case runs 4.6 of those), over the last quarter of the run: the mean
+    // curvature of the surface particles within the 2% of 1/R = 1772.5 1/m
+    // (measured +0.57%, scatter 2.6%), the interior pressure within 5% of σ/R = 127.6 Pa
+    // (measured −1.7%), and the drop round, its mode-4 amplitude below 1% of R at the
+    // end and as an RMS over the last quarter (measured 0.14% and 0.45%).
+    let s = Scene::builtin("square_droplet").unwrap();
+    let mut sim = Simulation::new(&s, Overrides::default());
+    let (sum, div) = run::run(
+        &mut sim,
+        &RunOptions::default(),
+        &mut [],
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    assert!(div.is_none(), "{div:?}");
+    let v = &sum.validation;
+    assert!(v["curvature_relative_error"].abs() <= 0.02, "{v:?}");
+    assert!(v["pressure_relative_error"].abs() <= 0.05, "{v:?}");
+    assert!(v["mode4_over_radius"] < 0.01, "{v:?}");
+    assert!(v["mode4_tail_rms_over_radius"] < 0.01, "{v:?}");
+    // without forcing, kinetic + surface energy does not grow (perimeter estimate ~0.5%)
+    assert!(v["energy_relative_growth"] <= 0.005, "{v:?}");
+    assert_eq!(v["mass_relative_change"], 0.0, "{v:?}");
+}
+
+#[test]
 fn divergence_names_particle_field_time_and_cause() {
     let mut s = Scene::builtin("dam_break").unwrap();
     s.file.time.fixed_dt = Some(0.01);
