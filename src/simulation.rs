@@ -57,6 +57,15 @@ pub const SORT_INTERVAL: u32 = 100;
 /// Largest accepted |ρ/ρ0 − 1| before a run is declared diverged.
 pub const DENSITY_LIMIT: f64 = 0.2;
 
+/// A run diverges when the fluid's kinetic energy exceeds this many times the energy its
+/// initial state could release ([`energy_budget`]). Measured peaks of kinetic energy over
+/// budget in the shipped cases: dam break 0.73 (sph, Δx = 0.01 m: the surge's kinetic
+/// energy against the column's potential energy above the tank's lowest particle),
+/// square drop 0.27, oscillating drop 0.03. The square drop with the cubic spline at
+/// h = 2Δx, which breaks up into spray (spray holds ρ0, so no particle test fails),
+/// passes 2 at t = 24.3 ms and stops there.
+pub const ENERGY_FACTOR: f64 = 2.0;
+
 /// Which stability limit set the time step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -102,7 +111,9 @@ pub struct StepInfo {
 pub struct Divergence {
     /// Fluid particle index.
     pub particle: usize,
-    /// The field that failed (`position`, `velocity`, `density`).
+    /// The field that failed (`position`, `velocity`, `density`, `speed`; `speed` also
+    /// names the fastest particle when the whole fluid's kinetic energy exceeds what the
+    /// scene could release, which the cause then says).
     pub field: &'static str,
     /// Its value (|v| for velocity).
     pub value: f64,
@@ -193,6 +204,77 @@ pub struct Simulation {
     n_left: usize,
     /// The spray clusters, flying ballistically (see [`crate::physics::spray`]).
     spray: spray::Clusters,
+    /// The most kinetic energy the initial state could release, J/m ([`energy_budget`];
+    /// 0: nothing to release, no check).
+    energy_budget: f64,
+}
+
+/// The most kinetic energy a scene's initial state (at rest) can release, J/m: the
+/// potential energy of the fluid above the lowest particle (fluid or wall) along g, plus,
+/// with surface tension, σ times the initial perimeter of the fluid shapes less the
+/// smallest perimeter its area could have — a circle compressed to the density limit
+/// (1 + [`DENSITY_LIMIT`])ρ0, or 0 when walls could take up surface. A generous bound:
+/// nothing is subtracted for the potential energy the fluid keeps, or for compression.
+pub fn energy_budget(
+    scene: &Scene,
+    x: &[Vector2<f64>],
+    mass: &[f64],
+    walls: &[Vector2<f64>],
+) -> f64 {
+    let f = &scene.file;
+    let mut budget = 0.0;
+    if let Some(g) = f.physics.gravity.map(Vector2::from) {
+        let gn = g.norm();
+        if gn > 0.0 {
+            let up = -g / gn;
+            let low = x
+                .iter()
+                .chain(walls)
+                .map(|p| up.dot(p))
+                .fold(f64::INFINITY, f64::min);
+            budget += x
+                .iter()
+                .zip(mass)
+                .map(|(p, m)| m * gn * (up.dot(p) - low))
+                .sum::<f64>();
+        }
+    }
+    if let Some(sigma) = f.physics.surface_tension {
+        let (mut perimeter, mut area) = (0.0, 0.0);
+        for shape in &f.fluid {
+            match shape {
+                crate::scene::FluidShape::Rectangle { min, max } => {
+                    let (w, h) = (max[0] - min[0], max[1] - min[1]);
+                    perimeter += 2.0 * (w + h);
+                    area += w * h;
+                }
+                crate::scene::FluidShape::Circle {
+                    radius,
+                    amplitude,
+                    mode,
+                    ..
+                } => {
+                    // r = R(1 + ε cos nθ): L = ∫ √(r² + r′²) dθ, A = ½∫ r² dθ
+                    let m = 2048;
+                    let dt = 2.0 * std::f64::consts::PI / m as f64;
+                    for q in 0..m {
+                        let (t, n) = (q as f64 * dt, *mode as f64);
+                        let r = radius * (1.0 + amplitude * (n * t).cos());
+                        let dr = -radius * amplitude * n * (n * t).sin();
+                        perimeter += (r * r + dr * dr).sqrt() * dt;
+                        area += 0.5 * r * r * dt;
+                    }
+                }
+            }
+        }
+        let least = if f.walls.is_some() {
+            0.0
+        } else {
+            2.0 * (std::f64::consts::PI * area / (1.0 + DENSITY_LIMIT)).sqrt()
+        };
+        budget += sigma * (perimeter - least).max(0.0);
+    }
+    budget
 }
 
 impl Simulation {
@@ -304,8 +386,15 @@ impl Simulation {
             left: vec![false; n_fluid],
             n_left: 0,
             spray: spray::Clusters::none(n_fluid),
+            energy_budget: 0.0,
             scene,
         };
+        sim.energy_budget = energy_budget(
+            &sim.scene,
+            &sim.d.x[..n_fluid],
+            &sim.d.mass[..n_fluid],
+            &sim.d.x[n_fluid..],
+        );
         sim.evaluate();
         sim
     }
@@ -915,7 +1004,7 @@ impl Simulation {
         };
         let nf = self.d.n_fluid;
         if !(0..nf).any(|i| fails(i).is_some()) {
-            return Ok(());
+            return self.check_energy();
         }
         // the offender with the smallest particle id (slots are in sorted order)
         let k = (0..nf)
@@ -936,21 +1025,70 @@ impl Simulation {
         })
     }
 
+    /// Energy is being created: the fluid's kinetic energy above [`ENERGY_FACTOR`] times
+    /// the [`energy_budget`] (a drop can break up into spray, which holds ρ0, without any
+    /// particle failing [`Simulation::check`]'s tests). Names the fastest particle.
+    fn check_energy(&self) -> Result<(), Divergence> {
+        if self.energy_budget <= 0.0 {
+            return Ok(());
+        }
+        let nf = self.d.n_fluid;
+        let (v, m) = (&self.d.v[..nf], &self.d.mass[..nf]);
+        let kinetic: f64 = v
+            .iter()
+            .zip(m)
+            .map(|(v, m)| 0.5 * m * v.norm_squared())
+            .sum();
+        if kinetic <= ENERGY_FACTOR * self.energy_budget {
+            return Ok(());
+        }
+        let k = (0..nf)
+            .max_by(|&a, &b| v[a].norm_squared().total_cmp(&v[b].norm_squared()))
+            .expect("a fluid particle");
+        let x = self.d.x[k];
+        let cause = if let Some(fixed) = self.fixed_step_cause() {
+            fixed
+        } else {
+            format!(
+                "likely cause: the fluid's kinetic energy {kinetic:.3e} J/m is more than {ENERGY_FACTOR}× the {:.3e} J/m its initial potential and surface energy could release — energy is being created by a numerical instability of this scheme, kernel and h/Δx for the scene (the case's own settings are the validated ones)",
+                self.energy_budget
+            )
+        };
+        Err(Divergence {
+            particle: self.id[k] as usize,
+            field: "speed",
+            value: v[k].norm(),
+            x: x.x,
+            y: x.y,
+            time: self.time,
+            step: self.step,
+            cause,
+        })
+    }
+
+    /// With a fixed time step above a stability limit, that is the likely cause.
+    fn fixed_step_cause(&self) -> Option<String> {
+        if self.last.limit != Limit::Fixed {
+            return None;
+        }
+        let over: Vec<String> = self
+            .limits()
+            .into_iter()
+            .filter(|(_, lim)| self.last.dt > *lim)
+            .map(|(l, lim)| format!("the {l} limit {lim:.3e} s"))
+            .collect();
+        (!over.is_empty()).then(|| {
+            format!(
+                "likely cause: the fixed time step {:.3e} s exceeds {} (time.fixed_dt)",
+                self.last.dt,
+                over.join(" and ")
+            )
+        })
+    }
+
     fn likely_cause(&self, field: &str) -> String {
-        if self.last.limit == Limit::Fixed {
-            let over: Vec<String> = self
-                .limits()
-                .into_iter()
-                .filter(|(_, lim)| self.last.dt > *lim)
-                .map(|(l, lim)| format!("the {l} limit {lim:.3e} s"))
-                .collect();
-            if !over.is_empty() {
-                return format!(
-                    "likely cause: the fixed time step {:.3e} s exceeds {} (time.fixed_dt)",
-                    self.last.dt,
-                    over.join(" and ")
-                );
-            }
+        if let Some(fixed) = self.fixed_step_cause() {
+            return fixed;
         }
         let c0 = self.model.eos.c0;
         match field {
@@ -1124,6 +1262,96 @@ mod tests {
                 ..Default::default()
             },
         )
+    }
+
+    #[test]
+    fn the_energy_budget_is_the_potential_and_surface_energy_the_scene_could_release() {
+        // Dam break: the column (0.5 m × 1 m of water, ρ0 = 1000) has its centre of mass
+        // 0.5 m above the floor, and the lowest wall particles sit below the floor by the
+        // wall's thickness: M g (0.5 m + depth of the lowest wall particle).
+        let sim = coarse_dam_break(None);
+        let low = sim.d.x[sim.d.n_fluid..]
+            .iter()
+            .map(|p| p.y)
+            .fold(f64::INFINITY, f64::min);
+        let mass: f64 = sim.d.mass[..sim.d.n_fluid].iter().sum();
+        let ycm = sim.d.x[..sim.d.n_fluid]
+            .iter()
+            .zip(&sim.d.mass)
+            .map(|(p, m)| p.y * m)
+            .sum::<f64>()
+            / mass;
+        let expect = mass * 9.81 * (ycm - low);
+        assert!(
+            (sim.energy_budget / expect - 1.0).abs() < 1e-9,
+            "{} {expect}",
+            sim.energy_budget
+        );
+        assert!((ycm - 0.5).abs() < 0.01 && (mass / 500.0 - 1.0).abs() < 0.01);
+        // Square drop (side 1 mm, σ = 0.072, no walls, no gravity): σ (4 mm − the
+        // perimeter of a disc of the square's area compressed by the density limit).
+        let scene = Scene::builtin("square_droplet").expect("built-in case");
+        let sim = Simulation::new(
+            &scene,
+            Overrides {
+                spacing: Some(1e-4),
+                ..Default::default()
+            },
+        );
+        let least = 2.0 * (std::f64::consts::PI * 1e-6 / (1.0 + DENSITY_LIMIT)).sqrt();
+        let expect = 0.072 * (4e-3 - least);
+        assert!(
+            (sim.energy_budget / expect - 1.0).abs() < 1e-9,
+            "{}",
+            sim.energy_budget
+        );
+        // Oscillating drop: the perturbed circle's perimeter, integrated numerically, is
+        // 2πR (1 + ε²n²/4 + O(ε⁴)) for r = R(1 + ε cos nθ), its area πR²(1 + ε²/2) (the
+        // O(ε⁴) term is 0.1% of the budget here).
+        let scene = Scene::builtin("oscillating_droplet").expect("built-in case");
+        let sim = Simulation::new(
+            &scene,
+            Overrides {
+                spacing: Some(1e-4),
+                ..Default::default()
+            },
+        );
+        let (r, e) = (0.5642e-3, 0.05);
+        let pi = std::f64::consts::PI;
+        let area = pi * r * r * (1.0 + 0.5 * e * e);
+        let expect = 0.072 * (2.0 * pi * r * (1.0 + e * e) - 2.0 * (pi * area / 1.2).sqrt());
+        assert!(
+            (sim.energy_budget / expect - 1.0).abs() < 3e-3,
+            "{} {expect}",
+            sim.energy_budget
+        );
+    }
+
+    #[test]
+    fn a_fluid_gaining_more_energy_than_it_could_release_diverges() {
+        // The oscillating drop, set moving at 1 m/s as a whole (well below c0 = 3.9 m/s,
+        // no particle compressed): its kinetic energy, ½ M v² = 5e-4 J/m, is 22 times the
+        // 2.3e-5 J/m its shape could release. Nothing in the state fails a particle test,
+        // so only the energy check can stop it, naming the fastest particle.
+        let scene = Scene::builtin("oscillating_droplet").expect("built-in case");
+        let mut sim = Simulation::new(&scene, Overrides::default());
+        let nf = sim.d.n_fluid;
+        for v in &mut sim.d.v[..nf] {
+            *v = Vector2::new(1.0, 0.0);
+        }
+        let e = sim.step().expect_err("kinetic energy far over budget");
+        let msg = e.to_string();
+        assert_eq!(e.field, "speed");
+        assert!(
+            msg.contains("kinetic energy") && msg.contains("J/m"),
+            "{msg}"
+        );
+        assert!((e.value - 1.0).abs() < 0.05, "{msg}");
+        // and at rest the same drop steps on
+        let mut sim = Simulation::new(&scene, Overrides::default());
+        for _ in 0..20 {
+            sim.step().expect("a drop at rest is within its budget");
+        }
     }
 
     #[test]
