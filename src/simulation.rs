@@ -204,6 +204,8 @@ pub struct Simulation {
     n_left: usize,
     /// The spray clusters, flying ballistically (see [`crate::physics::spray`]).
     spray: spray::Clusters,
+    /// The surface band's flat-lattice tables for the current kernel.
+    st_tables: surface_tension::Tables,
     /// The most kinetic energy the initial state could release, J/m ([`energy_budget`];
     /// 0: nothing to release, no check).
     energy_budget: f64,
@@ -386,6 +388,7 @@ impl Simulation {
             left: vec![false; n_fluid],
             n_left: 0,
             spray: spray::Clusters::none(n_fluid),
+            st_tables: surface_tension::Tables::new(approx.kernel, h, dx),
             energy_budget: 0.0,
             scene,
         };
@@ -524,7 +527,10 @@ impl Simulation {
     pub fn apply(&mut self, change: Change) {
         match change {
             Change::Scheme(s) => self.approx.scheme = s,
-            Change::Kernel(k) => self.approx.kernel = k,
+            Change::Kernel(k) => {
+                self.approx.kernel = k;
+                self.st_tables = surface_tension::Tables::new(k, self.h, self.dx);
+            }
             Change::Split(s) => self.approx.split = s,
         }
         self.scene.file.method.scheme = self.approx.scheme;
@@ -726,9 +732,9 @@ impl Simulation {
                     &approx,
                     &self.grad_c,
                     &self.surface,
+                    &self.st_tables,
                     Some(sigma),
                     Some(&mut acc),
-                    self.dx,
                 )
             });
             if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
@@ -1129,9 +1135,9 @@ impl Simulation {
                     &approx,
                     &self.grad_c,
                     &self.surface,
+                    &self.st_tables,
                     None,
                     None,
-                    self.dx,
                 )
             });
             self.curvature = band.curvature;

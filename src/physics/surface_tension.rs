@@ -164,17 +164,44 @@ pub struct Band {
     pub fallbacks: usize,
 }
 
+/// The flat-lattice references the band uses, for one kernel, smoothing length and
+/// spacing: the colour a particle sees at each depth ([`flat_surface_colour`]) and the
+/// delta's window factor ([`flat_window`]). Built once per kernel, not at every
+/// evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tables {
+    /// The kernel they were built for.
+    pub kernel: Kernel,
+    /// [`flat_surface_colour`].
+    pub colour: Vec<(f64, f64)>,
+    /// [`flat_window`].
+    pub window: f64,
+}
+
+impl Tables {
+    /// The tables of `kernel` at smoothing length `h` and spacing `dx`.
+    pub fn new(kernel: Kernel, h: f64, dx: f64) -> Tables {
+        Tables {
+            kernel,
+            colour: flat_surface_colour(kernel, h, dx),
+            window: flat_window(kernel, h, dx),
+        }
+    }
+}
+
 /// Compute κ on the surface band and, if `sigma` is given, add σκ n̂ δ/ρ to `acc`
-/// (the module's documentation gives δ).
+/// (the module's documentation gives δ). `tables` must be built for `f.kernel`, the
+/// band's smoothing length and the spacing.
 pub fn curvature_and_force(
     f: &Fields<'_>,
     approx: &Approximation,
     grad_c: &[Vector2<f64>],
     surface: &[bool],
+    tables: &Tables,
     sigma: Option<f64>,
     acc: Option<&mut [Vector2<f64>]>,
-    dx: f64,
 ) -> Band {
+    debug_assert_eq!(tables.kernel, f.kernel, "tables built for another kernel");
     let nf = f.n_fluid;
     // band membership: free-surface particles and their fluid neighbours, where the
     // colour gradient is large enough to define a direction
@@ -244,7 +271,7 @@ pub fn curvature_and_force(
     // 1/(R − d) and bias the force and the mean curvature upwards (measured on the
     // square drop at h = 2Δx: +10.5%; on ringed discs +4.6% to +8%, and +0.9% to +1.7%
     // with the particle's own depth only).
-    let table = flat_surface_colour(f.kernel, f.h[members[0]], dx);
+    let table = &tables.colour;
     let depth: Vec<f64> = (0..members.len())
         .into_par_iter()
         .map(|k| {
@@ -261,7 +288,7 @@ pub fn curvature_and_force(
                 }
             }
             let inward = if cw > 0.0 { -(n.dot(&xw) / cw) } else { 0.0 };
-            depth_of_colour(&table, c) + inward.max(0.0)
+            depth_of_colour(table, c) + inward.max(0.0)
         })
         .collect();
     let mut fallbacks = 0;
@@ -288,7 +315,7 @@ pub fn curvature_and_force(
     // mode-2 decay rate went from −15.1 1/s (feeding the mode nearly as fast as viscosity
     // damps it) to +0.6 1/s.
     if let (Some(sigma), Some(acc)) = (sigma, acc) {
-        let window = flat_window(f.kernel, f.h[members[0]], dx);
+        let window = tables.window;
         let sample = surface_sample(f, &members, &local, grad_c, &nx, &ny);
         for (k, &i) in members.iter().enumerate() {
             let inward = -Vector2::new(nx[k], ny[k]);
@@ -425,7 +452,8 @@ mod tests {
         super::super::free_surface::detect(&f, &mut gc, &mut dr, &mut sf);
         let mut acc = vec![Vector2::zeros(); np];
         let approx = Approximation::new(scheme, kernel);
-        let band = curvature_and_force(&f, &approx, &gc, &sf, sigma, Some(&mut acc), 1.0);
+        let tables = Tables::new(kernel, h, 1.0);
+        let band = curvature_and_force(&f, &approx, &gc, &sf, &tables, sigma, Some(&mut acc));
         (band, sf, acc)
     }
 
