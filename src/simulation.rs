@@ -1294,16 +1294,17 @@ mod tests {
             sim.energy_budget
         );
         assert!((ycm - 0.5).abs() < 0.01 && (mass / 500.0 - 1.0).abs() < 0.01);
-        // Square drop (side 1 mm, σ = 0.072, no walls, no gravity): σ (4 mm − the
-        // perimeter of a disc of the square's area compressed by the density limit).
-        let scene = Scene::builtin("square_droplet").expect("built-in case");
-        let sim = Simulation::new(
-            &scene,
-            Overrides {
+        let drop_at = |name: &str| {
+            let scene = Scene::builtin(name).expect("built-in case");
+            let over = Overrides {
                 spacing: Some(1e-4),
                 ..Default::default()
-            },
-        );
+            };
+            Simulation::new(&scene, over)
+        };
+        // Square drop (side 1 mm, σ = 0.072, no walls, no gravity): σ (4 mm − the
+        // perimeter of a disc of the square's area compressed by the density limit).
+        let sim = drop_at("square_droplet");
         let least = 2.0 * (std::f64::consts::PI * 1e-6 / (1.0 + DENSITY_LIMIT)).sqrt();
         let expect = 0.072 * (4e-3 - least);
         assert!(
@@ -1314,18 +1315,12 @@ mod tests {
         // Oscillating drop: the perturbed circle's perimeter, integrated numerically, is
         // 2πR (1 + ε²n²/4 + O(ε⁴)) for r = R(1 + ε cos nθ), its area πR²(1 + ε²/2) (the
         // O(ε⁴) term is 0.1% of the budget here).
-        let scene = Scene::builtin("oscillating_droplet").expect("built-in case");
-        let sim = Simulation::new(
-            &scene,
-            Overrides {
-                spacing: Some(1e-4),
-                ..Default::default()
-            },
-        );
+        let sim = drop_at("oscillating_droplet");
         let (r, e) = (0.5642e-3, 0.05);
         let pi = std::f64::consts::PI;
         let area = pi * r * r * (1.0 + 0.5 * e * e);
-        let expect = 0.072 * (2.0 * pi * r * (1.0 + e * e) - 2.0 * (pi * area / 1.2).sqrt());
+        let expect = 0.072
+            * (2.0 * pi * r * (1.0 + e * e) - 2.0 * (pi * area / (1.0 + DENSITY_LIMIT)).sqrt());
         assert!(
             (sim.energy_budget / expect - 1.0).abs() < 3e-3,
             "{} {expect}",

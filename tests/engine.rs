@@ -126,10 +126,10 @@ fn dam_break_at_coarse_spacing() {
     }
 }
 
-/// Run the built-in dam break with `over` to its end time: no divergence, no particle
-/// through a wall, the mass unchanged. Returns the summary.
-fn dam_break_to_its_end(over: Overrides) -> run::Summary {
-    let s = Scene::builtin("dam_break").unwrap();
+/// Run the built-in case `name` with `over` to its end time without a divergence;
+/// returns the simulation and the summary.
+fn run_case(name: &str, over: Overrides) -> (Simulation, run::Summary) {
+    let s = Scene::builtin(name).unwrap();
     let mut sim = Simulation::new(&s, over);
     let (sum, div) = run::run(
         &mut sim,
@@ -138,7 +138,14 @@ fn dam_break_to_its_end(over: Overrides) -> run::Summary {
         &AtomicBool::new(false),
     )
     .unwrap();
-    assert!(div.is_none(), "{div:?}");
+    assert!(div.is_none(), "{name}: {div:?}");
+    (sim, sum)
+}
+
+/// Run the built-in dam break with `over` to its end time: no divergence, no particle
+/// through a wall, the mass unchanged. Returns the summary.
+fn dam_break_to_its_end(over: Overrides) -> run::Summary {
+    let (sim, sum) = run_case("dam_break", over);
     assert!(sim.time() >= 1.7 * (1.0 - 1e-9), "t = {}", sim.time());
     let v = &sum.validation;
     assert_eq!(v["escaped_max"], 0.0, "{v:?}");
@@ -186,16 +193,7 @@ fn oscillating_droplet_has_lambs_period_and_decay() {
     // tolerance is 5%. The SPH period is long and converges slowly (measured: +6.8% at
     // R/11, +5.3% at R/16, +4.2% here), so a coarser CI test could not hold the issue's
     // bound.
-    let s = Scene::builtin("oscillating_droplet").unwrap();
-    let mut sim = Simulation::new(&s, Overrides::default());
-    let (sum, div) = run::run(
-        &mut sim,
-        &RunOptions::default(),
-        &mut [],
-        &AtomicBool::new(false),
-    )
-    .unwrap();
-    assert!(div.is_none(), "{div:?}");
+    let (_, sum) = run_case("oscillating_droplet", Overrides::default());
     let v = &sum.validation;
     assert!(v["half_periods"] >= 8.0, "{v:?}");
     assert!(v["period_relative_error"].abs() <= 0.05, "{v:?}");
@@ -243,16 +241,7 @@ fn square_droplet_relaxes_to_a_round_drop_at_the_laplace_pressure() {
     // (measured +0.57%, scatter 2.6%), the interior pressure within 5% of σ/R = 127.6 Pa
     // (measured −1.7%), and the drop round, its mode-4 amplitude below 1% of R at the
     // end and as an RMS over the last quarter (measured 0.14% and 0.45%).
-    let s = Scene::builtin("square_droplet").unwrap();
-    let mut sim = Simulation::new(&s, Overrides::default());
-    let (sum, div) = run::run(
-        &mut sim,
-        &RunOptions::default(),
-        &mut [],
-        &AtomicBool::new(false),
-    )
-    .unwrap();
-    assert!(div.is_none(), "{div:?}");
+    let (_, sum) = run_case("square_droplet", Overrides::default());
     let v = &sum.validation;
     assert!(v["curvature_relative_error"].abs() <= 0.02, "{v:?}");
     assert!(v["pressure_relative_error"].abs() <= 0.05, "{v:?}");

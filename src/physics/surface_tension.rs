@@ -418,6 +418,54 @@ mod tests {
         x
     }
 
+    /// Unit-volume particles at rest (ρ = 1, p = 0, smoothing length h): the arrays a
+    /// [`Fields`] over their positions borrows.
+    struct Rest {
+        v: Vec<Vector2<f64>>,
+        one: Vec<f64>,
+        zero: Vec<f64>,
+        h: Vec<f64>,
+        nb: Neighbours,
+        kernel: Kernel,
+    }
+
+    impl Rest {
+        fn new(x: &[Vector2<f64>], kernel: Kernel, h: f64) -> Rest {
+            let np = x.len();
+            Rest {
+                v: vec![Vector2::zeros(); np],
+                one: vec![1.0; np],
+                zero: vec![0.0; np],
+                h: vec![h; np],
+                nb: Neighbours::search(x, &vec![kernel.support(h); np]),
+                kernel,
+            }
+        }
+
+        fn fields<'a>(&'a self, x: &'a [Vector2<f64>]) -> Fields<'a> {
+            Fields {
+                x,
+                v: &self.v,
+                rho: &self.one,
+                p: &self.zero,
+                mass: &self.one,
+                volume: &self.one,
+                h: &self.h,
+                n_fluid: x.len(),
+                neighbours: &self.nb,
+                kernel: self.kernel,
+            }
+        }
+    }
+
+    /// The colour gradients and free-surface flags of `f`.
+    fn surface_of(f: &Fields<'_>) -> (Vec<Vector2<f64>>, Vec<bool>) {
+        let np = f.n_fluid;
+        let (mut gc, mut dr, mut sf) = (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
+        super::super::free_surface::detect(f, &mut gc, &mut dr, &mut sf);
+        (gc, sf)
+    }
+
     /// Particles at rest at `x` (Δx = 1, ρ = 1, smoothing length `h`): the band's
     /// curvature, the free-surface flags and, with `sigma`, the CSF acceleration.
     fn at_rest(
@@ -427,30 +475,10 @@ mod tests {
         scheme: Scheme,
         sigma: Option<f64>,
     ) -> (Band, Vec<bool>, Vec<Vector2<f64>>) {
-        let np = x.len();
-        let (v, rho, p, vol) = (
-            vec![Vector2::zeros(); np],
-            vec![1.0; np],
-            vec![0.0; np],
-            vec![1.0; np],
-        );
-        let hs = vec![h; np];
-        let nb = Neighbours::search(x, &vec![kernel.support(h); np]);
-        let f = Fields {
-            x,
-            v: &v,
-            rho: &rho,
-            p: &p,
-            mass: &vol,
-            volume: &vol,
-            h: &hs,
-            n_fluid: np,
-            neighbours: &nb,
-            kernel,
-        };
-        let (mut gc, mut dr, mut sf) = (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
-        super::super::free_surface::detect(&f, &mut gc, &mut dr, &mut sf);
-        let mut acc = vec![Vector2::zeros(); np];
+        let rest = Rest::new(x, kernel, h);
+        let f = rest.fields(x);
+        let (gc, sf) = surface_of(&f);
+        let mut acc = vec![Vector2::zeros(); x.len()];
         let approx = Approximation::new(scheme, kernel);
         let tables = Tables::new(kernel, h, 1.0);
         let band = curvature_and_force(&f, &approx, &gc, &sf, &tables, sigma, Some(&mut acc));
@@ -555,26 +583,20 @@ mod tests {
                             x.push(Vector2::new(a as f64 * stretch, -(b as f64 + 0.5)));
                         }
                     }
-                    let (members, local, grad_c) = stretched_band(&x, kernel, h);
+                    let rest = Rest::new(&x, kernel, h);
+                    let f = rest.fields(&x);
+                    let (grad_c, _) = surface_of(&f);
+                    // the band: |∇c| h ≥ BAND
+                    let mut local = vec![u32::MAX; x.len()];
+                    let mut members = Vec::new();
+                    for (i, g) in grad_c.iter().enumerate() {
+                        if g.norm() * h >= BAND {
+                            local[i] = members.len() as u32;
+                            members.push(i);
+                        }
+                    }
                     let n = members.len();
                     let (nx, ny) = (vec![0.0; n], vec![1.0; n]);
-                    let hs = vec![h; x.len()];
-                    let vol = vec![1.0; x.len()];
-                    let rho = vec![1.0; x.len()];
-                    let v = vec![Vector2::zeros(); x.len()];
-                    let nb = Neighbours::search(&x, &vec![kernel.support(h); x.len()]);
-                    let f = Fields {
-                        x: &x,
-                        v: &v,
-                        rho: &rho,
-                        p: &rho,
-                        mass: &vol,
-                        volume: &vol,
-                        h: &hs,
-                        n_fluid: x.len(),
-                        neighbours: &nb,
-                        kernel,
-                    };
                     let sample = surface_sample(&f, &members, &local, &grad_c, &nx, &ny);
                     // the column at the centre, top surface only (the strip's bottom is a
                     // surface too): Σ_b V δ_b per length `stretch` of surface
@@ -599,42 +621,6 @@ mod tests {
                 }
             }
         }
-    }
-
-    /// The band members (|∇c| h ≥ [`BAND`]) of a lattice at rest with unit volumes, their
-    /// local indices and every particle's colour gradient.
-    fn stretched_band(
-        x: &[Vector2<f64>],
-        kernel: Kernel,
-        h: f64,
-    ) -> (Vec<usize>, Vec<u32>, Vec<Vector2<f64>>) {
-        let np = x.len();
-        let (v, one) = (vec![Vector2::zeros(); np], vec![1.0; np]);
-        let hs = vec![h; np];
-        let nb = Neighbours::search(x, &vec![kernel.support(h); np]);
-        let f = Fields {
-            x,
-            v: &v,
-            rho: &one,
-            p: &one,
-            mass: &one,
-            volume: &one,
-            h: &hs,
-            n_fluid: np,
-            neighbours: &nb,
-            kernel,
-        };
-        let (mut gc, mut dr, mut sf) = (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
-        super::super::free_surface::detect(&f, &mut gc, &mut dr, &mut sf);
-        let mut local = vec![u32::MAX; np];
-        let mut members = Vec::new();
-        for i in 0..np {
-            if gc[i].norm() * h >= BAND {
-                local[i] = members.len() as u32;
-                members.push(i);
-            }
-        }
-        (members, local, gc)
     }
 
     #[test]
