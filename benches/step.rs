@@ -6,23 +6,21 @@
 //! covers twice the time.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use sphlab::{Integrator, Overrides, Scene, Scheme, Simulation};
+use sphlab::settings::Change;
+use sphlab::{Integrator, Scene, Scheme, Simulation};
 
 fn bench(c: &mut Criterion) {
-    let case = Scene::builtin("dam_break").expect("built-in case");
-    let mut pc = case.clone();
-    pc.file.time.integrator = Integrator::PredictorCorrector;
-    pc.file.time.cfl = 0.4;
+    let scene = Scene::builtin("dam_break").expect("built-in case");
+    let pc = [
+        Change::Integrator(Integrator::PredictorCorrector),
+        Change::Cfl(0.4),
+    ];
     let mut g = c.benchmark_group("dam_break_step_dx0.01");
     for scheme in [Scheme::Sph, Scheme::Fpm, Scheme::Kgf] {
-        for (scene, label) in [(&case, ""), (&pc, "_predictor_corrector_cfl0.4")] {
-            let mut sim = Simulation::new(
-                scene,
-                Overrides {
-                    scheme: Some(scheme),
-                    ..Default::default()
-                },
-            );
+        for (changes, label) in [(&[][..], ""), (&pc[..], "_predictor_corrector_cfl0.4")] {
+            let mut all = vec![Change::Scheme(scheme)];
+            all.extend_from_slice(changes);
+            let mut sim = Simulation::of(&scene, &all).expect("valid");
             for _ in 0..50 {
                 sim.step()
                     .expect("the dam break does not diverge in 50 steps");

@@ -11,13 +11,20 @@
 //! - [`neighbours`]: the parallel cell-grid neighbour search;
 //! - [`scene`]: case files, their validation and particle layouts;
 //! - [`physics`]: the weakly-compressible SPH terms, one file each;
-//! - [`simulation`]: the stepping engine; [`frame`]: what it hands to views;
+//! - [`settings`]: every parameter a user may change while a run goes on, in one place;
+//! - [`simulation`]: the stepping engine; [`frame`] and [`fields`]: what it hands to views;
+//! - [`case`]: what each case measures, plots and is validated against;
+//! - [`session`]: the one stepping loop that the CLI, the panel and the studies drive;
+//! - [`sink`]: where frames go (rerun recordings, CSV);
 //! - [`diagnostics`]: surge front, column height, droplet curvature and shape;
 //! - [`study`]: the paper's 1D consistency study, as a library function.
 
 #![warn(missing_docs)]
 
+pub mod case;
+pub mod colour;
 pub mod diagnostics;
+pub mod fields;
 pub mod frame;
 pub mod kernel;
 pub mod linalg;
@@ -25,17 +32,21 @@ pub mod neighbours;
 pub mod physics;
 pub mod plot;
 pub mod rng;
-pub mod run;
 pub mod scene;
 pub mod scheme;
+pub mod session;
+pub mod settings;
 pub mod simulation;
 pub mod sink;
 pub mod study;
 pub mod validation;
 
+pub use fields::{Field, FieldSet};
 pub use frame::{Frame, Metrics};
 pub use kernel::Kernel;
 pub use neighbours::Neighbours;
 pub use scene::{Integrator, Scene, SceneError};
 pub use scheme::{Approx, Approximation, Cloud, Consistency, Interface, Scheme};
-pub use simulation::{Change, Divergence, Overrides, Simulation};
+pub use session::{Command, Session, SessionOptions, Summary};
+pub use settings::{Change, Settings};
+pub use simulation::{Divergence, Simulation};

@@ -2,15 +2,18 @@
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use sphlab::run::{self, RunOptions};
-use sphlab::sink::Sink;
-use sphlab::sink::rerun::{self as rr, ColourBy, Colouring, RerunError, RerunSink, Target};
+use sphlab::colour::Colouring;
+use sphlab::session::{Command as SessionCommand, Session, SessionOptions};
+use sphlab::settings::{Change, Settings};
+use sphlab::sink::csv::CsvSink;
+use sphlab::sink::rerun::{self as rr, RerunError, RerunSink, Target};
 use sphlab::study::consistency::{self, ConsistencyConfig, Distribution, Function, SplitChoice};
-use sphlab::{Integrator, Kernel, Overrides, Scene, Scheme, Simulation};
+use sphlab::{Field, Integrator, Kernel, Scene, Scheme, Simulation};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::Sender;
 
 #[derive(Parser)]
 #[command(
@@ -100,10 +103,10 @@ struct RunArgs {
     #[arg(default_value = "dam_break")]
     case: String,
     /// Stop at this simulated time, s, instead of the case's end time.
-    #[arg(long, value_name = "T", value_parser = parse_positive)]
+    #[arg(long, value_name = "T")]
     until: Option<f64>,
     /// Particle spacing Δx, m (overrides the case).
-    #[arg(long, value_name = "DX", value_parser = parse_positive)]
+    #[arg(long, value_name = "DX")]
     spacing: Option<f64>,
     /// Scheme (sph, dsph, fpm, kgf; overrides the case).
     #[arg(long, value_enum)]
@@ -114,6 +117,24 @@ struct RunArgs {
     /// Time integrator (overrides the case's time.integrator).
     #[arg(long, value_enum)]
     integrator: Option<Integrator>,
+    /// h/Δx (overrides the case's method.h_factor; 0.8 to 3).
+    #[arg(long = "h-factor", value_name = "F")]
+    h_factor: Option<f64>,
+    /// Acoustic CFL factor (overrides the case's time.cfl; in (0, 1]).
+    #[arg(long, value_name = "C")]
+    cfl: Option<f64>,
+    /// Artificial-viscosity α (overrides physics.artificial_viscosity; 0 switches it off).
+    #[arg(long, value_name = "A")]
+    alpha: Option<f64>,
+    /// δ-SPH δ (overrides physics.density_diffusion; 0 switches it off).
+    #[arg(long, value_name = "D")]
+    delta: Option<f64>,
+    /// Switch the case's surface tension off (or on).
+    #[arg(long = "surface-tension", value_name = "on|off", value_parser = parse_on_off)]
+    surface_tension: Option<bool>,
+    /// Simulated time between frames, s (overrides output.frame_interval).
+    #[arg(long = "frame-interval", value_name = "T")]
+    frame_interval: Option<f64>,
     /// Write the summary as JSON to this file.
     #[arg(long, value_name = "FILE.json")]
     summary: Option<PathBuf>,
@@ -145,9 +166,13 @@ struct RunArgs {
     /// Hand every N-th frame to the recording (the summary still uses every frame).
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     every: u32,
+    /// Also write every recorded frame as a CSV file (one row per particle, every field)
+    /// into this directory.
+    #[arg(long, value_name = "DIR")]
+    csv: Option<PathBuf>,
     /// The field that colours the particles in the recording.
-    #[arg(long, value_enum, alias = "color", default_value_t = ColourBy::Pressure)]
-    colour: ColourBy,
+    #[arg(long, value_enum, alias = "color", default_value_t = Field::Pressure)]
+    colour: Field,
     /// Fixed colour range MIN,MAX in the field's units (default: each frame's min..max).
     #[arg(long = "colour-range", alias = "color-range", value_name = "MIN,MAX", value_parser = parse_range)]
     colour_range: Option<(f64, f64)>,
@@ -177,6 +202,14 @@ fn parse_positive_list(s: &str) -> Result<PositiveList, String> {
         return Err("give at least one value".into());
     }
     Ok(PositiveList(v))
+}
+
+fn parse_on_off(s: &str) -> Result<bool, String> {
+    match s.trim() {
+        "on" | "true" => Ok(true),
+        "off" | "false" => Ok(false),
+        _ => Err("must be on or off".into()),
+    }
 }
 
 fn parse_range(s: &str) -> Result<(f64, f64), String> {
@@ -361,64 +394,72 @@ fn record_target(a: &RunArgs, case: &str) -> Result<Option<Target>, Failure> {
     Ok(Some(target))
 }
 
-/// Ctrl-C sets the returned flag, which ends the run cleanly; a second Ctrl-C exits at once.
-fn interrupt_flag() -> Result<Arc<AtomicBool>, Failure> {
+/// Ctrl-C asks the session to stop (it ends the run cleanly, the recording complete); a
+/// second Ctrl-C exits at once.
+fn stop_on_interrupt(tx: Sender<SessionCommand>) -> Result<Arc<AtomicBool>, Failure> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || {
         if flag.swap(true, Ordering::SeqCst) {
             std::process::exit(130);
         }
+        let _ = tx.send(SessionCommand::Stop);
     })
     .map_err(|e| Failure::Run(anyhow::anyhow!("cannot install the Ctrl-C handler: {e}")))?;
     Ok(stop)
 }
 
+/// The settings the command line overrides, in the order of `sphlab run --help`.
+fn overrides(a: &RunArgs) -> Vec<Change> {
+    let mut c = Vec::new();
+    let push = |c: &mut Vec<Change>, v: Option<Change>| c.extend(v);
+    push(&mut c, a.spacing.map(Change::Spacing));
+    push(&mut c, a.scheme.map(Change::Scheme));
+    push(&mut c, a.kernel.map(Change::Kernel));
+    push(&mut c, a.integrator.map(Change::Integrator));
+    push(&mut c, a.h_factor.map(Change::HFactor));
+    push(&mut c, a.cfl.map(Change::Cfl));
+    push(&mut c, a.alpha.map(Change::ArtificialViscosity));
+    push(&mut c, a.delta.map(Change::DensityDiffusion));
+    push(&mut c, a.surface_tension.map(Change::SurfaceTension));
+    push(&mut c, a.frame_interval.map(Change::FrameInterval));
+    push(&mut c, a.until.map(Change::End));
+    c.push(Change::Curvature(a.curvature));
+    c.push(Change::SplitTerms(a.split_terms));
+    c
+}
+
 fn run_case(a: RunArgs) -> Result<Outcome, Failure> {
     let scene = load_case(&a.case)?;
-    if let Some(dx) = a.spacing {
-        // re-validate with the new spacing (particle count, geometry)
-        let mut s = scene.clone();
-        s.file.method.spacing = dx;
-        s.validate().context("--spacing")?;
-    }
-    let over = Overrides {
-        spacing: a.spacing,
-        scheme: a.scheme,
-        kernel: a.kernel,
-        integrator: a.integrator,
-    };
-    let mut sim = Simulation::new(&scene, over);
-    sim.set_curvature_diagnostic(a.curvature);
-    sim.set_split_terms(a.split_terms);
-    let opts = RunOptions {
-        until: a.until,
+    let settings = Settings::new(&scene, &overrides(&a))
+        .map_err(|e| Failure::Input(anyhow::anyhow!(e.for_cli())))?;
+    let opts = SessionOptions {
         progress: !a.quiet,
         every: a.every,
+        hold: false,
     };
-    let target = record_target(&a, &sim.scene().file.name)?;
-    let colouring = Colouring {
-        by: a.colour,
-        range: a.colour_range,
-    };
-    let mut recorder = match &target {
-        Some(t) => Some(RerunSink::new(t, &sim.scene().file.name, colouring).map_err(rerun_input)?),
-        None => None,
-    };
-    let stop = interrupt_flag()?;
-    let mut sinks: Vec<&mut dyn Sink> = recorder.iter_mut().map(|s| s as &mut dyn Sink).collect();
-    let (summary, divergence) =
-        run::run(&mut sim, &opts, &mut sinks, &stop).map_err(|e| Failure::Run(e.into()))?;
+    let target = record_target(&a, &scene.file.name)?;
+    let mut session = Session::new(&scene, settings, opts);
+    if let Some(t) = &target {
+        let colouring = Colouring {
+            by: a.colour,
+            range: a.colour_range,
+        };
+        let rec = RerunSink::new(t, &scene.file.name, colouring).map_err(rerun_input)?;
+        session = session.with_sink(Box::new(rec));
+    }
+    if let Some(dir) = &a.csv {
+        let csv = CsvSink::new(dir.clone())
+            .map_err(|e| Failure::Input(anyhow::anyhow!("--csv: {}", e.message)))?;
+        session = session.with_sink(Box::new(csv));
+    }
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stop = stop_on_interrupt(tx)?;
+    let mut session = session.with_commands(rx);
+    let summary = session.run().map_err(|e| Failure::Run(e.into()))?;
     print!("{}", summary.report());
-    if let (Some(rec), Some(path)) = (&recorder, target.as_ref().and_then(|t| t.save.as_ref())) {
-        let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-        println!(
-            "wrote {} ({} frames, {:.1} kB per frame; view with: rerun {})",
-            path.display(),
-            rec.frames(),
-            bytes as f64 / 1e3 / rec.frames().max(1) as f64,
-            path.display()
-        );
+    for note in session.notes() {
+        println!("{note}");
     }
     if let Some(path) = &a.summary {
         let json = serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.into()))?;
@@ -426,8 +467,8 @@ fn run_case(a: RunArgs) -> Result<Outcome, Failure> {
             .with_context(|| format!("--summary: cannot write {}", path.display()))?;
         println!("wrote {}", path.display());
     }
-    if let Some(d) = divergence {
-        return Err(Failure::Run(anyhow::anyhow!(d)));
+    if let Some(d) = session.divergence() {
+        return Err(Failure::Run(anyhow::anyhow!(d.clone())));
     }
     if stop.load(Ordering::SeqCst) {
         return Ok(Outcome::Interrupted);
@@ -438,15 +479,15 @@ fn run_case(a: RunArgs) -> Result<Outcome, Failure> {
 fn check(files: Vec<String>) -> anyhow::Result<()> {
     for f in files {
         let scene = load_case(&f)?;
-        let sim = Simulation::new(&scene, Overrides::default());
+        let sim = Simulation::new(&scene, Settings::of_scene(&scene));
         let m = sim.model();
         println!("{f}: ok — {}", scene.file.description);
         println!(
             "  {} fluid + {} wall particles, Δx = {} m, h = {:.4e} m, c0 = {:.4e} m/s",
             sim.fluid_particles(),
             sim.walls().len(),
-            scene.file.method.spacing,
-            scene.h(),
+            sim.settings().spacing,
+            sim.settings().h(),
             m.eos.c0
         );
         println!(
@@ -463,7 +504,7 @@ fn check(files: Vec<String>) -> anyhow::Result<()> {
         println!(
             "  time-step limits: {}; {} integrator",
             lim.join(", "),
-            scene.file.time.integrator
+            sim.settings().integrator
         );
     }
     Ok(())

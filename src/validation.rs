@@ -121,13 +121,11 @@ pub fn dam_break(
     (front, h)
 }
 
-/// Add the dam-break metrics to `out`.
 /// The front compared after a time shift: the simulated front at T − ΔT against the
 /// experiment at T, with the ΔT ∈ [0, 1] (steps of 0.005) that minimises the max |ΔZ|.
-/// Martin & Moyce's T = 0 is the start of the gate's release, which takes a finite
-/// time, so numerical fronts commonly lead the measured one by a near-constant ΔT;
-/// this separates such an offset from an error in the front's speed. It is reported
-/// beside the unshifted comparison, never instead of it.
+/// Martin & Moyce's clock does not start at the release (see [`MARTIN_MOYCE_ANCHOR`]),
+/// so numerical fronts lead the table by a near-constant ΔT; the fitted shift is a
+/// diagnostic of that offset beside the unshifted and the anchored comparisons.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShiftedFront {
     /// The best shift ΔT (nondimensional, T = t√(2g/a)).
@@ -161,15 +159,81 @@ pub fn dam_break_front_shift(front_x: &Series, a: f64, g: f64) -> ShiftedFront {
     best.expect("at least one shift")
 }
 
+/// Martin & Moyce's clock: they could not record the instant the column was let go, so
+/// every run's clock was set to read T = 1.19 at Z = 1.44 (their Table 2; the third row
+/// of the front table).
+pub const MARTIN_MOYCE_ANCHOR: (f64, f64) = (1.19, 1.44);
+
+/// The front compared on Martin & Moyce's own clock (see [`MARTIN_MOYCE_ANCHOR`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AnchoredFront {
+    /// The simulated time at which the front first reached Z = 1.44, s.
+    pub t_anchor: f64,
+    /// That time as T = t√(2g/a): the simulated clock there (the experiment's reads 1.19).
+    pub t_nd: f64,
+    /// Deviations at the table's other points, the simulated front at
+    /// t_anchor + (T − 1.19)/√(2g/a) (Z = 1 before the release).
+    pub deviation: Deviation,
+}
+
+/// When the front series first reaches `z` (x/a), interpolated between frames.
+pub fn front_reaches(front_x: &Series, a: f64, z: f64) -> Option<f64> {
+    let k = front_x.value.iter().position(|&x| x / a >= z)?;
+    if k == 0 {
+        return Some(front_x.t[0]);
+    }
+    let (t0, t1) = (front_x.t[k - 1], front_x.t[k]);
+    let (z0, z1) = (front_x.value[k - 1] / a, front_x.value[k] / a);
+    let w = if z1 > z0 { (z - z0) / (z1 - z0) } else { 1.0 };
+    Some(t0 + w * (t1 - t0))
+}
+
+/// The front on Martin & Moyce's clock (None until the simulated front reaches
+/// Z = 1.44).
+pub fn dam_break_front_anchored(front_x: &Series, a: f64, g: f64) -> Option<AnchoredFront> {
+    let (t_mm, z_mm) = MARTIN_MOYCE_ANCHOR;
+    let tf = (2.0 * g / a).sqrt();
+    let t_anchor = front_reaches(front_x, a, z_mm)?;
+    let mm = MartinMoyce::n2();
+    let others: Vec<(f64, f64)> = mm
+        .front
+        .iter()
+        .copied()
+        .filter(|&(t, z)| (t, z) != MARTIN_MOYCE_ANCHOR)
+        .collect();
+    let deviation = deviation(&others, |t_nd| {
+        let t = t_anchor + (t_nd - t_mm) / tf;
+        if t < 0.0 {
+            Some(1.0)
+        } else {
+            front_x.at(t).map(|x| x / a)
+        }
+    });
+    Some(AnchoredFront {
+        t_anchor,
+        t_nd: t_anchor * tf,
+        deviation,
+    })
+}
+
 /// The dam-break validation metrics: `front_max_dz`, `front_rms_dz`, `front_points`,
-/// `height_max_dh`, `height_rms_dh`, `height_points`, and with a shifted comparison
-/// `front_shift_t`, `front_shifted_max_dz`, `front_shifted_rms_dz`.
+/// `height_max_dh`, `height_rms_dh`, `height_points`; with a shifted comparison
+/// `front_shift_t`, `front_shifted_max_dz`, `front_shifted_rms_dz`; on Martin & Moyce's
+/// clock `front_anchor_t` (the simulated T at Z = 1.44), `front_anchored_max_dz`,
+/// `front_anchored_rms_dz`, `front_anchored_points`.
 pub fn dam_break_metrics(
     front: Deviation,
     height: Deviation,
     shifted: Option<ShiftedFront>,
+    anchored: Option<AnchoredFront>,
     out: &mut BTreeMap<String, f64>,
 ) {
+    if let Some(a) = anchored {
+        out.insert("front_anchor_t".into(), a.t_nd);
+        out.insert("front_anchored_max_dz".into(), a.deviation.max);
+        out.insert("front_anchored_rms_dz".into(), a.deviation.rms);
+        out.insert("front_anchored_points".into(), a.deviation.points as f64);
+    }
     if let Some(s) = shifted {
         out.insert("front_shift_t".into(), s.shift);
         out.insert("front_shifted_max_dz".into(), s.deviation.max);

@@ -59,6 +59,40 @@ fn bad_input_is_one_clear_line_and_exit_code_2() {
             "{err}"
         );
     }
+    // a run's overrides are checked by the same function as the case file's fields and
+    // the panel's controls: one line naming the flag and what is allowed
+    let run: &[(&[&str], &str)] = &[
+        (
+            &["--spacing", "-0.01"],
+            "error: --spacing: -0.01 is not allowed; it must be a positive, finite number",
+        ),
+        (&["--spacing", "0.6"], "error: --spacing: the rectangle"),
+        (
+            &["--cfl", "2"],
+            "error: --cfl: 2 is not allowed; a stability factor must be in (0, 1]",
+        ),
+        (
+            &["--h-factor", "5"],
+            "error: --h-factor: 5 is not allowed; use 0.8 to 3",
+        ),
+        (
+            &["--alpha", "-1"],
+            "error: --alpha: -1 is not allowed; it must be a finite number ≥ 0",
+        ),
+        (
+            &["--surface-tension", "on"],
+            "error: --surface-tension: the case has no physics.surface_tension",
+        ),
+        (&["--until", "0"], "error: --until: 0 is not allowed"),
+    ];
+    for (args, message) in run {
+        let mut a = vec!["run", "dam_break", "--no-record", "-q"];
+        a.extend_from_slice(args);
+        let (code, _, err) = sphlab(&a);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.starts_with(message), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    }
     // the allowed values are named
     let (_, _, err) = sphlab(&["consistency", "--kernel", "spline"]);
     assert!(
@@ -199,5 +233,45 @@ fn bad_case_files_are_one_clear_line_and_exit_code_2() {
         out.contains("surface_tension") && !out.contains("gravity"),
         "{out}"
     );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_diverging_run_exits_1_with_its_message_and_says_diverged_in_the_json() {
+    // The dam break with a fixed step ~30× above its acoustic limit: it must stop with
+    // the divergence message (particle, field, time, cause) on stderr, exit code 1, and a
+    // summary whose ending is "diverged" with the same message.
+    let dir = std::env::temp_dir().join(format!("sphlab-diverge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/cases/dam_break.toml"))
+            .unwrap();
+    let case = dir.join("diverge.toml");
+    std::fs::write(&case, good.replace("[time]", "[time]\nfixed_dt = 1.0e-2")).unwrap();
+    let json = dir.join("s.json");
+    let (code, out, err) = sphlab(&[
+        "run",
+        case.to_str().unwrap(),
+        "--spacing",
+        "0.05",
+        "--no-record",
+        "-q",
+        "--summary",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{out}\n{err}");
+    let first = err.lines().next().unwrap_or("");
+    assert!(
+        first.starts_with("error: diverged at t = ")
+            && first.contains("fluid particle")
+            && first.contains("time.fixed_dt"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["ending"], "diverged");
+    let message = v["divergence"].as_str().unwrap();
+    assert!(first.ends_with(message), "{first} vs {message}");
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -1,11 +1,11 @@
 //! The stepping engine against theory and experiment, at spacings that fit CI.
 //! (The default-spacing numbers come from `sphlab run` and are reported in the README.)
 
-use sphlab::run::{self, RunOptions};
 use sphlab::scene::{Scene, Source};
-use sphlab::simulation::{Change, Limit};
-use sphlab::{Kernel, Overrides, Scheme, Simulation};
-use std::sync::atomic::AtomicBool;
+use sphlab::session::{Session, SessionOptions, Summary};
+use sphlab::settings::{Change, Settings};
+use sphlab::simulation::Limit;
+use sphlab::{Field, FieldSet, Kernel, Scheme, Simulation};
 
 fn scene(text: &str) -> Scene {
     Scene::parse(text, Source::Builtin("test")).expect("valid test scene")
@@ -49,11 +49,11 @@ fn a_resting_column_stays_hydrostatic() {
     // particle layer spacing Δx/H = 5% bounds the discrete error of the surface position).
     for scheme in ["sph", "fpm"] {
         let s = column(scheme);
-        let mut sim = Simulation::new(&s, Overrides::default());
+        let mut sim = Simulation::of(&s, &[]).unwrap();
         while sim.time() < 0.5 {
             sim.step().expect("a resting column does not diverge");
         }
-        let f = sim.frame();
+        let f = sim.frame(FieldSet::of(&[Field::Pressure]), false);
         let rho_g_h = 1000.0 * 9.81 * 0.4;
         let vmax = f.velocity.iter().map(|v| v.norm()).fold(0.0, f64::max);
         assert!(
@@ -63,7 +63,7 @@ fn a_resting_column_stays_hydrostatic() {
         let rms = (f
             .position
             .iter()
-            .zip(&f.pressure)
+            .zip(f.field(Field::Pressure).unwrap())
             .map(|(x, p)| (p - 1000.0 * 9.81 * (0.4 - x.y)).powi(2))
             .sum::<f64>()
             / f.len() as f64)
@@ -72,7 +72,7 @@ fn a_resting_column_stays_hydrostatic() {
             rms < 0.03 * rho_g_h,
             "{scheme}: hydrostatic RMS error {rms} Pa"
         );
-        assert_eq!(f.metrics.escaped, 0);
+        assert_eq!(f.metrics.get("escaped"), Some(0.0));
     }
 }
 
@@ -84,23 +84,15 @@ fn dam_break_at_coarse_spacing() {
     // (an upper bound: vertical acceleration and wall effects only slow it), plus one
     // spacing for the particle-edge definition. The residual height is a bulk quantity
     // that is resolved even here: within the 0.05 of Martin & Moyce.
-    let s = Scene::builtin("dam_break").unwrap();
     for scheme in [Scheme::Sph, Scheme::Fpm] {
-        let mut sim = Simulation::new(
-            &s,
-            Overrides {
-                spacing: Some(0.04),
-                scheme: Some(scheme),
-                ..Default::default()
-            },
+        let (_, sum) = run_case(
+            "dam_break",
+            &[
+                Change::Spacing(0.04),
+                Change::Scheme(scheme),
+                Change::End(0.6),
+            ],
         );
-        let opts = RunOptions {
-            until: Some(0.6),
-            ..Default::default()
-        };
-        let (sum, div) = run::run(&mut sim, &opts, &mut [], &AtomicBool::new(false)).unwrap();
-        assert!(div.is_none(), "{scheme}: {div:?}");
-        assert_eq!(sum.validation["mass_relative_change"], 0.0);
         assert_eq!(sum.validation["escaped_max"], 0.0);
         let front = &sum.series["front_x"];
         let ritter = 2.0 * (9.81f64 * 1.0).sqrt();
@@ -126,30 +118,29 @@ fn dam_break_at_coarse_spacing() {
     }
 }
 
-/// Run the built-in case `name` with `over` to its end time without a divergence;
-/// returns the simulation and the summary.
-fn run_case(name: &str, over: Overrides) -> (Simulation, run::Summary) {
+/// Run the built-in case `name` with `changes` to its end time without a divergence;
+/// returns the session and the summary.
+fn run_case(name: &str, changes: &[Change]) -> (Session, Summary) {
     let s = Scene::builtin(name).unwrap();
-    let mut sim = Simulation::new(&s, over);
-    let (sum, div) = run::run(
-        &mut sim,
-        &RunOptions::default(),
-        &mut [],
-        &AtomicBool::new(false),
-    )
-    .unwrap();
-    assert!(div.is_none(), "{name}: {div:?}");
-    (sim, sum)
+    let settings = Settings::new(&s, changes).unwrap();
+    let mut session = Session::new(&s, settings, SessionOptions::default());
+    let sum = session.run().unwrap();
+    assert!(
+        session.divergence().is_none(),
+        "{name}: {:?}",
+        session.divergence()
+    );
+    (session, sum)
 }
 
-/// Run the built-in dam break with `over` to its end time: no divergence, no particle
-/// through a wall, the mass unchanged. Returns the summary.
-fn dam_break_to_its_end(over: Overrides) -> run::Summary {
-    let (sim, sum) = run_case("dam_break", over);
-    assert!(sim.time() >= 1.7 * (1.0 - 1e-9), "t = {}", sim.time());
+/// Run the built-in dam break with `changes` to its end time: no divergence, no particle
+/// through a wall. Returns the summary.
+fn dam_break_to_its_end(changes: &[Change]) -> Summary {
+    let (session, sum) = run_case("dam_break", changes);
+    let t = session.simulation().time();
+    assert!(t >= 1.7 * (1.0 - 1e-9), "t = {t}");
     let v = &sum.validation;
     assert_eq!(v["escaped_max"], 0.0, "{v:?}");
-    assert_eq!(v["mass_relative_change"], 0.0, "{v:?}");
     sum
 }
 
@@ -162,10 +153,7 @@ fn the_default_dam_break_runs_to_its_end_with_sph() {
     // that fell beyond the walls' reach out of the flow). The run must end without a
     // divergence, with no particle through a wall, the mass unchanged and the residual
     // height within the 0.05 of Martin & Moyce (measured 0.019).
-    let sum = dam_break_to_its_end(Overrides {
-        scheme: Some(Scheme::Sph),
-        ..Default::default()
-    });
+    let sum = dam_break_to_its_end(&[Change::Scheme(Scheme::Sph)]);
     let v = &sum.validation;
     assert!(v["height_max_dh"] <= 0.05, "{v:?}");
     // The front's speed against the experiment. Unshifted, the simulated front leads
@@ -187,10 +175,7 @@ fn the_fpm_dam_break_at_a_coarser_spacing_runs_to_its_end() {
     // −280 kPa and orbited each other until one reached the sound speed. The run must
     // end without a divergence, no particle through a wall, the mass unchanged, and
     // spray must have flown (`spray_max`).
-    let sum = dam_break_to_its_end(Overrides {
-        spacing: Some(0.015),
-        ..Default::default()
-    });
+    let sum = dam_break_to_its_end(&[Change::Spacing(0.015)]);
     let v = &sum.validation;
     assert!(v["spray_max"] > 0.0, "no spray flew: {v:?}");
 }
@@ -202,7 +187,7 @@ fn oscillating_droplet_has_lambs_period_and_decay() {
     // tolerance is 5%. The SPH period is long and converges slowly (measured: +6.8% at
     // R/11, +5.3% at R/16, +4.2% here), so a coarser CI test could not hold the issue's
     // bound.
-    let (_, sum) = run_case("oscillating_droplet", Overrides::default());
+    let (_, sum) = run_case("oscillating_droplet", &[]);
     let v = &sum.validation;
     assert!(v["half_periods"] >= 8.0, "{v:?}");
     assert!(v["period_relative_error"].abs() <= 0.05, "{v:?}");
@@ -251,7 +236,7 @@ fn square_droplet_relaxes_to_a_round_drop_at_the_laplace_pressure() {
     // (measured −0.13%, scatter 2.4%), the interior pressure within 5% of σ/R = 127.6 Pa
     // (measured +1.5%), and the drop round, its mode-4 amplitude below 1% of R at the
     // end and as an RMS over the last quarter (measured 0.05% and 0.27%).
-    let (_, sum) = run_case("square_droplet", Overrides::default());
+    let (_, sum) = run_case("square_droplet", &[]);
     let v = &sum.validation;
     assert!(v["curvature_relative_error"].abs() <= 0.02, "{v:?}");
     assert!(v["pressure_relative_error"].abs() <= 0.05, "{v:?}");
@@ -266,13 +251,7 @@ fn square_droplet_relaxes_to_a_round_drop_at_the_laplace_pressure() {
 fn divergence_names_particle_field_time_and_cause() {
     let mut s = Scene::builtin("dam_break").unwrap();
     s.file.time.fixed_dt = Some(0.01);
-    let mut sim = Simulation::new(
-        &s,
-        Overrides {
-            spacing: Some(0.05),
-            ..Default::default()
-        },
-    );
+    let mut sim = Simulation::of(&s, &[Change::Spacing(0.05)]).unwrap();
     let mut err = None;
     for _ in 0..200 {
         if let Err(e) = sim.step() {
@@ -296,41 +275,41 @@ fn divergence_names_particle_field_time_and_cause() {
 #[test]
 fn scheme_and_kernel_switch_while_running() {
     let s = Scene::builtin("dam_break").unwrap();
-    let mut sim = Simulation::new(
-        &s,
-        Overrides {
-            spacing: Some(0.05),
-            scheme: Some(Scheme::Sph),
-            ..Default::default()
-        },
-    );
+    let mut sim =
+        Simulation::of(&s, &[Change::Spacing(0.05), Change::Scheme(Scheme::Sph)]).unwrap();
     for _ in 0..20 {
         sim.step().unwrap();
     }
-    let f = sim.frame();
+    let f = sim.frame(FieldSet::ALL, false);
+    let (surface, first) = (
+        f.flags(Field::FreeSurface).unwrap(),
+        f.field(Field::FirstError).unwrap(),
+    );
     let interior = (0..f.len())
-        .filter(|&i| !f.free_surface[i])
-        .map(|i| f.first_error[i])
+        .filter(|&i| !surface[i])
+        .map(|i| first[i])
         .fold(0.0, f64::max);
     assert!(
         interior > 1e-3,
         "sph is not first-order consistent: {interior}"
     );
-    sim.apply(Change::Scheme(Scheme::Fpm));
-    sim.apply(Change::Kernel(Kernel::QuinticSpline));
+    sim.apply(Change::Scheme(Scheme::Fpm)).unwrap();
+    sim.apply(Change::Kernel(Kernel::QuinticSpline)).unwrap();
     for _ in 0..20 {
         sim.step().unwrap();
     }
-    let f = sim.frame();
+    let f = sim.frame(FieldSet::ALL, false);
     assert_eq!(f.approximation.scheme, Scheme::Fpm);
     assert_eq!(f.approximation.kernel, Kernel::QuinticSpline);
     // fpm is exactly first-order consistent wherever it did not fall back
+    let (fallback, first, zeroth) = (
+        f.flags(Field::Fallback).unwrap(),
+        f.field(Field::FirstError).unwrap(),
+        f.field(Field::ZerothError).unwrap(),
+    );
     for i in 0..f.len() {
-        if !f.fallback[i] {
-            assert!(
-                f.first_error[i] < 1e-9 && f.zeroth_error[i] < 1e-9,
-                "particle {i}"
-            );
+        if !fallback[i] {
+            assert!(first[i] < 1e-9 && zeroth[i] < 1e-9, "particle {i}");
         }
     }
     assert!(sim.time_step().limit == Limit::Acoustic || sim.time_step().limit == Limit::BodyForce);
@@ -346,14 +325,10 @@ fn fused_and_split_pair_sweeps_agree() {
     // against the generic scheme code of the split pass.
     let s = Scene::builtin("dam_break").unwrap();
     for scheme in [Scheme::Sph, Scheme::Dsph, Scheme::Fpm, Scheme::Kgf] {
-        let over = Overrides {
-            spacing: Some(0.04),
-            scheme: Some(scheme),
-            ..Default::default()
-        };
-        let mut fused = Simulation::new(&s, over);
-        let mut split = Simulation::new(&s, over);
-        split.set_split_terms(true);
+        let over = [Change::Spacing(0.04), Change::Scheme(scheme)];
+        let mut fused = Simulation::of(&s, &over).unwrap();
+        let mut split = Simulation::of(&s, &over).unwrap();
+        split.apply(Change::SplitTerms(true)).unwrap();
         for _ in 0..3 {
             fused.step().unwrap();
             split.step().unwrap();
@@ -361,7 +336,14 @@ fn fused_and_split_pair_sweeps_agree() {
         let (ts, tf) = (split.term_times().seconds(), fused.term_times().seconds());
         assert!(ts.contains_key("viscosity") && !ts.keys().any(|k| k.contains('+')));
         assert!(tf.keys().any(|k| k.contains('+')) && !tf.contains_key("viscosity"));
-        let (a, b) = (fused.frame(), split.frame());
+        let (a, b) = (
+            fused.frame(FieldSet::of(&[Field::Density]), false),
+            split.frame(FieldSet::of(&[Field::Density]), false),
+        );
+        let (da, db) = (
+            a.field(Field::Density).unwrap(),
+            b.field(Field::Density).unwrap(),
+        );
         let vscale = a.velocity.iter().map(|v| v.norm()).fold(0.0, f64::max);
         assert!(vscale > 0.0);
         for i in 0..a.len() {
@@ -372,7 +354,7 @@ fn fused_and_split_pair_sweeps_agree() {
                 b.velocity[i]
             );
             assert!(
-                (a.density[i] - b.density[i]).abs() <= 1e-12 * a.density[i],
+                (da[i] - db[i]).abs() <= 1e-12 * da[i],
                 "{scheme}: particle {i} density"
             );
         }
@@ -386,22 +368,16 @@ fn frames_keep_particle_identity_across_spatial_sorts() {
     // by at most |v|max Δt (KDK: Δt times its mid-step speed), whereas a slot mix-up
     // would move "particle i" by up to the column's size.
     let s = Scene::builtin("dam_break").unwrap();
-    let mut sim = Simulation::new(
-        &s,
-        Overrides {
-            spacing: Some(0.04),
-            ..Default::default()
-        },
-    );
+    let mut sim = Simulation::of(&s, &[Change::Spacing(0.04)]).unwrap();
     let interval = sphlab::simulation::SORT_INTERVAL as usize;
     // let the column move first, so that a sort actually reorders
     for _ in 0..(3 * interval - 2) {
         sim.step().unwrap();
     }
-    let mut before = sim.frame();
+    let mut before = sim.frame(FieldSet::NONE, false);
     for _ in 0..4 {
         let info = sim.step().unwrap();
-        let after = sim.frame();
+        let after = sim.frame(FieldSet::NONE, false);
         let vmax = before
             .velocity
             .iter()

@@ -6,14 +6,20 @@ use rerun::external::arrow::array::{Array, BooleanArray, Float64Array};
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 use rerun::{ComponentIdentifier, StoreKind, TimelineName};
-use sphlab::run::{self, RunOptions};
-use sphlab::sink::rerun::{Colouring, PARTICLES, RerunSink, Target};
+use sphlab::colour::Colouring;
+use sphlab::session::{
+    Command as SessionCommand, Monitor, Report, Session, SessionOptions, Status, Summary,
+};
+use sphlab::settings::{Change, Settings};
+use sphlab::sink::EventKind;
+use sphlab::sink::rerun::{PARTICLES, RerunSink, Target};
 use sphlab::sink::{Sink, SinkError};
-use sphlab::{Frame, Overrides, Scene, Simulation};
+use sphlab::{Field, FieldSet, Frame, Scene};
+use sphlab::{Kernel, Scheme};
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// A fresh scratch directory for one test.
@@ -147,60 +153,54 @@ fn verify_with_cli(path: &Path) {
 }
 
 /// Keeps what the engine handed to the sinks, to compare with what the file holds.
-#[derive(Default)]
+#[derive(Clone, Default)]
 struct Collect {
-    frames: Vec<Frame>,
+    frames: Arc<Mutex<Vec<Frame>>>,
 }
 
 impl Sink for Collect {
     fn frame(&mut self, frame: &Frame) -> Result<(), SinkError> {
-        self.frames.push(frame.clone());
+        self.frames.lock().unwrap().push(frame.clone());
         Ok(())
     }
 }
 
-fn coarse_dam_break() -> Simulation {
-    let scene = Scene::builtin("dam_break").expect("built-in dam break");
-    Simulation::new(
-        &scene,
-        Overrides {
-            spacing: Some(0.05),
-            ..Default::default()
-        },
-    )
+/// A session of the built-in case `name` with `changes`, to `until`.
+fn session(name: &str, changes: &[Change], until: f64) -> Session {
+    let scene = Scene::builtin(name).expect("built-in case");
+    let mut all = changes.to_vec();
+    all.push(Change::End(until));
+    let settings = Settings::new(&scene, &all).unwrap();
+    Session::new(&scene, settings, SessionOptions::default())
 }
 
-fn record(
-    sim: &mut Simulation,
-    path: &Path,
-    until: f64,
-) -> (Collect, run::Summary, Option<sphlab::Divergence>) {
+/// Run `session` recording to `path`: the frames handed to the sinks, the summary and
+/// the session (its recording is finished and complete).
+fn record(session: Session, path: &Path) -> (Vec<Frame>, Summary, Session) {
     let target = Target {
         save: Some(path.to_path_buf()),
         ..Default::default()
     };
-    let mut rec = RerunSink::new(&target, "test", Colouring::default()).unwrap();
-    let mut collect = Collect::default();
-    let opts = RunOptions {
-        until: Some(until),
-        ..Default::default()
-    };
-    let stop = AtomicBool::new(false);
-    let (summary, divergence) = run::run(sim, &opts, &mut [&mut rec, &mut collect], &stop).unwrap();
-    drop(rec);
-    (collect, summary, divergence)
+    let rec = RerunSink::new(&target, "test", Colouring::default()).unwrap();
+    let collect = Collect::default();
+    let mut session = session
+        .with_sink(Box::new(rec))
+        .with_sink(Box::new(collect.clone()));
+    let summary = session.run().unwrap();
+    let frames = collect.frames.lock().unwrap().clone();
+    (frames, summary, session)
 }
 
 #[test]
 fn a_short_run_reads_back_with_the_engines_values() {
     let dir = scratch("short");
     let path = dir.join("short.rrd");
-    let mut sim = coarse_dam_break();
-    let (collect, summary, divergence) = record(&mut sim, &path, 0.05);
-    assert!(divergence.is_none());
+    let (frames, summary, mut session) =
+        record(session("dam_break", &[Change::Spacing(0.05)], 0.05), &path);
+    assert!(session.divergence().is_none());
     assert_eq!(summary.ending, "completed");
     // t = 0, 0.01, …, 0.05
-    assert_eq!(collect.frames.len(), 6);
+    assert_eq!(frames.len(), 6);
 
     let chunks = read_chunks(&path).unwrap();
     let e = entities(&chunks);
@@ -209,15 +209,15 @@ fn a_short_run_reads_back_with_the_engines_values() {
         "/fluid/walls",
         "/fluid/particles",
         "/events",
-        "/plots/kinetic_energy",
-        "/plots/total_mass",
-        "/plots/fallbacks",
-        "/plots/spray",
+        "/plots/kinetic_energy/simulation",
+        "/plots/fluid_volume/simulation",
+        "/plots/fallbacks/simulation",
+        "/plots/spray/simulation",
         "/plots/steps_per_second",
         "/plots/colour_range/min",
         "/plots/colour_range/max",
         "/plots/surge_front/simulation",
-        "/plots/surge_front/martin_moyce",
+        "/plots/surge_front/martin_moyce_from_release",
         "/plots/residual_height/simulation",
         "/plots/residual_height/martin_moyce",
     ] {
@@ -242,28 +242,32 @@ fn a_short_run_reads_back_with_the_engines_values() {
     let rows = particle_rows(&chunks);
     assert_eq!(
         rows.len(),
-        collect.frames.len(),
+        frames.len(),
         "one row per frame handed to the sinks"
     );
-    for (row, f) in rows.iter().zip(&collect.frames) {
+    for (row, f) in rows.iter().zip(&frames) {
         assert_eq!(row.step, f.step as i64);
         assert_eq!(row.sim_time_ns, (f.time * 1e9).round() as i64);
         assert_eq!(row.points, f.len());
-        assert_eq!(row.pressure.len(), f.pressure.len());
-        for (a, b) in row.pressure.iter().zip(&f.pressure) {
+        let pressure = f.field(Field::Pressure).unwrap();
+        assert_eq!(row.pressure.len(), pressure.len());
+        for (a, b) in row.pressure.iter().zip(pressure) {
             assert_eq!(
                 a.to_bits(),
                 b.to_bits(),
                 "logged pressure differs from the frame's"
             );
         }
-        assert_eq!(row.free_surface, f.free_surface);
+        assert_eq!(row.free_surface, f.flags(Field::FreeSurface).unwrap());
     }
     // and the last one is the engine's current state
-    let now = sim.frame();
-    assert_eq!(rows.last().unwrap().pressure, now.pressure);
+    let now = session
+        .simulation_mut()
+        .frame(FieldSet::of(&[Field::Pressure]), false);
+    let pressure = now.field(Field::Pressure).unwrap();
+    assert_eq!(rows.last().unwrap().pressure, pressure);
     assert!(
-        now.pressure.iter().any(|&p| p != 0.0),
+        pressure.iter().any(|&p| p != 0.0),
         "a trivial pressure field proves nothing"
     );
 
@@ -299,16 +303,12 @@ fn scalars(chunks: &[Chunk], entity: &str) -> Vec<f64> {
 fn a_droplet_recording_has_the_young_laplace_references() {
     let dir = scratch("droplet");
     let path = dir.join("drop.rrd");
-    let scene = Scene::builtin("square_droplet").expect("built-in droplet");
-    let mut sim = Simulation::new(
-        &scene,
-        Overrides {
-            spacing: Some(1e-4),
-            ..Default::default()
-        },
+    let (frames, _, session) = record(
+        session("square_droplet", &[Change::Spacing(1e-4)], 2e-3),
+        &path,
     );
-    let (collect, _, divergence) = record(&mut sim, &path, 2e-3);
-    assert!(divergence.is_none());
+    assert!(session.divergence().is_none());
+    let sim = session.simulation();
     let chunks = read_chunks(&path).unwrap();
     let e = entities(&chunks);
     assert!(
@@ -318,7 +318,7 @@ fn a_droplet_recording_has_the_young_laplace_references() {
     );
     let r = sim.scene().equivalent_radius();
     let sigma = sim.scene().file.physics.surface_tension.unwrap();
-    let n = collect.frames.len();
+    let n = frames.len();
     assert_eq!(
         scalars(&chunks, "/plots/surface_curvature/young_laplace"),
         vec![1.0 / r; n]
@@ -327,10 +327,9 @@ fn a_droplet_recording_has_the_young_laplace_references() {
         scalars(&chunks, "/plots/interior_pressure/laplace"),
         vec![sigma / r; n]
     );
-    let kappa: Vec<f64> = collect
-        .frames
+    let kappa: Vec<f64> = frames
         .iter()
-        .map(|f| f.metrics.mean_surface_curvature.unwrap())
+        .map(|f| f.metrics.get("mean_surface_curvature").unwrap())
         .collect();
     assert_eq!(
         scalars(&chunks, "/plots/surface_curvature/simulation"),
@@ -349,36 +348,22 @@ fn an_oscillating_drop_records_the_work_of_each_force_on_its_mode() {
     // first step on).
     let dir = scratch("mode-work");
     let path = dir.join("drop.rrd");
-    let scene = Scene::builtin("oscillating_droplet").expect("built-in drop");
-    let mut sim = Simulation::new(
-        &scene,
-        Overrides {
-            spacing: Some(5e-5),
-            ..Default::default()
-        },
+    let (frames, _, session) = record(
+        session("oscillating_droplet", &[Change::Spacing(5e-5)], 1e-3),
+        &path,
     );
-    let (collect, _, divergence) = record(&mut sim, &path, 1e-3);
-    assert!(divergence.is_none());
+    assert!(session.divergence().is_none());
     let chunks = read_chunks(&path).unwrap();
-    let forcing: Vec<_> = collect
-        .frames
-        .iter()
-        .map(|f| {
-            (
-                f.time,
-                f.metrics.mode2_forcing.clone().expect("a drop's forcing"),
-            )
-        })
-        .collect();
-    let terms: Vec<&str> = forcing[0].1.terms.iter().map(|(n, _)| *n).collect();
-    assert_eq!(terms, ["viscosity", "pressure", "surface_tension"]);
-    for (k, term) in terms.iter().enumerate() {
-        let power = |m: &sphlab::frame::ModeForcing| m.mass * m.terms[k].1 * m.rate;
+    for term in ["viscosity", "pressure", "surface_tension"] {
+        let power = |k: usize| {
+            let m = &frames[k].metrics;
+            let get = |n: &str| m.get(n).unwrap_or_else(|| panic!("{n} missing"));
+            get("mode2_modal_mass") * get(&format!("mode2_forcing_{term}")) * get("mode2_rate")
+        };
         let mut work = vec![0.0];
-        for w in forcing.windows(2) {
-            let (t0, m0) = &w[0];
-            let (t1, m1) = &w[1];
-            work.push(work.last().unwrap() + 0.5 * (power(m0) + power(m1)) * (t1 - t0));
+        for k in 1..frames.len() {
+            let (t0, t1) = (frames[k - 1].time, frames[k].time);
+            work.push(work.last().unwrap() + 0.5 * (power(k - 1) + power(k)) * (t1 - t0));
         }
         let got = scalars(&chunks, &format!("/plots/mode2_work/{term}"));
         assert_eq!(got.len(), work.len(), "{term}");
@@ -391,7 +376,7 @@ fn an_oscillating_drop_records_the_work_of_each_force_on_its_mode() {
                 1e9 * w
             );
         }
-        if *term == "viscosity" {
+        if term == "viscosity" {
             assert!(
                 *work.last().unwrap() < 0.0,
                 "viscosity fed the mode: {work:?}"
@@ -412,24 +397,24 @@ fn a_diverging_run_leaves_every_frame_up_to_the_divergence() {
     std::fs::write(&case, text).unwrap();
     let scene = Scene::load(&case).unwrap();
     assert_eq!(scene.file.time.fixed_dt, Some(1.0e-2));
-    let mut sim = Simulation::new(
-        &scene,
-        Overrides {
-            spacing: Some(0.05),
-            ..Default::default()
-        },
-    );
+    let settings = Settings::new(&scene, &[Change::Spacing(0.05), Change::End(1.0)]).unwrap();
     let path = dir.join("diverge.rrd");
-    let (collect, summary, divergence) = record(&mut sim, &path, 1.0);
-    let d = divergence.expect("fixed_dt = 1e-2 diverges");
+    let (frames, summary, session) = record(
+        Session::new(&scene, settings, SessionOptions::default()),
+        &path,
+    );
+    let d = session
+        .divergence()
+        .expect("fixed_dt = 1e-2 diverges")
+        .clone();
     assert_eq!(summary.ending, "diverged");
 
     let chunks = read_chunks(&path).unwrap();
     let rows = particle_rows(&chunks);
     assert!(rows.len() >= 2, "{rows:?}");
-    assert_eq!(rows.len(), collect.frames.len());
+    assert_eq!(rows.len(), frames.len());
     let steps: Vec<i64> = rows.iter().map(|r| r.step).collect();
-    let expected: Vec<i64> = collect.frames.iter().map(|f| f.step as i64).collect();
+    let expected: Vec<i64> = frames.iter().map(|f| f.step as i64).collect();
     assert_eq!(steps, expected);
     // the frame of the diverged state itself is the last one
     assert_eq!(*steps.last().unwrap(), d.step as i64);
@@ -675,5 +660,202 @@ fn the_cli_records_by_default_and_rejects_bad_targets_in_one_line() {
     });
     assert_eq!(curves.count(), 80, "{e:?}");
     verify_with_cli(&dir.join("c.rrd"));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Reports every pause (and the end) of a session to the test driving it.
+struct Pauses(std::sync::mpsc::Sender<Report>);
+
+impl Monitor for Pauses {
+    fn wants(&mut self, r: &Report) -> Option<FieldSet> {
+        if r.status != Status::Running {
+            let _ = self.0.send(r.clone());
+        }
+        None
+    }
+    fn show(&mut self, _frame: Frame, _report: &Report) {}
+}
+
+/// Keeps the frames handed to it with the run they belong to.
+#[derive(Clone, Default)]
+struct Runs {
+    frames: Arc<Mutex<Vec<(u32, Frame)>>>,
+    run: u32,
+}
+
+impl Sink for Runs {
+    fn begin(&mut self, run: &sphlab::sink::RunInfo) -> Result<(), SinkError> {
+        self.run = run.run;
+        Ok(())
+    }
+    fn frame(&mut self, frame: &Frame) -> Result<(), SinkError> {
+        self.frames.lock().unwrap().push((self.run, frame.clone()));
+        Ok(())
+    }
+    fn event(&mut self, e: &sphlab::sink::Event) -> Result<(), SinkError> {
+        if let EventKind::Reset(info) = &e.kind {
+            self.run = info.run;
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn a_session_driven_from_another_thread_pauses_steps_switches_and_resets() {
+    // The coarse dam break on a worker thread, driven by commands from this one: paused
+    // from the start, ten steps, then scheme kgf, kernel quintic, CFL 0.5 and α = 0.05
+    // mid-run, twenty steps more; the case's settings back, a reset (the session stays
+    // paused), ten steps of the second run, then on to the end time and a stop.
+    let dir = scratch("session");
+    let path = dir.join("session.rrd");
+    let scene = Scene::builtin("dam_break").unwrap();
+    let first = [
+        Change::Spacing(0.05),
+        Change::FrameInterval(2e-3),
+        Change::End(0.1),
+    ];
+    let settings = Settings::new(&scene, &first).unwrap();
+    let case = settings.clone();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let (rtx, reports) = std::sync::mpsc::channel();
+    tx.send(SessionCommand::Pause).unwrap();
+    let runs = Runs::default();
+    let target = Target {
+        save: Some(path.clone()),
+        ..Default::default()
+    };
+    let session = Session::new(
+        &scene,
+        settings,
+        SessionOptions {
+            hold: true,
+            ..Default::default()
+        },
+    )
+    .with_sink(Box::new(
+        RerunSink::new(&target, "session", Colouring::default()).unwrap(),
+    ))
+    .with_sink(Box::new(runs.clone()))
+    .with_commands(rx)
+    .with_monitor(Box::new(Pauses(rtx)));
+    let worker = std::thread::spawn(move || {
+        let mut session = session;
+        let summary = session.run().unwrap();
+        (session, summary)
+    });
+    // the worker's reports, until one that `done` accepts (a stuck session fails here)
+    let wait = |done: &dyn Fn(&Report) -> bool| loop {
+        let r = reports
+            .recv_timeout(Duration::from_secs(600))
+            .expect("the session reports its pauses");
+        if done(&r) {
+            return r;
+        }
+    };
+    let paused_at = |run: u32, step: u64| {
+        move |r: &Report| r.status == Status::Paused && r.run == run && r.step == step
+    };
+    wait(&paused_at(1, 0));
+    tx.send(SessionCommand::Step(10)).unwrap();
+    wait(&paused_at(1, 10));
+    let switch = [
+        Change::Scheme(Scheme::Kgf),
+        Change::Kernel(Kernel::QuinticSpline),
+        Change::Cfl(0.5),
+        Change::ArtificialViscosity(0.05),
+    ];
+    for c in switch {
+        tx.send(SessionCommand::Apply(c)).unwrap();
+    }
+    tx.send(SessionCommand::Step(20)).unwrap();
+    let r = wait(&paused_at(1, 30));
+    assert_eq!(
+        (r.settings.scheme, r.settings.kernel, r.settings.cfl),
+        (Scheme::Kgf, Kernel::QuinticSpline, 0.5)
+    );
+    assert_eq!(r.settings.artificial_viscosity, 0.05);
+    for c in case.changes_from(&r.settings) {
+        tx.send(SessionCommand::Apply(c)).unwrap();
+    }
+    tx.send(SessionCommand::Reset).unwrap();
+    let r = wait(&paused_at(2, 0));
+    assert_eq!(r.settings, case);
+    tx.send(SessionCommand::Step(10)).unwrap();
+    wait(&paused_at(2, 10));
+    tx.send(SessionCommand::Resume).unwrap();
+    let r = wait(&|r: &Report| r.status == Status::AtEnd);
+    assert!(r.time >= 0.1 * (1.0 - 1e-9) && r.run == 2);
+    tx.send(SessionCommand::Stop).unwrap();
+    let (session, summary) = worker.join().expect("the worker ends");
+    assert_eq!(summary.ending, "completed");
+    assert!(session.divergence().is_none());
+
+    let frames = runs.frames.lock().unwrap().clone();
+    let of_run = |run: u32| -> Vec<&Frame> {
+        frames
+            .iter()
+            .filter(|(r, _)| *r == run)
+            .map(|(_, f)| f)
+            .collect()
+    };
+    let (one, two) = (of_run(1), of_run(2));
+    // after the switch the run stepped on with kgf and the quintic kernel, finite
+    let switched: Vec<&&Frame> = one.iter().filter(|f| f.step > 10).collect();
+    assert!(
+        switched.len() >= 3,
+        "{} frames after the switch",
+        switched.len()
+    );
+    for f in &switched {
+        assert_eq!(
+            (f.approximation.scheme, f.approximation.kernel),
+            (Scheme::Kgf, Kernel::QuinticSpline)
+        );
+        let p = f.field(Field::Pressure).unwrap();
+        assert!(
+            p.iter()
+                .chain(f.position.iter().flat_map(|x| x.iter()))
+                .all(|v| v.is_finite())
+        );
+    }
+    // the reset reproduces the first run's frames, bit for bit, up to the switch
+    let before: Vec<&&Frame> = one.iter().filter(|f| f.step <= 10).collect();
+    assert!(
+        before.len() >= 3,
+        "{} frames before the switch",
+        before.len()
+    );
+    for f in before {
+        let g = two
+            .iter()
+            .find(|g| g.step == f.step)
+            .unwrap_or_else(|| panic!("run 2 has no frame at step {}", f.step));
+        assert_eq!(f.time.to_bits(), g.time.to_bits());
+        assert_eq!(f.position, g.position, "step {}", f.step);
+        assert_eq!(f.field(Field::Pressure), g.field(Field::Pressure));
+    }
+    // the second run went on to the end with the case's settings
+    assert!(two.last().unwrap().time >= 0.1 * (1.0 - 1e-9));
+    // every change is an event in the recording, at the step it applied
+    let ev = events(&read_chunks(&path).unwrap());
+    for want in [
+        "scheme = kgf",
+        "kernel = quintic_spline",
+        "cfl = 0.5",
+        "artificial_viscosity = 0.05",
+        "scheme = fpm",
+        "reset: run 2 from t = 0",
+    ] {
+        assert!(ev.iter().any(|e| e == want), "{want} missing from {ev:?}");
+    }
+    assert!(
+        summary
+            .events
+            .iter()
+            .any(|e| e.starts_with("step 10, ") && e.ends_with("scheme = kgf")),
+        "{:?}",
+        summary.events
+    );
+    verify_with_cli(&path);
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -29,6 +29,12 @@ pub struct Params {
 }
 
 impl Params {
+    /// 1 with δ-SPH, 0 without: the factor of the diffusion sums in [`fluid_pair`].
+    #[inline(always)]
+    pub fn delta_on(&self) -> f64 {
+        if self.delta.is_some() { 1.0 } else { 0.0 }
+    }
+
     /// δ (None: no diffusion), c0, ρ0 and gravity (zero: none).
     pub fn new(delta: Option<f64>, c0: f64, rho0: f64, gravity: Vector2<f64>) -> Self {
         Params {
@@ -37,6 +43,27 @@ impl Params {
             hydrostatic: gravity * (rho0 / (c0 * c0)),
         }
     }
+}
+
+/// The per-pair formula of the continuity equation for a fluid pair (i, j), for both
+/// particles at once: (i's divergence and diffusion increments, j's). `vx` is
+/// v_ij·x_ij, `gw_r` = W′(r)/r (so ∇ᵢW_ij = `gw_r` x_ij), `drho` the density difference
+/// less its hydrostatic part, (ρ_j − ρ_i) + ρ0 g·x_ij/c0², `delta_on` 1 with δ-SPH and 0
+/// without. ∇ⱼW_ji = −∇ᵢW_ij and x_ji = −x_ij, so the divergence term is the same product
+/// weighted by the other particle's volume, and the diffusion term changes sign with the
+/// density difference. Every pass of [`super::pairs`] uses this for fluid pairs.
+#[inline(always)]
+pub fn fluid_pair(
+    delta_on: f64,
+    vx: f64,
+    gw_r: f64,
+    drho: f64,
+    vol_i: f64,
+    vol_j: f64,
+) -> (f64, f64, f64, f64) {
+    let d = vx * gw_r;
+    let kd = delta_on * 2.0 * drho * gw_r;
+    (d * vol_j, -kd * vol_j, d * vol_i, kd * vol_i)
 }
 
 /// The sums of dρ_i/dt over i's pairs.
@@ -59,27 +86,23 @@ impl Rate {
     }
 
     /// The fluid pair (i, j) for both particles at once (each pair visited once):
-    /// the increments of i's and of j's sums. ∇ⱼW_ji = −∇ᵢW_ij and x_ji = −x_ij, so the
-    /// divergence term is the same product weighted by the other particle's volume, and
-    /// the diffusion term changes sign with the density difference.
+    /// the increments of i's and of j's sums ([`fluid_pair`]).
     #[inline(always)]
     pub fn pair_both(c: &Params, me: &Particle, p: &Pair) -> (Rate, Rate) {
         let pj = p.pj;
-        let d = (me.v - pj.v).dot(&p.gw);
-        let k = if c.delta.is_some() {
-            let drho = (pj.rho - me.rho) + c.hydrostatic.dot(&p.xij);
-            2.0 * drho * p.gw_r
-        } else {
-            0.0
-        };
+        let vij = me.v - pj.v;
+        let vx = vij.x * p.xij.x + vij.y * p.xij.y;
+        let drho = (pj.rho - me.rho) + c.hydrostatic.x * p.xij.x + c.hydrostatic.y * p.xij.y;
+        let (div_i, diff_i, div_j, diff_j) =
+            fluid_pair(c.delta_on(), vx, p.gw_r, drho, me.volume, pj.volume);
         (
             Rate {
-                div: d * pj.volume,
-                diff: -k * pj.volume,
+                div: div_i,
+                diff: diff_i,
             },
             Rate {
-                div: d * me.volume,
-                diff: k * me.volume,
+                div: div_j,
+                diff: diff_j,
             },
         )
     }

@@ -38,15 +38,21 @@ impl Sums {
     /// increments (∇ⱼW_ji = −∇ᵢW_ij, x_ji = −x_ij).
     #[inline(always)]
     pub fn pair_both(vi: f64, p: &Pair) -> (Sums, Sums) {
-        let d = p.r2 * p.gw_r;
+        Sums::of_pair(p.gw, p.r2 * p.gw_r, vi, p.pj.volume)
+    }
+
+    /// The per-pair formula: i's and j's increments from ∇ᵢW_ij, x_ij·∇ᵢW_ij (`xgw`)
+    /// and the volumes. Every pass of [`super::pairs`] uses this.
+    #[inline(always)]
+    pub fn of_pair(gw: Vector2<f64>, xgw: f64, vol_i: f64, vol_j: f64) -> (Sums, Sums) {
         (
             Sums {
-                grad_c: p.gw * p.pj.volume,
-                div_r: -d * p.pj.volume,
+                grad_c: gw * vol_j,
+                div_r: -xgw * vol_j,
             },
             Sums {
-                grad_c: -p.gw * vi,
-                div_r: -d * vi,
+                grad_c: -gw * vol_i,
+                div_r: -xgw * vol_i,
             },
         )
     }

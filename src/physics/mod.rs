@@ -70,6 +70,7 @@ impl<'a> Fields<'a> {
 /// The particle arrays behind [`Fields`], fluid first, then walls.
 #[derive(Clone, Default)]
 pub(crate) struct Particles {
+    /// Fluid particles: slots `0..n_fluid`; walls after them.
     pub n_fluid: usize,
     pub x: Vec<Vector2<f64>>,
     pub v: Vec<Vector2<f64>>,
@@ -78,12 +79,11 @@ pub(crate) struct Particles {
     pub mass: Vec<f64>,
     pub volume: Vec<f64>,
     pub hs: Vec<f64>,
-    pub nb: Neighbours,
 }
 
 impl Particles {
-    /// The terms' view of the arrays, with this kernel.
-    pub fn fields(&self, kernel: Kernel) -> Fields<'_> {
+    /// The terms' view of the arrays, with this kernel and these neighbour lists.
+    pub fn fields<'a>(&'a self, kernel: Kernel, nb: &'a Neighbours) -> Fields<'a> {
         Fields {
             x: &self.x,
             v: &self.v,
@@ -93,7 +93,7 @@ impl Particles {
             volume: &self.volume,
             h: &self.hs,
             n_fluid: self.n_fluid,
-            neighbours: &self.nb,
+            neighbours: nb,
             kernel,
         }
     }
@@ -150,6 +150,27 @@ pub struct Model {
 }
 
 impl Model {
+    /// The terms a scene needs with these settings (α, δ and surface tension come from
+    /// the settings, the rest from the scene).
+    pub fn new(scene: &crate::scene::Scene, settings: &crate::settings::Settings) -> Model {
+        let f = &scene.file;
+        let positive = |v: f64| (v > 0.0).then_some(v);
+        Model {
+            eos: eos::Tait::new(f.material.density, scene.sound_speed()),
+            gravity: f.physics.gravity.map(Vector2::from),
+            viscosity: positive(f.material.viscosity),
+            viscous_form: f.physics.viscous_form,
+            artificial_viscosity: positive(settings.artificial_viscosity),
+            density_diffusion: positive(settings.density_diffusion),
+            surface_tension: f
+                .physics
+                .surface_tension
+                .filter(|_| settings.surface_tension),
+            walls: f.walls.is_some(),
+            free_surface_pressure: f.physics.free_surface_pressure,
+        }
+    }
+
     /// Names of the terms built, for logs and summaries.
     pub fn term_names(&self) -> Vec<&'static str> {
         let mut v = vec!["eos", "continuity", "pressure"];

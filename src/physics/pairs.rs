@@ -323,25 +323,16 @@ impl Soa {
 
     /// Pair k's continuity sums (δ-SPH included; into `div_*`, `diff_*`) and its
     /// viscous factor along ∇W (Monaghan–Cleary and artificial viscosity), from W′(r)/r:
-    /// the terms' formulas (see [`continuity::Rate::pair_both`],
-    /// [`viscosity::Pairwise`]) in straight-line form for the vectorised loops.
+    /// the terms' own per-pair formulas ([`continuity::fluid_pair`],
+    /// [`viscosity::central`]) on the arrays of the vectorised loops.
     #[inline(always)]
     fn continuity_and_viscosity(&mut self, k: usize, gw_r: f64, me: &Particle, c: &PerI) -> f64 {
         let (dx, dy, r2) = (self.dx[k], self.dy[k], self.r2[k]);
         let vx = self.dvx[k] * dx + self.dvy[k] * dy;
-        // continuity: (v_i − v_j)·∇W, and δ-SPH's ψ·∇W
-        let d = vx * gw_r;
-        let kd = c.delta
-            * 2.0
-            * ((self.rho[k] - me.rho) + c.hydrostatic.x * dx + c.hydrostatic.y * dy)
-            * gw_r;
-        self.div_i[k] = d * self.vol[k];
-        self.div_j[k] = d * me.volume;
-        self.diff_i[k] = -kd * self.vol[k];
-        self.diff_j[k] = kd * me.volume;
-        let rr = me.rho + self.rho[k];
-        let q = 1.0 / ((r2 + c.eta2) * rr * self.rho[k]);
-        4.0 * c.two_mu_rho * rr * q * vx + c.ah * vx.min(0.0) * self.rho[k] * q
+        let drho = (self.rho[k] - me.rho) + c.hydrostatic.x * dx + c.hydrostatic.y * dy;
+        (self.div_i[k], self.diff_i[k], self.div_j[k], self.diff_j[k]) =
+            continuity::fluid_pair(c.delta, vx, gw_r, drho, me.volume, self.vol[k]);
+        viscosity::central(c.two_mu_rho, c.ah, c.eta2, vx, r2, me.rho, self.rho[k])
     }
 }
 
@@ -476,14 +467,16 @@ impl Sweep {
     /// contiguous range of particles; the arrays are added at the end. Wall neighbours
     /// are visited from the fluid side only (walls have no rates). A pass with one term
     /// (the split mode) gathers per particle instead: it is the reference the fused
-    /// pass is tested against.
-    pub fn run(&self, f: &Fields<'_>, packed: &[Particle], out: &mut Out<'_>) {
+    /// pass is tested against. Returns which of these variants ran: `gather`,
+    /// `per_pair`, `per_pair_corrected`, `batched`, `batched_corrected`.
+    pub fn run(&self, f: &Fields<'_>, packed: &[Particle], out: &mut Out<'_>) -> &'static str {
         let terms = usize::from(self.continuity.is_some())
             + usize::from(self.pressure || self.moments.is_some())
             + usize::from(self.viscosity.is_some())
             + usize::from(self.detect);
         if terms <= 1 && self.moments.is_none() {
-            return self.run_gather(f, packed, out);
+            self.run_gather(f, packed, out);
+            return "gather";
         }
         if let Some(b) = self.batch_corrected() {
             match f.kernel {
@@ -498,8 +491,10 @@ impl Sweep {
                 Kernel::WendlandC2 => self
                     .fused_batch_corrected(f, packed, out, b, |q| Kernel::WendlandC2.shape(q, 2)),
             }
+            "batched_corrected"
         } else if self.moments.is_some() {
-            self.fused::<true>(f, packed, out)
+            self.fused::<true>(f, packed, out);
+            "per_pair_corrected"
         } else if let Some(b) = self.batch() {
             match f.kernel {
                 Kernel::CubicSpline => {
@@ -515,8 +510,10 @@ impl Sweep {
                     self.fused_batch(f, packed, out, b, |q| Kernel::WendlandC2.shape(q, 2).1)
                 }
             }
+            "batched"
         } else {
-            self.fused::<false>(f, packed, out)
+            self.fused::<false>(f, packed, out);
+            "per_pair"
         }
     }
 
@@ -797,18 +794,13 @@ impl Sweep {
                     let sp = Vector2::new(dx, dy) * e.sym[k];
                     ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
                     ai.force += force * mass_j;
-                    ai.detect += free_surface::Sums {
-                        grad_c: gw * vol_j,
-                        div_r: -dd * vol_j,
-                    };
+                    let (di, dj) = free_surface::Sums::of_pair(gw, dd, me.volume, vol_j);
+                    ai.detect += di;
                     mi.p_sym -= sp * mass_j;
                     let aj = &mut acc[j];
                     aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
                     aj.force -= force * me.mass;
-                    aj.detect += free_surface::Sums {
-                        grad_c: -gw * me.volume,
-                        div_r: -dd * me.volume,
-                    };
+                    aj.detect += dj;
                     let mj = &mut mom[j];
                     mj.p_sym += sp * me.mass;
                     mi.m.pair_both(
@@ -1028,7 +1020,7 @@ mod tests {
 
     /// A jittered lattice block (Δx = 1) with rough velocity, density and pressure fields;
     /// the last three columns are wall particles.
-    fn cloud(h: f64, kernel: Kernel) -> Particles {
+    fn cloud(h: f64, kernel: Kernel) -> (Particles, Neighbours) {
         let mut rng = SplitMix64::new(7);
         let n = 9i64;
         let mut x = Vec::new();
@@ -1053,17 +1045,18 @@ mod tests {
             .collect();
         let rho: Vec<f64> = (0..np).map(|_| 1000.0 + 20.0 * rng.unit()).collect();
         let p = rho.iter().map(|r| 50.0 * (r - 1000.0) - 100.0).collect();
-        Particles {
+        let nb = Neighbours::search(&x, &vec![kernel.support(h) + 0.45 * h; np]);
+        let d = Particles {
             n_fluid,
             v,
             mass: rho.clone(),
             volume: vec![1.0; np],
             hs: vec![h; np],
-            nb: Neighbours::search(&x, &vec![kernel.support(h) + 0.45 * h; np]),
             rho,
             p,
             x,
-        }
+        };
+        (d, nb)
     }
 
     #[test]
@@ -1074,8 +1067,8 @@ mod tests {
         // every kernel, with walls and with pairs in the lists' skin. Rounding only
         // (1e-12 relative): a wrong sign, factor or missing term differs by its size.
         for kernel in Kernel::ALL {
-            let d = cloud(1.3, kernel);
-            let f = d.fields(kernel);
+            let (d, nb) = cloud(1.3, kernel);
+            let f = d.fields(kernel, &nb);
             let mut packed = Vec::new();
             pack(&f, &mut packed);
             let nf = f.n_fluid;
@@ -1153,8 +1146,8 @@ mod tests {
         // factor or missing term differs by its size.
         let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-12 * scale;
         for kernel in Kernel::ALL {
-            let d = cloud(1.3, kernel);
-            let f = d.fields(kernel);
+            let (d, nb) = cloud(1.3, kernel);
+            let f = d.fields(kernel, &nb);
             let mut packed = Vec::new();
             pack(&f, &mut packed);
             let nf = f.n_fluid;

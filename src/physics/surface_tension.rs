@@ -230,7 +230,7 @@ pub fn curvature_and_force(
                 .iter()
                 .filter_map(|&j| {
                     let j = j as usize;
-                    (j < nf && local[j] != u32::MAX).then_some(local[j])
+                    (j < nf && local[j] != u32::MAX).then(|| local[j])
                 })
                 .collect()
         })

@@ -11,6 +11,7 @@ use nalgebra::Vector2;
 /// fields given as functions of position; returns the state and the centre's index.
 struct Block {
     d: Particles,
+    nb: Neighbours,
     kernel: Kernel,
 }
 
@@ -37,15 +38,15 @@ impl Block {
             mass: rho.clone(),
             volume: vec![1.0; np],
             hs: vec![h; np],
-            nb: Neighbours::search(&x, &vec![kernel.support(h); np]),
             rho,
             x,
         };
-        Block { d, kernel }
+        let nb = Neighbours::search(&d.x, &vec![kernel.support(h); np]);
+        Block { d, nb, kernel }
     }
 
     fn fields(&self) -> Fields<'_> {
-        self.d.fields(self.kernel)
+        self.d.fields(self.kernel, &self.nb)
     }
 
     fn centre(&self) -> usize {
@@ -336,7 +337,7 @@ fn surface_band_does_not_depend_on_the_lists_skin() {
     let mut bands = Vec::new();
     for skin in [0.45, 1.5] {
         let r = kernel.support(h) + skin * h;
-        b.d.nb = Neighbours::search(&b.d.x, &vec![r; np]);
+        b.nb = Neighbours::search(&b.d.x, &vec![r; np]);
         bands.push(free_surface::near_surface(&b.fields(), &sf));
     }
     // the band is more than the flagged layer and less than the block

@@ -66,6 +66,29 @@ impl Params {
     }
 }
 
+/// The per-pair formula of the central-force viscous terms: the factor of ∇ᵢW_ij in
+/// a_i += m_j w (and a_j −= m_i w) for the Monaghan–Cleary laminar term (`two_mu_rho` =
+/// 2μ/ρ_i; 0: none) and the artificial viscosity (`ah` = 2 α c0 h; 0: none), with
+/// `vx` = v_ij·x_ij, `eta2` = 0.01h², r² and the densities. One division per pair: with
+/// d = r² + η² and ρ̄' = ρ_i + ρ_j, q = 1/(d ρ̄' ρ_j) gives 1/(d ρ_j) = ρ̄' q and
+/// 1/(d ρ̄') = ρ_j q. Monaghan–Cleary: K (μ_i + μ_j)/(2ρ_iρ_j) (v·x)/d with K/2 = 4 in
+/// 2D; artificial: −Π_ij = 2 α c0 μ_ij/ρ̄' with μ_ij = h min(v·x, 0)/d, ρ̄' = 2ρ̄. Every
+/// pass of [`super::pairs`] uses this.
+#[inline(always)]
+pub fn central(
+    two_mu_rho: f64,
+    ah: f64,
+    eta2: f64,
+    vx: f64,
+    r2: f64,
+    rho_i: f64,
+    rho_j: f64,
+) -> f64 {
+    let rr = rho_i + rho_j;
+    let q = 1.0 / ((r2 + eta2) * rr * rho_j);
+    4.0 * two_mu_rho * rr * q * vx + ah * vx.min(0.0) * rho_j * q
+}
+
 /// The viscous acceleration of particle i, pair by pair.
 #[derive(Clone, Copy, Debug)]
 pub struct Pairwise {
@@ -116,27 +139,24 @@ impl Pairwise {
     pub fn factors(&self, me: &Particle, p: &Pair) -> (f64, f64) {
         let pj = p.pj;
         let vij = me.v - pj.v;
-        let vx = vij.dot(&p.xij);
-        // one division per pair: with d = r² + η² and ρ̄' = ρ_i + ρ_j, q = 1/(d ρ̄' ρ_j)
-        // gives 1/(d ρ_j) = ρ̄' q and 1/(d ρ̄') = ρ_j q
-        let (d, rr) = (p.r2 + self.eta2, me.rho + pj.rho);
-        let q = 1.0 / (d * rr * pj.rho);
-        // the factor of ∇ᵢW (central forces) and of v_ij (Morris)
-        let mut along_gw = 0.0;
-        let mut along_v = 0.0;
-        if let Some(k) = self.two_mu_rho {
-            // k/(ρ_j d) = k ρ̄' q with k = 2μ/ρ_i
-            let k_d = k * rr * q;
-            match self.form {
-                // K (μ_i + μ_j)/(2ρ_iρ_j) (v·x)/d with K/2 = 4 in 2D
-                Form::MonaghanCleary => along_gw += 4.0 * k_d * vx,
-                Form::Morris => along_v += k_d * p.r2 * p.gw_r,
-            }
-        }
-        if let Some(ac) = self.alpha_c0 {
-            // −Π_ij = 2 α c0 μ_ij/ρ̄' with μ_ij = h min(v·x, 0)/d, ρ̄' = ρ_i + ρ_j = 2ρ̄
-            along_gw += 2.0 * ac * self.h * vx.min(0.0) * pj.rho * q;
-        }
+        let vx = vij.x * p.xij.x + vij.y * p.xij.y;
+        let morris = self.form == Form::Morris;
+        let central_mu = if morris { None } else { self.two_mu_rho };
+        let ah = self.alpha_c0.map_or(0.0, |ac| 2.0 * ac * self.h);
+        let along_gw = central(
+            central_mu.unwrap_or(0.0),
+            ah,
+            self.eta2,
+            vx,
+            p.r2,
+            me.rho,
+            pj.rho,
+        );
+        let along_v = match (morris, self.two_mu_rho) {
+            // Morris: k/(ρ_j d) (x·∇ᵢW) with k = 2μ/ρ_i, d = r² + η²
+            (true, Some(k)) => k / (pj.rho * (p.r2 + self.eta2)) * p.r2 * p.gw_r,
+            _ => 0.0,
+        };
         (along_gw, along_v)
     }
 

@@ -14,6 +14,8 @@ pub struct Layout {
     pub area: Vec<f64>,
     /// Boundary particles (fixed).
     pub walls: Vec<Vector2<f64>>,
+    /// Layers of boundary particles (0 without walls).
+    pub layers: usize,
 }
 
 /// Wall layers: enough for the widest support any kernel may be switched to (3h).
@@ -23,8 +25,7 @@ pub fn wall_layers(h_factor: f64) -> usize {
 
 impl Scene {
     /// Build the initial particle layout.
-    pub fn layout(&self) -> Layout {
-        let dx = self.file.method.spacing;
+    pub fn layout(&self, dx: f64, h_factor: f64) -> Layout {
         let mut out = Layout::default();
         for shape in &self.file.fluid {
             match shape {
@@ -71,7 +72,8 @@ impl Scene {
             }
         }
         if let Some(w) = &self.file.walls {
-            let layers = wall_layers(self.file.method.h_factor);
+            let layers = wall_layers(h_factor);
+            out.layers = layers;
             let nx = ((w.max[0] - w.min[0]) / dx).round() as usize;
             let ny = ((w.max[1] - w.min[1]) / dx).round() as usize;
             let ddx = (w.max[0] - w.min[0]) / nx as f64;

@@ -426,37 +426,19 @@ impl Scene {
         }
     }
 
-    /// Check every field's range and the geometry's consistency.
+    /// Check every field's range and the geometry's consistency. The fields that are
+    /// [`crate::settings::Settings`] (scheme, spacing, h/Δx, CFL, α, δ, …) are checked by
+    /// [`crate::settings::Settings::check`], as every override of them is.
     pub fn validate(&self) -> Result<(), SceneError> {
         let f = &self.file;
         if f.fluid.is_empty() {
             return Err(self.invalid("fluid", "no fluid: give at least one [[fluid]] block"));
-        }
-        let dx = f.method.spacing;
-        self.positive("method.spacing", dx)?;
-        self.positive("method.h_factor", f.method.h_factor)?;
-        if f.method.h_factor < 0.8 || f.method.h_factor > 3.0 {
-            return Err(self.invalid(
-                "method.h_factor",
-                format!(
-                    "{} is not allowed; use 0.8 to 3.0 (h/Δx)",
-                    f.method.h_factor
-                ),
-            ));
         }
         for (k, shape) in f.fluid.iter().enumerate() {
             match shape {
                 FluidShape::Rectangle { min, max } => {
                     self.finite2(&format!("fluid[{k}].min"), *min)?;
                     self.finite2(&format!("fluid[{k}].max"), *max)?;
-                    if !(max[0] - min[0] >= dx && max[1] - min[1] >= dx) {
-                        return Err(self.invalid(
-                            &format!("fluid[{k}].max"),
-                            format!(
-                                "the rectangle {min:?}–{max:?} must be at least one spacing ({dx}) wide and high"
-                            ),
-                        ));
-                    }
                 }
                 FluidShape::Circle {
                     centre,
@@ -466,12 +448,6 @@ impl Scene {
                 } => {
                     self.finite2(&format!("fluid[{k}].centre"), *centre)?;
                     self.positive(&format!("fluid[{k}].radius"), *radius)?;
-                    if *radius < dx {
-                        return Err(self.invalid(
-                            &format!("fluid[{k}].radius"),
-                            format!("{radius} is smaller than the spacing {dx}"),
-                        ));
-                    }
                     if !(amplitude.is_finite() && amplitude.abs() < 0.5) {
                         return Err(self.invalid(
                             &format!("fluid[{k}].amplitude"),
@@ -490,14 +466,8 @@ impl Scene {
         if let Some(w) = &f.walls {
             self.finite2("walls.min", w.min)?;
             self.finite2("walls.max", w.max)?;
-            if !(w.max[0] - w.min[0] >= 2.0 * dx && w.max[1] - w.min[1] >= 2.0 * dx) {
-                return Err(self.invalid(
-                    "walls.max",
-                    "the tank must be at least two spacings wide and high",
-                ));
-            }
             let (lo, hi) = self.fluid_bounds();
-            let eps = 1e-9 * dx;
+            let eps = 1e-9 * (w.max[0] - w.min[0]).abs().max(w.max[1] - w.min[1]).abs();
             if lo.x < w.min[0] - eps || lo.y < w.min[1] - eps || hi.x > w.max[0] + eps {
                 return Err(self.invalid(
                     "walls",
@@ -524,12 +494,8 @@ impl Scene {
         if let Some(s) = p.surface_tension {
             self.positive("physics.surface_tension", s)?;
         }
-        self.non_negative("physics.artificial_viscosity", p.artificial_viscosity)?;
-        self.non_negative("physics.density_diffusion", p.density_diffusion)?;
         let t = &f.time;
-        self.positive("time.end", t.end)?;
         for (name, v) in [
-            ("time.cfl", t.cfl),
             ("time.viscous", t.viscous),
             ("time.surface_tension", t.surface_tension),
             ("time.body_force", t.body_force),
@@ -545,36 +511,50 @@ impl Scene {
         if let Some(dt) = t.fixed_dt {
             self.positive("time.fixed_dt", dt)?;
         }
-        self.positive("output.frame_interval", f.output.frame_interval)?;
-        match f.validation {
-            Some(ValidationKind::DamBreak) => {
-                if f.physics.gravity.is_none() || f.walls.is_none() {
-                    return Err(
-                        self.invalid("validation", "dam_break needs physics.gravity and [walls]")
-                    );
+        crate::case::check_scene(self).map_err(|problem| self.invalid("validation", problem))?;
+        crate::settings::Settings::of_scene(self)
+            .check(self)
+            .map_err(|e| self.invalid(&e.file_field(), e.problem))
+    }
+
+    /// Is `dx` a spacing this scene's geometry allows? Each fluid block at least one
+    /// spacing across, the tank at least two, and at most 5,000,000 particles. The error
+    /// names the case-file field at fault when it is not `method.spacing`.
+    pub fn check_spacing(&self, dx: f64) -> Result<(), (Option<String>, String)> {
+        for (k, shape) in self.file.fluid.iter().enumerate() {
+            match shape {
+                FluidShape::Rectangle { min, max } => {
+                    if !(max[0] - min[0] >= dx && max[1] - min[1] >= dx) {
+                        return Err((
+                            Some(format!("fluid[{k}].max")),
+                            format!(
+                                "the rectangle {min:?}–{max:?} must be at least one spacing ({dx}) wide and high"
+                            ),
+                        ));
+                    }
                 }
-                if !matches!(f.fluid[0], FluidShape::Rectangle { .. }) {
-                    return Err(self.invalid(
-                        "validation",
-                        "dam_break needs the first [[fluid]] to be the rectangular column",
-                    ));
+                FluidShape::Circle { radius, .. } => {
+                    if *radius < dx {
+                        return Err((
+                            Some(format!("fluid[{k}].radius")),
+                            format!("{radius} is smaller than the spacing {dx}"),
+                        ));
+                    }
                 }
             }
-            Some(ValidationKind::StaticDroplet) | Some(ValidationKind::OscillatingDroplet)
-                if f.physics.surface_tension.is_none() =>
-            {
-                return Err(self.invalid(
-                    "validation",
-                    "a droplet validation needs physics.surface_tension",
-                ));
-            }
-            Some(_) => {}
-            None => {}
         }
-        let n = self.estimated_particles();
+        if let Some(w) = &self.file.walls
+            && !(w.max[0] - w.min[0] >= 2.0 * dx && w.max[1] - w.min[1] >= 2.0 * dx)
+        {
+            return Err((
+                Some("walls.max".into()),
+                format!("the tank must be at least two spacings ({dx}) wide and high"),
+            ));
+        }
+        let n = self.estimated_particles(dx);
         if n > 5_000_000 {
-            return Err(self.invalid(
-                "method.spacing",
+            return Err((
+                None,
                 format!(
                     "{dx} gives about {n} particles; the limit is 5,000,000 — use a larger spacing"
                 ),
@@ -607,8 +587,7 @@ impl Scene {
         (lo, hi)
     }
 
-    fn estimated_particles(&self) -> usize {
-        let dx = self.file.method.spacing;
+    fn estimated_particles(&self, dx: f64) -> usize {
         let mut area = 0.0;
         for s in &self.file.fluid {
             area += match s {
@@ -620,11 +599,6 @@ impl Scene {
             area += 2.0 * 3.0 * dx * (w.max[0] - w.min[0] + 2.0 * (w.max[1] - w.min[1]));
         }
         (area / (dx * dx)).min(1e12) as usize
-    }
-
-    /// Smoothing length h = h_factor · Δx.
-    pub fn h(&self) -> f64 {
-        self.file.method.h_factor * self.file.method.spacing
     }
 
     /// The fastest speed the scene is expected to reach: √(2 g H) for a column of height

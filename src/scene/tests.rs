@@ -26,7 +26,7 @@ fn builtin_cases_load_and_derive_what_they_should() {
     assert_eq!(d.file.method.scheme, Scheme::Fpm);
     // c0 = 10 √(2 g H), H = 1 m
     assert!((d.sound_speed() - 10.0 * (2.0f64 * 9.81).sqrt()).abs() < 1e-9);
-    let lay = d.layout();
+    let lay = d.layout(0.01, 1.3);
     assert_eq!(lay.fluid.len(), 50 * 100);
     assert!(!lay.walls.is_empty());
     let s = Scene::builtin("square_droplet").unwrap();
@@ -43,7 +43,7 @@ fn builtin_cases_load_and_derive_what_they_should() {
     // R bounded by the perturbation's curvature: R0/(1 + n²a) = R0/1.2
     let r = 0.5642e-3 / 1.2;
     assert!((o.sound_speed() - 10.0 * (0.072f64 / (1000.0 * r)).sqrt()).abs() < 1e-9);
-    let lay = o.layout();
+    let lay = o.layout(o.file.method.spacing, 1.3);
     let area: f64 = lay.area.iter().sum();
     let r = 0.5642e-3;
     // ring layout reproduces the perturbed disc's area πR²(1 + a²/2) to rounding

@@ -1,0 +1,304 @@
+//! The per-particle fields, declared once: name, unit, description, colour scale, what
+//! it costs, and how it is computed from the engine's arrays. Frames
+//! ([`crate::frame::Frame`]), the rerun sink's components and colouring, the panel's
+//! legend and the CSV output read this list; adding a field is one entry in [`FIELDS`]
+//! (its computation is the entry's `value`).
+
+use crate::scheme::{Consistency, Scheme};
+use nalgebra::Vector2;
+use serde::Serialize;
+
+/// A per-particle field (see [`FIELDS`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+#[value(rename_all = "snake_case")]
+pub enum Field {
+    /// Pressure, Pa.
+    Pressure,
+    /// Density, kg/m³.
+    Density,
+    /// Speed |v|, m/s.
+    Speed,
+    /// Curvature, 1/m.
+    Curvature,
+    /// Zeroth-order consistency error.
+    ZerothError,
+    /// First-order consistency error.
+    FirstError,
+    /// Condition number of the correction.
+    Condition,
+    /// Free-surface flag.
+    FreeSurface,
+    /// Fallback flag.
+    Fallback,
+    /// Spray flag.
+    Spray,
+}
+
+/// How a field's values map to colours.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scale {
+    /// Linearly.
+    Linear,
+    /// By log10 (errors and condition numbers span decades).
+    Log,
+    /// A flag: 0 or 1.
+    Flag,
+}
+
+/// What computing a field takes beyond the particle state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Cost {
+    /// Read from the state.
+    State,
+    /// The free-surface detection (a pass over the pairs, unless the step made one).
+    Surface,
+    /// The surface band's curvature (unless the scene's surface tension computes it).
+    Curvature,
+    /// One moment matrix and solve per particle ([`crate::scheme::Approximation::consistency`]).
+    Consistency,
+}
+
+/// The engine's arrays at one fluid slot, from which a field's value is computed.
+#[derive(Clone, Copy)]
+pub struct Sample<'a> {
+    /// Density, kg/m³.
+    pub density: f64,
+    /// Pressure, Pa.
+    pub pressure: f64,
+    /// Velocity, m/s.
+    pub velocity: Vector2<f64>,
+    /// Curvature, 1/m (NaN outside the band).
+    pub curvature: f64,
+    /// Free-surface flag.
+    pub free_surface: bool,
+    /// Spray flag.
+    pub spray: bool,
+    /// The approximation's consistency at the particle (when a field needs it).
+    pub consistency: Option<&'a Consistency>,
+    /// The scheme in use.
+    pub scheme: Scheme,
+}
+
+/// What [`FIELDS`] says of a field.
+#[derive(Clone, Copy)]
+pub struct FieldInfo {
+    /// The field.
+    pub field: Field,
+    /// Its name on the command line, in recordings and CSV columns.
+    pub name: &'static str,
+    /// Its unit ("" for dimensionless, "flag" for flags).
+    pub unit: &'static str,
+    /// One line on what it is.
+    pub description: &'static str,
+    /// Its colour scale.
+    pub scale: Scale,
+    /// What it costs.
+    pub cost: Cost,
+    /// Its value at a particle (flags: 0 or 1; NaN where undefined).
+    pub value: fn(&Sample<'_>) -> f64,
+}
+
+fn flag(b: bool) -> f64 {
+    if b { 1.0 } else { 0.0 }
+}
+
+fn consistency(s: &Sample<'_>, f: impl Fn(&Consistency) -> f64) -> f64 {
+    s.consistency.map_or(f64::NAN, f)
+}
+
+/// Every field, in the order menus list them.
+pub const FIELDS: [FieldInfo; 10] = [
+    FieldInfo {
+        field: Field::Pressure,
+        name: "pressure",
+        unit: "Pa",
+        description: "pressure from the Tait equation of state",
+        scale: Scale::Linear,
+        cost: Cost::State,
+        value: |s| s.pressure,
+    },
+    FieldInfo {
+        field: Field::Density,
+        name: "density",
+        unit: "kg/m³",
+        description: "density from the continuity equation",
+        scale: Scale::Linear,
+        cost: Cost::State,
+        value: |s| s.density,
+    },
+    FieldInfo {
+        field: Field::Speed,
+        name: "speed",
+        unit: "m/s",
+        description: "speed |v|",
+        scale: Scale::Linear,
+        cost: Cost::State,
+        value: |s| s.velocity.norm(),
+    },
+    FieldInfo {
+        field: Field::Curvature,
+        name: "curvature",
+        unit: "1/m",
+        description: "curvature of the surface band (grey where not computed)",
+        scale: Scale::Linear,
+        cost: Cost::Curvature,
+        value: |s| s.curvature,
+    },
+    FieldInfo {
+        field: Field::ZerothError,
+        name: "zeroth_error",
+        unit: "",
+        description: "zeroth-order consistency error max(|⟨1⟩ − 1|, h|⟨∇1⟩|) of the scheme",
+        scale: Scale::Log,
+        cost: Cost::Consistency,
+        value: |s| consistency(s, |c| c.zeroth),
+    },
+    FieldInfo {
+        field: Field::FirstError,
+        name: "first_error",
+        unit: "",
+        description: "first-order consistency error: the worst of |⟨ξ⟩| and |h⟨∇ξ⟩ − I|",
+        scale: Scale::Log,
+        cost: Cost::Consistency,
+        value: |s| consistency(s, |c| c.first_value.max(c.first_grad)),
+    },
+    FieldInfo {
+        field: Field::Condition,
+        name: "condition",
+        unit: "",
+        description: "1-norm condition number of the correction used",
+        scale: Scale::Log,
+        cost: Cost::Consistency,
+        value: |s| consistency(s, |c| c.cond),
+    },
+    FieldInfo {
+        field: Field::FreeSurface,
+        name: "free_surface",
+        unit: "flag",
+        description: "on the free surface (∇·r < 1.5)",
+        scale: Scale::Flag,
+        cost: Cost::Surface,
+        value: |s| flag(s.free_surface),
+    },
+    FieldInfo {
+        field: Field::Fallback,
+        name: "fallback",
+        unit: "flag",
+        description: "the correction fell back to a simpler scheme",
+        scale: Scale::Flag,
+        cost: Cost::Consistency,
+        value: |s| consistency(s, |c| flag(c.used != s.scheme)),
+    },
+    FieldInfo {
+        field: Field::Spray,
+        name: "spray",
+        unit: "flag",
+        description: "flies in a spray cluster",
+        scale: Scale::Flag,
+        cost: Cost::State,
+        value: |s| flag(s.spray),
+    },
+];
+
+impl Field {
+    /// Every field, in the order of [`FIELDS`].
+    pub const ALL: [Field; 10] = {
+        let mut all = [Field::Pressure; 10];
+        let mut k = 0;
+        while k < FIELDS.len() {
+            all[k] = FIELDS[k].field;
+            k += 1;
+        }
+        all
+    };
+
+    /// What [`FIELDS`] says of this field.
+    pub fn info(self) -> &'static FieldInfo {
+        &FIELDS[self as usize]
+    }
+
+    /// Its name (see [`FieldInfo::name`]).
+    pub fn name(self) -> &'static str {
+        self.info().name
+    }
+
+    /// The field called `name`.
+    pub fn from_name(name: &str) -> Option<Field> {
+        Field::ALL.into_iter().find(|f| f.name() == name)
+    }
+}
+
+impl std::fmt::Display for Field {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A set of fields (which a frame carries).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct FieldSet(u32);
+
+impl FieldSet {
+    /// No field.
+    pub const NONE: FieldSet = FieldSet(0);
+    /// Every field.
+    pub const ALL: FieldSet = FieldSet((1 << FIELDS.len()) - 1);
+
+    /// The set of these fields.
+    pub fn of(fields: &[Field]) -> FieldSet {
+        fields.iter().fold(FieldSet::NONE, |s, &f| s.with(f))
+    }
+
+    /// This set with `f`.
+    pub fn with(self, f: Field) -> FieldSet {
+        FieldSet(self.0 | 1 << f as u32)
+    }
+
+    /// Both sets' fields.
+    pub fn union(self, other: FieldSet) -> FieldSet {
+        FieldSet(self.0 | other.0)
+    }
+
+    /// Is `f` in the set?
+    pub fn contains(self, f: Field) -> bool {
+        self.0 & (1 << f as u32) != 0
+    }
+
+    /// The fields in the set, in registry order.
+    pub fn iter(self) -> impl Iterator<Item = Field> {
+        Field::ALL.into_iter().filter(move |&f| self.contains(f))
+    }
+
+    /// Does a field of the set cost `cost`?
+    pub fn needs(self, cost: Cost) -> bool {
+        self.iter().any(|f| f.info().cost == cost)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_registry_lists_each_field_once_in_enum_order() {
+        for (k, info) in FIELDS.iter().enumerate() {
+            assert_eq!(info.field as usize, k, "{}", info.name);
+            assert_eq!(Field::from_name(info.name), Some(info.field));
+            assert_eq!(info.field.info().name, info.name);
+        }
+        use clap::ValueEnum;
+        for f in Field::value_variants() {
+            assert_eq!(f.to_possible_value().unwrap().get_name(), f.name());
+        }
+        let s = FieldSet::of(&[Field::Spray, Field::Pressure]);
+        assert_eq!(
+            s.iter().collect::<Vec<_>>(),
+            [Field::Pressure, Field::Spray]
+        );
+        assert!(!s.needs(Cost::Consistency) && FieldSet::ALL.needs(Cost::Consistency));
+        assert_eq!(FieldSet::ALL.iter().count(), FIELDS.len());
+    }
+}

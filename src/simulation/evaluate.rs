@@ -1,0 +1,408 @@
+//! Evaluating the rates at the current state: neighbour lists, the equation of state, the
+//! walls, the pair sweep and the terms after it.
+
+use super::state::{Rates, Surface};
+use super::{Observer, SKIN, Simulation};
+use crate::neighbours::Neighbours;
+use crate::physics::{
+    continuity, free_surface, gravity, pairs, pairs::Sweep, pressure, spray, surface_tension,
+    viscosity, walls,
+};
+use crate::scheme::{PairMoments, Scheme};
+use nalgebra::Vector2;
+
+impl Simulation {
+    /// Evaluate accelerations and density rates at the current state.
+    pub(super) fn evaluate(&mut self) {
+        self.evaluate_with(None);
+    }
+
+    /// [`Simulation::evaluate`], handing each force term's contribution to the fluid's
+    /// accelerations to `observe` (term name, acceleration before the term, after it).
+    /// Pass-by-pass contributions need the split passes: `observe` is only given with
+    /// split terms on (see [`Simulation::term_accelerations`]).
+    fn evaluate_with(&mut self, mut observe: Option<&mut Observer<'_>>) {
+        self.refresh_neighbours();
+        self.eos_and_volumes();
+        if self.model.walls {
+            self.update_walls();
+        }
+        let mut acc = std::mem::take(&mut self.state.rates.acc);
+        acc.iter_mut().for_each(|a| *a = Vector2::zeros());
+        let by_wall = self.pair_sweep(&mut observe, &mut acc);
+        let mut fallbacks = 0;
+        if self.settings.scheme != Scheme::Sph {
+            fallbacks += self.corrected_pressure(&mut observe, &by_wall, &mut acc);
+        }
+        if let Some(sigma) = self.model.surface_tension {
+            fallbacks += self.surface_tension(&mut observe, sigma, &mut acc);
+        }
+        if let Some(g) = self.model.gravity {
+            let before = observe.as_ref().map(|_| acc.clone());
+            self.times.time("gravity", || gravity::apply(g, &mut acc));
+            if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
+                obs("gravity", &before, &acc);
+            }
+        }
+        self.ws.fallbacks = fallbacks;
+        self.state.rates.acc = acc;
+        self.fly_spray();
+        self.freeze_left();
+    }
+
+    /// Does the scene need the free-surface flags (surface tension, or a corrected
+    /// pressure with the free-surface condition)?
+    fn needs_surface(&self) -> bool {
+        self.model.surface_tension.is_some()
+            || (self.settings.scheme != Scheme::Sph && self.model.free_surface_pressure)
+    }
+
+    /// Rebuild the neighbour lists and the spray clusters if the particles moved more
+    /// than the lists' skin allows (or the kernel or h changed); else release the
+    /// clusters that touched other fluid.
+    fn refresh_neighbours(&mut self) {
+        let nf = self.state.d.n_fluid;
+        let kernel = self.settings.kernel;
+        let h = self.settings.h();
+        // Verlet lists: search within κh + skin and rebuild only once the two largest
+        // displacements since the last search add up to more than the skin (or the
+        // kernel changed): a pair's separation changes by at most d_i + d_j, so every
+        // pair within κh is always in the lists; pairs beyond κh contribute W = ∇W = 0.
+        let skin = SKIN * h;
+        let ws = &mut self.ws;
+        let x = &self.state.d.x;
+        let moved = ws.built_at.len() != nf || {
+            let (mut d1, mut d2) = (0.0f64, 0.0f64);
+            for (x, x0) in x[..nf].iter().zip(&ws.built_at) {
+                let d = (x - x0).norm_squared();
+                if d > d2 {
+                    if d > d1 {
+                        (d1, d2) = (d, d1);
+                    } else {
+                        d2 = d;
+                    }
+                }
+            }
+            d1.sqrt() + d2.sqrt() > skin
+        };
+        let support = kernel.support(h);
+        if moved || ws.built_for != Some((kernel, h)) {
+            let radius = vec![support + skin; x.len()];
+            // wall particles need only their fluid neighbours (the wall condition sums
+            // over the fluid; walls never interact with walls); with each fluid
+            // particle's neighbour counts within the support, from which the spray
+            // clusters are found (physics::spray)
+            let (nb, counts) = self.times.time("neighbours", || {
+                Neighbours::search_counting(x, &radius, nf, support)
+            });
+            ws.nb = nb;
+            ws.built_at = x[..nf].to_vec();
+            ws.built_for = Some((kernel, h));
+            let max = spray::max_cluster(support, self.settings.spacing);
+            // particles that left the tank stay frozen, in no cluster
+            let out: Vec<bool> = match &self.book.tank {
+                Some(t) if t.left() > 0 => self.state.id.iter().map(|&id| t.has_left(id)).collect(),
+                _ => Vec::new(),
+            };
+            let nb = &ws.nb;
+            ws.spray = self.times.time("spray", || {
+                spray::Clusters::find(x, nb, nf, support, max, &counts, &out)
+            });
+        } else if !ws.spray.members().is_empty() {
+            let (nb, sp) = (&ws.nb, &mut ws.spray);
+            self.times
+                .time("spray", || sp.release_touched(x, nb, nf, support));
+        }
+    }
+
+    /// Fluid pressures from the equation of state and volumes m/ρ.
+    fn eos_and_volumes(&mut self) {
+        let nf = self.state.d.n_fluid;
+        let eos = self.model.eos;
+        let d = &mut self.state.d;
+        let (rho, p, volume, mass) = (&d.rho, &mut d.p, &mut d.volume, &d.mass);
+        self.times.time("eos", || {
+            // serial: for a few thousand particles waking the thread pool costs more
+            // than the loop (measured)
+            for i in 0..nf {
+                p[i] = eos.pressure(rho[i]);
+                volume[i] = mass[i] / rho[i];
+            }
+        });
+    }
+
+    /// The wall particles' pressure, density and mass from the fluid beside them.
+    fn update_walls(&mut self) {
+        let nf = self.state.d.n_fluid;
+        let (eos, gravity) = (self.model.eos, self.model.gravity);
+        let f = self.state.d.fields(self.settings.kernel, &self.ws.nb);
+        let w = self
+            .times
+            .time("walls", || walls::update(&f, &eos, gravity));
+        let d = &mut self.state.d;
+        for (k, (p, r)) in w.into_iter().enumerate() {
+            d.p[nf + k] = p;
+            d.rho[nf + k] = r;
+            d.mass[nf + k] = r * d.volume[nf + k];
+        }
+    }
+
+    /// The continuity equation's parameters for the model.
+    fn continuity_params(&self) -> continuity::Params {
+        let m = &self.model;
+        continuity::Params::new(
+            m.density_diffusion,
+            m.eos.c0,
+            m.eos.rho0,
+            m.gravity.unwrap_or_else(Vector2::zeros),
+        )
+    }
+
+    /// The pairwise terms in one sweep (see [`crate::physics::pairs`]): continuity,
+    /// viscosity, free-surface detection when needed, and with sph its symmetric pressure
+    /// force; with a corrected scheme the pressure's moments ride on it. Sets the density
+    /// rates and the surface flags; returns which fluid particles have a wall within
+    /// their support.
+    fn pair_sweep(
+        &mut self,
+        observe: &mut Option<&mut Observer<'_>>,
+        acc: &mut [Vector2<f64>],
+    ) -> Vec<bool> {
+        let nf = self.state.d.n_fluid;
+        let corrected = self.settings.scheme != Scheme::Sph;
+        let model = &self.model;
+        let split = self.settings.split_terms;
+        let sweep = Sweep {
+            continuity: Some(self.continuity_params()),
+            viscosity: viscosity::Params::new(
+                model.viscosity,
+                model.viscous_form,
+                model.artificial_viscosity,
+                model.eos.c0,
+            ),
+            pressure: !corrected,
+            // the corrected pressure's sums ride on the fused sweep; with split terms
+            // the pressure pass of its own (physics::pressure::accelerate) is timed
+            moments: (corrected && !split).then(|| self.settings.approximation().tests()),
+            detect: self.needs_surface() || (corrected && model.walls),
+            split,
+        };
+        let ws = &mut self.ws;
+        if sweep.moments.is_some() {
+            ws.p_sym.resize(nf, Vector2::zeros());
+            ws.moments.resize(nf, PairMoments::default());
+        }
+        let f = self.state.d.fields(self.settings.kernel, &ws.nb);
+        let mut by_wall = vec![false; nf];
+        let packed = &mut ws.packed;
+        self.times.time("pack", || pairs::pack(&f, packed));
+        let Surface {
+            grad_c,
+            div_r,
+            flags,
+            fresh,
+            ..
+        } = &mut ws.surface;
+        let mut out = pairs::Out {
+            drho: &mut self.state.rates.drho,
+            acc,
+            grad_c,
+            div_r,
+            by_wall: &mut by_wall,
+            p_sym: &mut ws.p_sym,
+            moments: &mut ws.moments,
+        };
+        for (name, pass) in sweep.passes() {
+            let before = observe.as_ref().map(|_| out.acc.to_vec());
+            let variant = self.times.time(name, || pass.run(&f, &ws.packed, &mut out));
+            *self.sweeps.entry(variant).or_default() += 1;
+            // continuity and detection passes produce rates and flags only
+            let accelerates = pass.pressure || pass.viscosity.is_some();
+            if let (Some(obs), Some(before), true) = (observe.as_mut(), before, accelerates) {
+                obs(name, &before, out.acc);
+            }
+        }
+        *fresh = sweep.detect;
+        if sweep.detect {
+            for (s, &d) in flags.iter_mut().zip(div_r.iter()) {
+                *s = free_surface::is_surface(d);
+            }
+        }
+        by_wall
+    }
+
+    /// A corrected scheme's pressure: the symmetric form in the surface band and beside
+    /// walls, the scheme's corrected gradient elsewhere (see [`crate::physics::pressure`]).
+    /// Returns the fallbacks.
+    fn corrected_pressure(
+        &mut self,
+        observe: &mut Option<&mut Observer<'_>>,
+        by_wall: &[bool],
+        acc: &mut [Vector2<f64>],
+    ) -> usize {
+        let nf = self.state.d.n_fluid;
+        let model = &self.model;
+        let f = self.state.d.fields(self.settings.kernel, &self.ws.nb);
+        let mut symmetric = if model.free_surface_pressure {
+            free_surface::near_surface(&f, &self.ws.surface.flags)
+        } else {
+            vec![false; nf]
+        };
+        if model.walls {
+            symmetric
+                .iter_mut()
+                .zip(by_wall)
+                .for_each(|(s, &w)| *s |= w);
+        }
+        let before = observe.as_ref().map(|_| acc.to_vec());
+        let approx = self.settings.approximation();
+        let ws = &self.ws;
+        let fused = !self.settings.split_terms;
+        let fallbacks = self.times.time("pressure", || {
+            if fused {
+                pressure::select(
+                    &f,
+                    &ws.packed,
+                    &approx,
+                    &symmetric,
+                    &ws.p_sym,
+                    &ws.moments,
+                    acc,
+                )
+            } else {
+                pressure::accelerate(&f, &ws.packed, &approx, &symmetric, acc)
+            }
+        });
+        if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
+            obs("pressure", &before, acc);
+        }
+        fallbacks
+    }
+
+    /// The surface band's curvature and, with `sigma`, the surface-tension force (see
+    /// [`crate::physics::surface_tension`]). Returns the fallbacks.
+    fn surface_tension(
+        &mut self,
+        observe: &mut Option<&mut Observer<'_>>,
+        sigma: f64,
+        acc: &mut [Vector2<f64>],
+    ) -> usize {
+        let before = observe.as_ref().map(|_| acc.to_vec());
+        let band = self.curvature_band(Some(sigma), Some(&mut *acc), "surface_tension");
+        if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
+            obs("surface_tension", &before, acc);
+        }
+        band
+    }
+
+    /// Curvature of the surface band into the workspace (and the force with `sigma`
+    /// into `acc`), timed as `term`; returns the fallbacks.
+    pub(super) fn curvature_band(
+        &mut self,
+        sigma: Option<f64>,
+        acc: Option<&mut [Vector2<f64>]>,
+        term: &'static str,
+    ) -> usize {
+        let kernel = self.settings.kernel;
+        let (h, dx) = (self.settings.h(), self.settings.spacing);
+        let ws = &mut self.ws;
+        if ws.st_tables.as_ref().is_none_or(|(k, _)| *k != (kernel, h)) {
+            ws.st_tables = Some(((kernel, h), surface_tension::Tables::new(kernel, h, dx)));
+        }
+        let f = self.state.d.fields(kernel, &ws.nb);
+        let approx = self.settings.approximation();
+        let tables = &ws.st_tables.as_ref().expect("built above").1;
+        let s = &ws.surface;
+        let band = self.times.time(term, || {
+            surface_tension::curvature_and_force(
+                &f, &approx, &s.grad_c, &s.flags, tables, sigma, acc,
+            )
+        });
+        ws.surface.curvature = band.curvature;
+        band.fallbacks
+    }
+
+    /// The density rate alone at the current state (positions, velocities, densities;
+    /// the walls as last updated) into the rates: the continuity pass of
+    /// [`crate::scene::Integrator::Verlet`], whose velocities are the half-step ones.
+    pub(super) fn density_rate(&mut self) {
+        let nf = self.state.d.n_fluid;
+        self.refresh_neighbours();
+        // with the symmetric pressure, whose accelerations are dropped: the batched sph
+        // sweep costs less than a pass of continuity alone visiting pairs one by one
+        // (measured, sph dam break at Δx = 0.01 m and CFL 0.8: 3.1 s against 4.3 s)
+        let sweep = Sweep {
+            continuity: Some(self.continuity_params()),
+            pressure: true,
+            ..Default::default()
+        };
+        {
+            let d = &mut self.state.d;
+            let (rho, volume, mass) = (&d.rho, &mut d.volume, &d.mass);
+            for i in 0..nf {
+                volume[i] = mass[i] / rho[i];
+            }
+        }
+        let ws = &mut self.ws;
+        let f = self.state.d.fields(self.settings.kernel, &ws.nb);
+        let packed = &mut ws.packed;
+        self.times.time("pack", || pairs::pack(&f, packed));
+        let mut acc = vec![Vector2::zeros(); nf];
+        let (mut gc, mut dr, mut bw, mut ps, mut mo) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let Rates { drho, .. } = &mut self.state.rates;
+        let mut out = pairs::Out {
+            drho,
+            acc: &mut acc,
+            grad_c: &mut gc,
+            div_r: &mut dr,
+            by_wall: &mut bw,
+            p_sym: &mut ps,
+            moments: &mut mo,
+        };
+        let variant = self.times.time("continuity_half_step", || {
+            sweep.run(&f, &ws.packed, &mut out)
+        });
+        *self.sweeps.entry(variant).or_default() += 1;
+        // spray and particles that left keep their rates (what the last evaluation gave
+        // them: g and 0), their density rate 0
+        self.fly_spray();
+        self.freeze_left();
+    }
+
+    /// Colour gradient, ∇·r and free-surface flags of the current state, timed as `term`.
+    pub(super) fn detect_surface(&mut self, term: &'static str) {
+        let f = self.state.d.fields(self.settings.kernel, &self.ws.nb);
+        let s = &mut self.ws.surface;
+        self.times.time(term, || {
+            free_surface::detect(&f, &mut s.grad_c, &mut s.div_r, &mut s.flags)
+        });
+        s.fresh = true;
+    }
+
+    /// The acceleration of every fluid particle (in slot order, like the engine's own
+    /// arrays) by each force term on its own, at the current state: `(term,
+    /// accelerations)` for the terms the scene models, in evaluation order — sph:
+    /// `pressure`, `viscosity` (laminar and artificial); the corrected schemes:
+    /// `viscosity`, then their `pressure`; then `surface_tension`, `gravity`. Their sum
+    /// is what the fused evaluation gives at this state, to rounding (the step's own
+    /// accelerations were evaluated at its predicted velocity, these at the current
+    /// one), except for spray (see [`crate::physics::spray`]), which the engine then
+    /// moves by gravity alone whatever its terms. The terms are evaluated one pass each
+    /// on a copy, so the simulation is left untouched and a run that asks for them
+    /// follows the same trajectory bit for bit.
+    pub fn term_accelerations(&self) -> Vec<(&'static str, Vec<Vector2<f64>>)> {
+        let mut probe = self.clone();
+        probe.settings.split_terms = true;
+        let mut terms: Vec<(&'static str, Vec<Vector2<f64>>)> = Vec::new();
+        let mut observe = |name: &'static str, before: &[Vector2<f64>], after: &[Vector2<f64>]| {
+            let delta: Vec<Vector2<f64>> = after.iter().zip(before).map(|(a, b)| a - b).collect();
+            match terms.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, sum)) => sum.iter_mut().zip(&delta).for_each(|(s, d)| *s += d),
+                None => terms.push((name, delta)),
+            }
+        };
+        probe.evaluate_with(Some(&mut observe));
+        terms
+    }
+}

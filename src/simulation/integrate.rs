@@ -1,0 +1,132 @@
+//! Time integration: the stability limits and the two integrators.
+
+use super::{Limit, Simulation, StepInfo};
+
+impl Simulation {
+    /// The time step the limits allow now, and which limit set it.
+    pub fn time_step(&self) -> StepInfo {
+        if let Some(dt) = self.scene.file.time.fixed_dt {
+            return StepInfo {
+                dt,
+                limit: Limit::Fixed,
+            };
+        }
+        self.limits().into_iter().fold(
+            StepInfo {
+                dt: f64::INFINITY,
+                limit: Limit::Acoustic,
+            },
+            |best, (limit, dt)| {
+                if dt < best.dt {
+                    StepInfo { dt, limit }
+                } else {
+                    best
+                }
+            },
+        )
+    }
+
+    /// Every stability limit that applies, with its factor.
+    pub fn limits(&self) -> Vec<(Limit, f64)> {
+        let t = &self.scene.file.time;
+        let h = self.settings.h();
+        let nf = self.state.d.n_fluid;
+        let vmax = self.state.d.v[..nf]
+            .iter()
+            .map(|v| v.norm())
+            .fold(0.0, f64::max);
+        let amax = self
+            .state
+            .rates
+            .acc
+            .iter()
+            .map(|a| a.norm())
+            .fold(0.0, f64::max);
+        let rho0 = self.model.eos.rho0;
+        let mut l = vec![(
+            Limit::Acoustic,
+            self.settings.cfl * h / (self.model.eos.c0 + vmax),
+        )];
+        if let Some(mu) = self.model.viscosity {
+            l.push((Limit::Viscous, t.viscous * h * h * rho0 / mu));
+        }
+        if let Some(sigma) = self.model.surface_tension {
+            l.push((
+                Limit::SurfaceTension,
+                t.surface_tension
+                    * (rho0 * h * h * h / (2.0 * std::f64::consts::PI * sigma)).sqrt(),
+            ));
+        }
+        if amax > 0.0 {
+            l.push((Limit::BodyForce, t.body_force * (h / amax).sqrt()));
+        }
+        l
+    }
+
+    /// [`crate::scene::Integrator::PredictorCorrector`]: kick, drift, and a predicted
+    /// velocity and density (v + a dt, ρ + ρ̇ dt with the last evaluation's rates) at which
+    /// the rates are evaluated; then the second kick and the trapezoidal density update.
+    /// One pair sweep per step. Not symplectic in the density–velocity coupling: an
+    /// acoustic mode of frequency ω grows by a factor 1 + O((ω dt)⁴) per step, which the
+    /// artificial viscosity and density diffusion hold down in the bulk but not always in
+    /// a small cluster or film (measured: at ω dt ≈ 0.8 a six-particle cluster against the
+    /// dam break's right wall grew ×1.5 per cycle until it diverged).
+    pub(super) fn predictor_corrector(&mut self, dt: f64) {
+        let nf = self.state.d.n_fluid;
+        let (d, r, ws) = (&mut self.state.d, &self.state.rates, &mut self.ws);
+        self.times.time("integration", || {
+            for i in 0..nf {
+                ws.v_half[i] = d.v[i] + r.acc[i] * (0.5 * dt);
+                ws.rho_half[i] = d.rho[i] + r.drho[i] * (0.5 * dt);
+                d.x[i] += ws.v_half[i] * dt;
+                d.v[i] = ws.v_half[i] + r.acc[i] * (0.5 * dt);
+                d.rho[i] = ws.rho_half[i] + r.drho[i] * (0.5 * dt);
+            }
+        });
+        self.evaluate();
+        let eos = self.model.eos;
+        let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
+        self.times.time("integration", || {
+            for i in 0..nf {
+                d.v[i] = ws.v_half[i] + r.acc[i] * (0.5 * dt);
+                d.rho[i] = ws.rho_half[i] + r.drho[i] * (0.5 * dt);
+                d.p[i] = eos.pressure(d.rho[i]);
+            }
+        });
+    }
+
+    /// [`crate::scene::Integrator::Verlet`]: velocity Verlet with the density advanced
+    /// like a position. Kick v½ = v + a dt/2, drift x += v½ dt; the continuity pass at the
+    /// new positions with v½ gives ρ̇, and ρ += ρ̇ dt; the forces at the new positions and
+    /// densities (the viscous terms with the predicted velocity v½ + a dt/2) give the
+    /// second kick. For the linear acoustic pair ρ̇ = −ρ0 ∇·v, v̇ = −c²∇ρ/ρ0 this is the
+    /// Störmer–Verlet scheme: no growth for ω dt < 2. Cost: the continuity pass.
+    pub(super) fn verlet(&mut self, dt: f64) {
+        let nf = self.state.d.n_fluid;
+        let (d, r, ws) = (&mut self.state.d, &self.state.rates, &mut self.ws);
+        self.times.time("integration", || {
+            for i in 0..nf {
+                ws.v_half[i] = d.v[i] + r.acc[i] * (0.5 * dt);
+                d.x[i] += ws.v_half[i] * dt;
+                d.v[i] = ws.v_half[i];
+            }
+        });
+        self.density_rate();
+        let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
+        self.times.time("integration", || {
+            for i in 0..nf {
+                d.rho[i] += r.drho[i] * dt;
+                d.v[i] = ws.v_half[i] + r.acc[i] * (0.5 * dt);
+            }
+        });
+        self.evaluate();
+        let eos = self.model.eos;
+        let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
+        self.times.time("integration", || {
+            for i in 0..nf {
+                d.v[i] = ws.v_half[i] + r.acc[i] * (0.5 * dt);
+                d.p[i] = eos.pressure(d.rho[i]);
+            }
+        });
+    }
+}

@@ -1,0 +1,589 @@
+//! The stepping engine: weakly-compressible SPH in 2D.
+//!
+//! [`Simulation`] is plain data (no globals, `Send`): build it from a [`Scene`] and its
+//! [`Settings`], call [`Simulation::step`] to advance one time step,
+//! [`Simulation::frame`] for a snapshot with the per-particle fields asked for, and
+//! [`Simulation::apply`] to change a setting while it runs (a live setting applies from
+//! the next step on, without a restart). It holds the particle [`state`] (what a
+//! [`Snapshot`] restores), a workspace of neighbour lists and scratch buffers, the scene's
+//! bookkeeping (the open tank, the energy budget) and the [`Model`] of the terms the
+//! scene needs. It knows no case: what a dam break or a drop measures is in
+//! [`crate::case`], and the one stepping loop that drives it is [`crate::session`].
+//!
+//! **Integration**: see [`Integrator`]: velocity Verlet with the density advanced like a
+//! position (the default), or a predictor–corrector.
+//!
+//! **Time step**: the smallest of the acoustic CFL limit cfl·h/(c0 + |v|max), the viscous
+//! limit viscous·h²/ν, the surface-tension limit st·√(ρ0h³/(2πσ)) and the body-force limit
+//! bf·√(h/|a|max), with the factors of the settings and the scene (or `time.fixed_dt`).
+//!
+//! **Divergence**: after every step each fluid particle is checked for non-finite
+//! position, velocity or density, |v| > c0 and (inside the fluid, not for isolated spray)
+//! |ρ/ρ0 − 1| > 20%, and the fluid's kinetic energy against what the scene could release;
+//! the first offender stops the run with a [`Divergence`] naming the particle, the field,
+//! the time and the likely cause.
+//!
+//! **Spray**: small clusters of fluid particles cut off from the rest of the fluid and
+//! from the walls fly as one body under gravity alone, their density held at ρ0 (see
+//! [`crate::physics::spray`]); particles that flew over a side wall and fell beyond the
+//! walls' reach are frozen where they left (see `tank`).
+
+mod check;
+mod evaluate;
+mod frame;
+mod integrate;
+pub(crate) mod state;
+mod tank;
+#[cfg(test)]
+mod tests;
+
+pub use check::{DENSITY_LIMIT, Divergence, ENERGY_FACTOR};
+
+use crate::physics::{Model, Particles, TermTimes, free_surface, spray};
+use crate::scene::{Integrator, Scene};
+use crate::scheme::Approximation;
+use crate::settings::{Change, Key, SettingError, Settings};
+use nalgebra::Vector2;
+use state::{Bookkeeping, Rates, State, Workspace};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// Verlet skin of the neighbour lists, in units of h. Longer lists against fewer
+/// searches: on the sph dam break (Δx = 0.01 m, CFL 0.4, to 1 s) 0.3h spent 2.5 s in
+/// searches and 11.8 s in all, 0.45h 1.75 s and 11.2 s, 0.6h 1.45 s and 11.0–11.3 s (the
+/// pair sweep and the walls pay for the longer lists).
+pub const SKIN: f64 = 0.45;
+// the surface band reaches BAND_REACH·h past the support: the lists must hold it
+const _: () = assert!(SKIN >= free_surface::BAND_REACH);
+
+/// Steps between two spatial sorts of the fluid particles.
+pub const SORT_INTERVAL: u32 = 100;
+
+/// Which stability limit set the time step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Limit {
+    /// cfl·h/(c0 + |v|max)
+    Acoustic,
+    /// viscous·h²/ν
+    Viscous,
+    /// st·√(ρ0h³/(2πσ))
+    SurfaceTension,
+    /// bf·√(h/|a|max)
+    BodyForce,
+    /// `time.fixed_dt`
+    Fixed,
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Limit::Acoustic => "acoustic (CFL)",
+            Limit::Viscous => "viscous",
+            Limit::SurfaceTension => "surface-tension",
+            Limit::BodyForce => "body-force",
+            Limit::Fixed => "fixed",
+        })
+    }
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepInfo {
+    /// The time step taken, s.
+    pub dt: f64,
+    /// The limit that set it.
+    pub limit: Limit,
+}
+
+/// How an accepted change took effect.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Applied {
+    /// From the next step on.
+    Live,
+    /// Not in this simulation: it needs a reset (the reason says why).
+    AtReset(String),
+}
+
+/// A copy of a simulation's particle state and bookkeeping, to start another simulation
+/// from ([`Simulation::from_snapshot`]).
+#[derive(Clone)]
+pub struct Snapshot {
+    state: State,
+    book: Bookkeeping,
+}
+
+impl Snapshot {
+    /// Simulated time of the snapshot, s.
+    pub fn time(&self) -> f64 {
+        self.state.time
+    }
+}
+
+/// The fluid particles' arrays in slot order (the engine keeps the fluid sorted by cell;
+/// [`FluidView::id`] gives each slot's particle id).
+#[derive(Clone, Copy)]
+pub struct FluidView<'a> {
+    /// Positions, m.
+    pub x: &'a [Vector2<f64>],
+    /// Velocities, m/s.
+    pub v: &'a [Vector2<f64>],
+    /// Densities, kg/m³.
+    pub rho: &'a [f64],
+    /// Pressures, Pa.
+    pub p: &'a [f64],
+    /// Masses, kg/m.
+    pub mass: &'a [f64],
+    /// Free-surface flags (as last detected).
+    pub surface: &'a [bool],
+    /// Curvature, 1/m (NaN where not computed).
+    pub curvature: &'a [f64],
+    /// Particle id of each slot.
+    pub id: &'a [u32],
+}
+
+/// What [`Simulation::evaluate_with`] calls after each force term: the term's name and
+/// the fluid's accelerations before and after it.
+type Observer<'a> = dyn FnMut(&'static str, &[Vector2<f64>], &[Vector2<f64>]) + 'a;
+
+/// A running simulation (see the module docs).
+#[derive(Clone)]
+pub struct Simulation {
+    scene: Arc<Scene>,
+    settings: Settings,
+    model: Model,
+    state: State,
+    ws: Workspace,
+    book: Bookkeeping,
+    walls: Arc<Vec<Vector2<f64>>>,
+    times: TermTimes,
+    /// How often each variant of the pair sweep ran (see [`crate::physics::pairs`]).
+    sweeps: BTreeMap<&'static str, u64>,
+}
+
+// the session moves simulations between threads
+const _: () = {
+    const fn send<T: Send>() {}
+    send::<Simulation>();
+    send::<Snapshot>();
+};
+
+impl Simulation {
+    /// The initial state of `scene` with `settings` (validated with [`Settings::new`]).
+    pub fn new(scene: &Scene, settings: Settings) -> Simulation {
+        Simulation::build(Arc::new(scene.clone()), settings)
+    }
+
+    /// The initial state of `scene` with its own settings changed by `changes`.
+    pub fn of(scene: &Scene, changes: &[Change]) -> Result<Simulation, SettingError> {
+        Ok(Simulation::new(scene, Settings::new(scene, changes)?))
+    }
+
+    /// The initial state of a shared scene.
+    pub fn build(scene: Arc<Scene>, settings: Settings) -> Simulation {
+        let (state, walls, layers) = initial_state(&scene, &settings);
+        let nf = state.d.n_fluid;
+        let book = Bookkeeping {
+            tank: tank::Tank::of(&scene, nf, settings.spacing, layers),
+            potential: check::potential_budget(
+                &scene,
+                &state.d.x[..nf],
+                &state.d.mass[..nf],
+                &walls,
+            ),
+            excess_perimeter: check::excess_perimeter(&scene),
+        };
+        Simulation::assemble(scene, settings, state, book, walls)
+    }
+
+    /// A simulation of `scene` with `settings` from another's snapshot (same spacing: the
+    /// same particles), its forces evaluated afresh at the snapshot's state.
+    pub fn from_snapshot(
+        scene: Arc<Scene>,
+        settings: Settings,
+        snap: &Snapshot,
+    ) -> Result<Simulation, SettingError> {
+        let nf = snap.state.d.n_fluid;
+        let walls: Vec<Vector2<f64>> = snap.state.d.x[nf..].to_vec();
+        let mut state = snap.state.clone();
+        state.d.hs.iter_mut().for_each(|h| *h = settings.h());
+        if let Some(t) = &snap.book.tank
+            && crate::scene::geometry::wall_layers(settings.h_factor) > t.layers
+        {
+            return Err(SettingError {
+                key: Key::HFactor,
+                field: None,
+                problem: "the snapshot's walls have too few layers for this h/Δx".into(),
+            });
+        }
+        let book = snap.book.clone();
+        Ok(Simulation::assemble(
+            scene,
+            settings,
+            state,
+            book,
+            Arc::new(walls),
+        ))
+    }
+
+    fn assemble(
+        scene: Arc<Scene>,
+        settings: Settings,
+        state: State,
+        book: Bookkeeping,
+        walls: Arc<Vec<Vector2<f64>>>,
+    ) -> Simulation {
+        let nf = state.d.n_fluid;
+        let ws = Workspace {
+            spray: spray::Clusters::none(nf),
+            surface: state::Surface {
+                grad_c: vec![Vector2::zeros(); nf],
+                div_r: vec![0.0; nf],
+                flags: vec![false; nf],
+                curvature: vec![f64::NAN; nf],
+                fresh: false,
+            },
+            v_half: vec![Vector2::zeros(); nf],
+            rho_half: vec![0.0; nf],
+            ..Default::default()
+        };
+        let mut sim = Simulation {
+            model: Model::new(&scene, &settings),
+            scene,
+            settings,
+            state,
+            ws,
+            book,
+            walls,
+            times: TermTimes::default(),
+            sweeps: BTreeMap::new(),
+        };
+        sim.evaluate();
+        sim
+    }
+
+    /// The scene as loaded (geometry, material, the terms it models).
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The scene, shared.
+    pub fn shared_scene(&self) -> Arc<Scene> {
+        self.scene.clone()
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The approximation in use.
+    pub fn approximation(&self) -> Approximation {
+        self.settings.approximation()
+    }
+
+    /// The physics model built for the scene and settings.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.state.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.state.step
+    }
+
+    /// The last step's time step and the limit that set it (dt 0 before the first).
+    pub fn last_step(&self) -> StepInfo {
+        self.state.last
+    }
+
+    /// Number of fluid particles.
+    pub fn fluid_particles(&self) -> usize {
+        self.state.d.n_fluid
+    }
+
+    /// Wall particle positions.
+    pub fn walls(&self) -> &Arc<Vec<Vector2<f64>>> {
+        &self.walls
+    }
+
+    /// Time spent per physics term so far.
+    pub fn term_times(&self) -> &TermTimes {
+        &self.times
+    }
+
+    /// How many times each variant of the pair sweep ran (see [`crate::physics::pairs`]).
+    pub fn sweep_variants(&self) -> &BTreeMap<&'static str, u64> {
+        &self.sweeps
+    }
+
+    /// The fluid's arrays, in slot order.
+    pub fn fluid(&self) -> FluidView<'_> {
+        let nf = self.state.d.n_fluid;
+        let d = &self.state.d;
+        FluidView {
+            x: &d.x[..nf],
+            v: &d.v[..nf],
+            rho: &d.rho[..nf],
+            p: &d.p[..nf],
+            mass: &d.mass[..nf],
+            surface: &self.ws.surface.flags,
+            curvature: &self.ws.surface.curvature,
+            id: &self.state.id,
+        }
+    }
+
+    /// The neighbour list of fluid slot `k` (slot indices; entries ≥ the fluid count are
+    /// wall particles).
+    pub fn neighbours_of(&self, k: usize) -> &[u32] {
+        self.ws.nb.of(k)
+    }
+
+    /// A copy of the particle state and bookkeeping.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            state: self.state.clone(),
+            book: self.book.clone(),
+        }
+    }
+
+    /// The most kinetic energy the initial state (at rest) could release, J/m (see
+    /// [`check::potential_budget`] and [`check::excess_perimeter`]); 0: no check.
+    pub fn energy_budget(&self) -> f64 {
+        self.book.potential
+            + self
+                .model
+                .surface_tension
+                .map_or(0.0, |s| s * self.book.excess_perimeter)
+    }
+
+    /// Apply a change. A live one takes effect from the next step on (when it changes the
+    /// forces they are re-evaluated at once at the current state, so the next step is
+    /// consistent); a rebuild one (the spacing), or an h/Δx the tank's wall layers do not
+    /// cover, is left for a reset ([`Applied::AtReset`]). A value the scene does not allow
+    /// is refused and nothing changes.
+    pub fn apply(&mut self, change: Change) -> Result<Applied, SettingError> {
+        let mut next = self.settings.clone();
+        next.set(&self.scene, change)?;
+        if change.key().info().applies == crate::settings::Applies::Rebuild {
+            return Ok(Applied::AtReset(format!(
+                "{} lays out new particles",
+                change.key().info().label
+            )));
+        }
+        if let (Change::HFactor(hf), Some(t)) = (change, &self.book.tank) {
+            let need = crate::scene::geometry::wall_layers(hf);
+            if need > t.layers {
+                return Ok(Applied::AtReset(format!(
+                    "h/Δx = {hf} needs {need} wall layers; the tank was laid out with {}",
+                    t.layers
+                )));
+            }
+        }
+        let forces = matches!(
+            change.key(),
+            Key::Scheme
+                | Key::Kernel
+                | Key::Split
+                | Key::HFactor
+                | Key::ArtificialViscosity
+                | Key::DensityDiffusion
+                | Key::SurfaceTension
+        );
+        if change.key() == Key::SplitTerms
+            && next.split_terms != self.settings.split_terms
+            && self.state.step == 0
+        {
+            // the constructor's one evaluation must not appear under the other mode's names
+            self.times = TermTimes::default();
+        }
+        self.settings = next;
+        self.model = Model::new(&self.scene, &self.settings);
+        if let Change::HFactor(_) = change {
+            let h = self.settings.h();
+            self.state.d.hs.iter_mut().for_each(|x| *x = h);
+        }
+        if forces {
+            self.evaluate();
+        }
+        Ok(Applied::Live)
+    }
+
+    /// Advance one time step.
+    pub fn step(&mut self) -> Result<StepInfo, Divergence> {
+        self.state.since_sort += 1;
+        if self.state.since_sort >= SORT_INTERVAL {
+            self.sort_particles();
+        }
+        let info = self.time_step();
+        let dt = info.dt;
+        // spray clusters move as one body (physics::spray)
+        self.ws
+            .spray
+            .move_together(&self.state.d.mass, &mut self.state.d.v);
+        let eos = self.model.eos;
+        if self.settings.integrator == Integrator::Verlet {
+            self.verlet(dt);
+        } else {
+            self.predictor_corrector(dt);
+        }
+        // spray is a drop at the ambient pressure (see physics::spray)
+        for &k in self.ws.spray.members() {
+            self.state.d.rho[k] = eos.rho0;
+            self.state.d.p[k] = eos.pressure(eos.rho0);
+        }
+        self.state.time += dt;
+        self.state.step += 1;
+        self.state.last = info;
+        self.track_tank();
+        self.check()?;
+        Ok(info)
+    }
+
+    /// Sort the fluid particles by grid cell (edge: the search radius), so neighbours
+    /// sit close in memory: as the flow mixes an unsorted order makes every pair a cache
+    /// miss (measured: the dam break's step became 45% slower by t = 0.7 s). Walls
+    /// never move and stay as laid out. The neighbour lists are rebuilt at the next
+    /// evaluation.
+    fn sort_particles(&mut self) {
+        self.state.since_sort = 0;
+        let nf = self.state.d.n_fluid;
+        let x = &self.state.d.x[..nf];
+        let h = self.settings.h();
+        let cell = self.settings.kernel.support(h) + SKIN * h;
+        let (mut lo, mut hi) = (
+            Vector2::repeat(f64::INFINITY),
+            Vector2::repeat(f64::NEG_INFINITY),
+        );
+        for p in x.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if !lo.x.is_finite() {
+            return;
+        }
+        let nx = ((hi.x - lo.x) / cell) as usize + 1;
+        let ny = ((hi.y - lo.y) / cell) as usize + 1;
+        let key = |p: &Vector2<f64>| {
+            let cx = (((p.x - lo.x) / cell).max(0.0) as usize).min(nx - 1);
+            let cy = (((p.y - lo.y) / cell).max(0.0) as usize).min(ny - 1);
+            cy * nx + cx
+        };
+        let mut order: Vec<usize> = (0..nf).collect();
+        order.sort_by_key(|&k| key(&x[k]));
+        state::permute_fluid(&mut self.state, &mut self.ws, &mut self.book, &order);
+    }
+
+    /// Update the open tank's record (see `tank`) and freeze who left.
+    fn track_tank(&mut self) {
+        let Some(t) = &mut self.book.tank else {
+            return;
+        };
+        let h = self.settings.h();
+        let nf = self.state.d.n_fluid;
+        let support = self.settings.kernel.support(h);
+        if t.track(&self.state.d.x[..nf], &self.state.id, support, SKIN * h) {
+            self.freeze_left();
+        }
+    }
+
+    /// Let the spray clusters (see [`crate::physics::spray`]) fly: the body force alone
+    /// accelerates their particles, their density no longer changes (the step then
+    /// holds it at ρ0).
+    fn fly_spray(&mut self) {
+        let g = self.model.gravity.unwrap_or_else(Vector2::zeros);
+        let Rates { acc, drho } = &mut self.state.rates;
+        for &k in self.ws.spray.members() {
+            acc[k] = g;
+            drho[k] = 0.0;
+        }
+    }
+
+    /// Hold the particles that left the flow (see `tank`) where they are: no
+    /// acceleration, no density rate.
+    fn freeze_left(&mut self) {
+        let Some(t) = &self.book.tank else {
+            return;
+        };
+        if t.left() == 0 {
+            return;
+        }
+        let Rates { acc, drho } = &mut self.state.rates;
+        for (k, &id) in self.state.id.iter().enumerate() {
+            if t.has_left(id) {
+                acc[k] = Vector2::zeros();
+                drho[k] = 0.0;
+                self.state.d.v[k] = Vector2::zeros();
+            }
+        }
+    }
+}
+
+/// A scene's particles at t = 0 with these settings: the fluid at rest (with a
+/// hydrostatic density under gravity), the walls, and how many wall layers were laid out.
+fn initial_state(scene: &Scene, settings: &Settings) -> (State, Arc<Vec<Vector2<f64>>>, usize) {
+    let f = &scene.file;
+    let dx = settings.spacing;
+    let h = settings.h();
+    let eos = crate::physics::eos::Tait::new(f.material.density, scene.sound_speed());
+    let layout = scene.layout(dx, settings.h_factor);
+    let n_fluid = layout.fluid.len();
+    let n = n_fluid + layout.walls.len();
+    let rho0 = f.material.density;
+    let mut x = layout.fluid.clone();
+    x.extend_from_slice(&layout.walls);
+    let mut rho = vec![rho0; n];
+    // hydrostatic start under gravity: ρ from p = ρ0 |g| (top − y)
+    if let Some(g) = f.physics.gravity.map(Vector2::from) {
+        let gn = g.norm();
+        if gn > 0.0 {
+            let (_, hi) = scene.fluid_bounds();
+            let up = -g / gn;
+            let top = up.dot(&hi).max(up.dot(&Vector2::new(0.0, hi.y)));
+            for i in 0..n_fluid {
+                let depth = (top - up.dot(&x[i])).max(0.0);
+                rho[i] = eos.density(rho0 * gn * depth);
+            }
+        }
+    }
+    let mut mass = vec![0.0; n];
+    let mut volume = vec![dx * dx; n];
+    for i in 0..n_fluid {
+        mass[i] = rho[i] * layout.area[i];
+        volume[i] = layout.area[i];
+    }
+    for m in &mut mass[n_fluid..] {
+        *m = rho0 * dx * dx;
+    }
+    let p = rho.iter().map(|&r| eos.pressure(r)).collect();
+    let state = State {
+        time: 0.0,
+        step: 0,
+        last: StepInfo {
+            dt: 0.0,
+            limit: Limit::Acoustic,
+        },
+        d: Particles {
+            n_fluid,
+            v: vec![Vector2::zeros(); n],
+            p,
+            mass,
+            volume,
+            hs: vec![h; n],
+            x,
+            rho,
+        },
+        rates: Rates {
+            acc: vec![Vector2::zeros(); n_fluid],
+            drho: vec![0.0; n_fluid],
+        },
+        id: (0..n_fluid as u32).collect(),
+        since_sort: 0,
+    };
+    (state, Arc::new(layout.walls), layout.layers)
+}

@@ -1,0 +1,101 @@
+//! The open tank: a scene's `[walls]` are a box open at the top, so spray may fly over a
+//! side wall and land outside. [`Tank`] tells such spray from a leak through a wall, and
+//! takes out of the flow what fell beyond the walls' reach.
+
+use crate::scene::Scene;
+use nalgebra::Vector2;
+
+/// The tank's inner box and, per particle id, who flew over its walls.
+#[derive(Clone, Debug)]
+pub(crate) struct Tank {
+    /// Lower-left inner corner, m.
+    lo: Vector2<f64>,
+    /// Upper-right inner corner, m.
+    hi: Vector2<f64>,
+    /// The walls' thickness, m (layers × Δx, as laid out).
+    thickness: f64,
+    /// How many wall layers were laid out.
+    pub layers: usize,
+    /// Per particle id: left the tank over the top of a side wall (outside the side
+    /// walls while above their top), cleared when back inside the tank.
+    over_top: Vec<bool>,
+    /// Per particle id: flew over a side wall and fell beyond the reach of the walls:
+    /// out of the flow for good, frozen where it left.
+    left: Vec<bool>,
+    /// How many particles have left.
+    n_left: usize,
+}
+
+impl Tank {
+    /// The scene's tank (None without walls) for `n_fluid` particles, with the walls laid
+    /// out at spacing `dx` in `layers` layers.
+    pub fn of(scene: &Scene, n_fluid: usize, dx: f64, layers: usize) -> Option<Tank> {
+        let w = scene.file.walls.as_ref()?;
+        Some(Tank {
+            lo: Vector2::from(w.min),
+            hi: Vector2::from(w.max),
+            thickness: layers as f64 * dx,
+            layers,
+            over_top: vec![false; n_fluid],
+            left: vec![false; n_fluid],
+            n_left: 0,
+        })
+    }
+
+    /// Update the record (every step: a particle needs several steps to cross the walls'
+    /// thickness, so none passes over a wall unseen) and take out of the flow the
+    /// particles that flew over a side wall and then fell beyond the reach of every wall
+    /// particle (the walls' thickness plus the neighbour lists' radius, `support` +
+    /// `skin`, outside the tank): the tank is open, so such spray never comes back, and left to itself a
+    /// cluster of two or three particles holds a tension nothing resists (measured:
+    /// −234 kPa, density −23%, orbiting at 10–20 m/s until one reached the sound speed and
+    /// stopped the sph dam break at t = 1.686 s). Returns whether a particle left now.
+    pub fn track(&mut self, x: &[Vector2<f64>], id: &[u32], support: f64, skin: f64) -> bool {
+        let (lo, hi) = (self.lo, self.hi);
+        let reach = self.thickness + support + skin;
+        let mut newly = false;
+        for (x, &id) in x.iter().zip(id) {
+            let beside = x.x < lo.x || x.x > hi.x;
+            let id = id as usize;
+            if beside && x.y > hi.y {
+                self.over_top[id] = true;
+            } else if !beside && x.y >= lo.y {
+                self.over_top[id] = false;
+            }
+            let away = x.x < lo.x - reach || x.x > hi.x + reach || x.y < lo.y - reach;
+            if self.over_top[id] && away && !self.left[id] {
+                self.left[id] = true;
+                self.n_left += 1;
+                newly = true;
+            }
+        }
+        newly
+    }
+
+    /// Has particle `id` left the flow?
+    #[inline]
+    pub fn has_left(&self, id: u32) -> bool {
+        self.left[id as usize]
+    }
+
+    /// How many particles have left the flow.
+    pub fn left(&self) -> usize {
+        self.n_left
+    }
+
+    /// Particles outside the tank (by more than `tol`): (escaped through a wall, over the
+    /// top of a side wall).
+    pub fn outside(&self, x: &[Vector2<f64>], id: &[u32], tol: f64) -> (usize, usize) {
+        let (mut escaped, mut overtopped) = (0, 0);
+        for (p, &id) in x.iter().zip(id) {
+            if p.x < self.lo.x - tol || p.x > self.hi.x + tol || p.y < self.lo.y - tol {
+                if self.over_top[id as usize] {
+                    overtopped += 1;
+                } else {
+                    escaped += 1;
+                }
+            }
+        }
+        (escaped, overtopped)
+    }
+}

@@ -1,0 +1,433 @@
+use super::state::slot_of_id;
+use super::*;
+use crate::kernel::Kernel;
+use crate::neighbours::Neighbours;
+use crate::scene::Scene;
+use crate::scheme::Scheme;
+use crate::settings::Change;
+
+/// The built-in dam break at Δx = 0.04 m, with the case's scheme or `scheme`.
+fn coarse_dam_break(scheme: Option<Scheme>) -> Simulation {
+    let scene = Scene::builtin("dam_break").expect("built-in case");
+    let mut changes = vec![Change::Spacing(0.04)];
+    changes.extend(scheme.map(Change::Scheme));
+    Simulation::of(&scene, &changes).expect("valid")
+}
+
+#[test]
+fn the_energy_budget_is_the_potential_and_surface_energy_the_scene_could_release() {
+    // Dam break: the column (0.5 m × 1 m of water, ρ0 = 1000) has its centre of mass
+    // 0.5 m above the floor, and the lowest wall particles sit below the floor by the
+    // wall's thickness: M g (0.5 m + depth of the lowest wall particle).
+    let sim = coarse_dam_break(None);
+    let low = sim.state.d.x[sim.state.d.n_fluid..]
+        .iter()
+        .map(|p| p.y)
+        .fold(f64::INFINITY, f64::min);
+    let mass: f64 = sim.state.d.mass[..sim.state.d.n_fluid].iter().sum();
+    let ycm = sim.state.d.x[..sim.state.d.n_fluid]
+        .iter()
+        .zip(&sim.state.d.mass)
+        .map(|(p, m)| p.y * m)
+        .sum::<f64>()
+        / mass;
+    let expect = mass * 9.81 * (ycm - low);
+    assert!(
+        (sim.energy_budget() / expect - 1.0).abs() < 1e-9,
+        "{} {expect}",
+        sim.energy_budget()
+    );
+    assert!((ycm - 0.5).abs() < 0.01 && (mass / 500.0 - 1.0).abs() < 0.01);
+    let drop_at = |name: &str| {
+        let scene = Scene::builtin(name).expect("built-in case");
+        Simulation::of(&scene, &[Change::Spacing(1e-4)]).expect("valid")
+    };
+    // Square drop (side 1 mm, σ = 0.072, no walls, no gravity): σ (4 mm − the
+    // perimeter of a disc of the square's area compressed by the density limit).
+    let sim = drop_at("square_droplet");
+    let least = 2.0 * (std::f64::consts::PI * 1e-6 / (1.0 + DENSITY_LIMIT)).sqrt();
+    let expect = 0.072 * (4e-3 - least);
+    assert!(
+        (sim.energy_budget() / expect - 1.0).abs() < 1e-9,
+        "{}",
+        sim.energy_budget()
+    );
+    // Oscillating drop: the perturbed circle's perimeter, integrated numerically, is
+    // 2πR (1 + ε²n²/4 + O(ε⁴)) for r = R(1 + ε cos nθ), its area πR²(1 + ε²/2) (the
+    // O(ε⁴) term is 0.1% of the budget here).
+    let sim = drop_at("oscillating_droplet");
+    let (r, e) = (0.5642e-3, 0.05);
+    let pi = std::f64::consts::PI;
+    let area = pi * r * r * (1.0 + 0.5 * e * e);
+    let expect =
+        0.072 * (2.0 * pi * r * (1.0 + e * e) - 2.0 * (pi * area / (1.0 + DENSITY_LIMIT)).sqrt());
+    assert!(
+        (sim.energy_budget() / expect - 1.0).abs() < 3e-3,
+        "{} {expect}",
+        sim.energy_budget()
+    );
+}
+
+#[test]
+fn a_fluid_gaining_more_energy_than_it_could_release_diverges() {
+    // The oscillating drop, set moving at 1 m/s as a whole (well below c0 = 3.9 m/s,
+    // no particle compressed): its kinetic energy, ½ M v² = 5e-4 J/m, is 22 times the
+    // 2.3e-5 J/m its shape could release. Nothing in the state fails a particle test,
+    // so only the energy check can stop it, naming the fastest particle.
+    let scene = Scene::builtin("oscillating_droplet").expect("built-in case");
+    let mut sim = Simulation::of(&scene, &[]).expect("valid");
+    let nf = sim.state.d.n_fluid;
+    for v in &mut sim.state.d.v[..nf] {
+        *v = Vector2::new(1.0, 0.0);
+    }
+    let e = sim.step().expect_err("kinetic energy far over budget");
+    let msg = e.to_string();
+    assert_eq!(e.field, "speed");
+    assert!(
+        msg.contains("kinetic energy") && msg.contains("J/m"),
+        "{msg}"
+    );
+    assert!((e.value - 1.0).abs() < 0.05, "{msg}");
+    // and at rest the same drop steps on
+    let mut sim = Simulation::of(&scene, &[]).expect("valid");
+    for _ in 0..20 {
+        sim.step().expect("a drop at rest is within its budget");
+    }
+}
+
+/// Kinetic plus Tait internal energy of the fluid, J/m: Σ m (½|v|² + e(ρ)) with
+/// e(ρ) = ∫ p/ρ² dρ from ρ0 = (B/ρ0)[(ρ/ρ0)^(γ−1)/(γ−1) + ρ0/ρ − γ/(γ−1)].
+fn acoustic_energy(sim: &Simulation) -> f64 {
+    let eos = sim.model.eos;
+    let (b, g, r0) = (eos.b(), eos.gamma, eos.rho0);
+    let nf = sim.state.d.n_fluid;
+    (0..nf)
+        .map(|i| {
+            let r = sim.state.d.rho[i];
+            let e = b / r0 * ((r / r0).powf(g - 1.0) / (g - 1.0) + r0 / r - g / (g - 1.0));
+            sim.state.d.mass[i] * (0.5 * sim.state.d.v[i].norm_squared() + e)
+        })
+        .sum()
+}
+
+#[test]
+fn verlet_keeps_the_acoustic_energy_that_predictor_corrector_amplifies() {
+    // A free 0.2 m square of fluid (400 particles, no walls, no gravity) set moving
+    // with random velocities of up to 0.1 m/s (c0 = 10 m/s) and nothing to dissipate
+    // (no viscosity of either kind, no density diffusion): every acoustic mode is
+    // excited, and the kinetic plus internal energy is what the semi-discrete
+    // equations keep. Störmer–Verlet's energy error stays bounded, of order (ω dt)²
+    // (measured over 0.2 s: −0.2% at CFL 0.4, +1.4% at CFL 0.8); the predictor–
+    // corrector's grows by a factor 1 + O((ω dt)⁴) per step (measured: ×1.11 at CFL
+    // 0.2, ×30 at 0.4, diverged within 17 steps at 0.8).
+    let text = r#"
+name = "acoustic"
+[[fluid]]
+shape = "rectangle"
+min = [0.0, 0.0]
+max = [0.2, 0.2]
+[material]
+density = 1000.0
+sound_speed = 10.0
+[physics]
+artificial_viscosity = 0.0
+density_diffusion = 0.0
+[method]
+scheme = "sph"
+spacing = 0.01
+[time]
+end = 0.2
+cfl = CFL
+integrator = "INT"
+[output]
+frame_interval = 0.01
+"#;
+    let run = |integrator: &str, cfl: f64| -> Option<f64> {
+        let t = text
+            .replace("CFL", &cfl.to_string())
+            .replace("INT", integrator);
+        let scene = Scene::parse(&t, crate::scene::Source::Builtin("acoustic")).unwrap();
+        let mut sim = Simulation::of(&scene, &[]).expect("valid");
+        let nf = sim.state.d.n_fluid;
+        let mut rng = crate::rng::SplitMix64::new(3);
+        for v in &mut sim.state.d.v[..nf] {
+            *v = Vector2::new(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1));
+        }
+        sim.evaluate();
+        let e0 = acoustic_energy(&sim);
+        while sim.time() < 0.2 {
+            sim.step().ok()?;
+        }
+        Some(acoustic_energy(&sim) / e0)
+    };
+    // Verlet within 1% at CFL 0.4 and 3% at 0.8 (measured −0.2% and +1.4%): a bounded
+    // error; a growing one (the predictor-corrector's) passes these within tens of steps
+    let v4 = run("verlet", 0.4).expect("verlet at CFL 0.4 is stable");
+    assert!((v4 - 1.0).abs() < 0.01, "verlet, CFL 0.4: E/E0 = {v4}");
+    let v8 = run("verlet", 0.8).expect("verlet at CFL 0.8 is stable");
+    assert!((v8 - 1.0).abs() < 0.03, "verlet, CFL 0.8: E/E0 = {v8}");
+    // the same test sees the predictor–corrector's growth
+    let pc = run("predictor_corrector", 0.4).unwrap_or(f64::INFINITY);
+    assert!(pc > 2.0, "predictor-corrector, CFL 0.4: E/E0 = {pc}");
+}
+
+#[test]
+fn a_failure_names_tension_compression_or_a_separated_particle() {
+    // One particle in the middle of the resting dam-break column (a full support of
+    // neighbours) given 0.7ρ0, then 1.3ρ0: both are outside the weakly-compressible
+    // range, and the cause must say which way.
+    let scene = Scene::builtin("dam_break").expect("built-in case");
+    let mut sim = Simulation::of(&scene, &[Change::Spacing(0.04)]).expect("valid");
+    let nf = sim.state.d.n_fluid;
+    let k = (0..nf)
+        .min_by(|&a, &b| {
+            let d = |i: usize| (sim.state.d.x[i] - Vector2::new(0.25, 0.5)).norm();
+            d(a).total_cmp(&d(b))
+        })
+        .expect("fluid");
+    sim.check().expect("the column at rest passes");
+    for (factor, word) in [(0.7, "tension"), (1.3, "compression")] {
+        sim.state.d.rho[k] = factor * 1000.0;
+        let e = sim.check().expect_err("outside the density range");
+        assert_eq!((e.field, e.particle), ("density", sim.state.id[k] as usize));
+        assert!(e.cause.contains(word), "{factor}: {}", e.cause);
+    }
+    sim.state.d.rho[k] = 1000.0;
+    // faster than sound: in the bulk, c0 is named; a corner particle (too few
+    // neighbours for the density test) at half ρ0 is named as separated, in tension
+    let c0 = sim.model.eos.c0;
+    let corner = (0..nf)
+        .min_by_key(|&i| sim.ws.nb.of(i).len())
+        .expect("fluid");
+    assert!(sim.ws.nb.of(corner).len() < sim.bulk_neighbours());
+    for (i, rho, word) in [(k, 1000.0, "sound speed"), (corner, 500.0, "separated")] {
+        sim.state.d.rho[i] = rho;
+        sim.state.d.v[i] = Vector2::new(2.0 * c0, 0.0);
+        let e = sim.check().expect_err("faster than sound");
+        assert_eq!((e.field, e.particle), ("speed", sim.state.id[i] as usize));
+        assert!(e.cause.contains(word), "{}", e.cause);
+        sim.state.d.rho[i] = 1000.0;
+        sim.state.d.v[i] = Vector2::zeros();
+    }
+}
+
+#[test]
+fn particles_over_a_wall_top_are_not_counted_as_through_the_wall() {
+    // The tank (3.0 m × 1.5 m) is open at the top: spray that flies over a side
+    // wall lands outside it without any leak. Particle 0 flies over the right wall
+    // and falls beside it (overtopped); particle 1 appears beside the wall below its
+    // top, as a leak through the wall would (escaped); particle 2 flies over the top
+    // and falls back into the tank, then goes through the wall (escaped: the flag
+    // clears once back inside).
+    let mut sim = coarse_dam_break(None);
+    let slot = slot_of_id(&sim.state.id);
+    let put = |sim: &mut Simulation, id: usize, x: f64, y: f64| {
+        sim.state.d.x[slot[id]] = Vector2::new(x, y);
+        sim.track_tank();
+    };
+    put(&mut sim, 0, 2.9, 1.6);
+    put(&mut sim, 0, 3.1, 1.6);
+    put(&mut sim, 0, 3.1, 1.0);
+    put(&mut sim, 1, 3.1, 1.0);
+    put(&mut sim, 2, 3.1, 1.6);
+    put(&mut sim, 2, 2.9, 1.0);
+    put(&mut sim, 2, 3.1, 1.0);
+    let m = sim.metrics(&slot_of_id(&sim.state.id));
+    assert_eq!(
+        (m.get("overtopped"), m.get("escaped")),
+        (Some(1.0), Some(2.0))
+    );
+}
+
+#[test]
+fn verlet_lists_always_hold_every_pair_within_the_support() {
+    // The lists are rebuilt only when the two largest displacements since the last
+    // search exceed the skin; between rebuilds every fluid pair closer than the
+    // kernel's support must still be listed (a missing pair silently drops a force).
+    // Coarse dam break through the collapse and the surge (fast, uneven motion),
+    // checked against a brute-force search after every step; the kernel is switched
+    // once to the wider quintic spline mid-run.
+    let mut sim = coarse_dam_break(Some(Scheme::Sph));
+    let mut rebuilds = 0;
+    let mut last = Neighbours::default();
+    for step in 0..600 {
+        if step == 300 {
+            sim.apply(Change::Kernel(Kernel::QuinticSpline))
+                .expect("live");
+        }
+        sim.step().expect("the coarse dam break is stable");
+        if sim.ws.nb != last {
+            rebuilds += 1;
+            last = sim.ws.nb.clone();
+        }
+        let support = sim.settings.kernel.support(sim.settings.h());
+        let nf = sim.state.d.n_fluid;
+        for i in 0..nf {
+            let listed = sim.ws.nb.of(i);
+            for j in 0..sim.state.d.x.len() {
+                if j != i && (sim.state.d.x[i] - sim.state.d.x[j]).norm() < support {
+                    assert!(
+                        listed.contains(&(j as u32)),
+                        "step {step}: pair ({i}, {j}) within the support but not listed"
+                    );
+                }
+            }
+        }
+    }
+    // the skin does save searches (and the test saw several rebuilds)
+    assert!(
+        rebuilds > 5 && rebuilds < 600,
+        "{rebuilds} rebuilds in 600 steps"
+    );
+    assert!(sim.time() > 0.1, "t = {}", sim.time());
+}
+
+#[test]
+fn spray_that_fell_beyond_the_walls_reach_is_frozen_and_leaks_are_not() {
+    // Particle 0 flies over the right wall and falls beyond the reach of its wall
+    // particles: it leaves the flow, frozen where it is, still counted overtopped.
+    // Particle 1 appears equally far out without having passed over a wall (as a
+    // leak would): it stays in the flow and counts as escaped. Particle 2 went over
+    // the top but is still beside the wall, within its reach: not frozen yet.
+    let mut sim = coarse_dam_break(None);
+    let slot = slot_of_id(&sim.state.id);
+    let put = |sim: &mut Simulation, id: usize, x: f64, y: f64| {
+        sim.state.d.x[slot[id]] = Vector2::new(x, y);
+        sim.state.d.v[slot[id]] = Vector2::new(1.0, -2.0);
+        sim.track_tank();
+    };
+    put(&mut sim, 0, 2.9, 1.6);
+    put(&mut sim, 0, 3.1, 1.6);
+    put(&mut sim, 0, 3.6, 0.5);
+    put(&mut sim, 1, 3.6, 0.3);
+    put(&mut sim, 2, 3.05, 1.6);
+    put(&mut sim, 2, 3.05, 1.2);
+    let tank = sim.book.tank.as_ref().expect("a tank");
+    assert!(tank.has_left(0) && !tank.has_left(1) && !tank.has_left(2));
+    assert_eq!(tank.left(), 1);
+    let m = sim.metrics(&slot_of_id(&sim.state.id));
+    assert_eq!(
+        (m.get("overtopped"), m.get("escaped")),
+        (Some(2.0), Some(1.0))
+    );
+    // (the positions set by hand need a new neighbour search)
+    sim.ws.built_at.clear();
+    sim.evaluate();
+    sim.step().expect("one step");
+    let slot = slot_of_id(&sim.state.id);
+    assert_eq!(sim.state.d.x[slot[0]], Vector2::new(3.6, 0.5));
+    assert_eq!(sim.state.d.v[slot[0]], Vector2::zeros());
+    assert_ne!(
+        sim.state.d.x[slot[1]],
+        Vector2::new(3.6, 0.3),
+        "a leak keeps moving"
+    );
+    assert_ne!(
+        sim.state.d.x[slot[2]],
+        Vector2::new(3.05, 1.2),
+        "spray within reach moves"
+    );
+}
+
+#[test]
+fn a_small_cluster_in_flight_flies_ballistically() {
+    // Three particles taken out of the column, put in mid-air far from the fluid and
+    // the walls, flying apart with a 10% density deficit (a tension of −30 kPa): a
+    // spray cluster, so it moves as one body at its centre-of-mass velocity v0
+    // (here (0, 0.2) m/s) and gravity alone accelerates it — leapfrog integrates a
+    // constant acceleration exactly, so each particle follows x0 + v0 t + ½ g t² to
+    // rounding — and its density is held at ρ0. Left to SPH the tension would pull
+    // the particles together; free of each other they would fly apart.
+    let mut sim = coarse_dam_break(None);
+    let rho0 = sim.model.eos.rho0;
+    let g = sim.model.gravity.expect("gravity");
+    let slot = slot_of_id(&sim.state.id);
+    let start: Vec<(Vector2<f64>, Vector2<f64>)> = (0..3)
+        .map(|k| {
+            let k = k as f64;
+            (
+                Vector2::new(1.5 + 0.04 * k, 1.0),
+                Vector2::new(0.5 * (k - 1.0), 0.2),
+            )
+        })
+        .collect();
+    for (id, &(x, v)) in start.iter().enumerate() {
+        sim.state.d.x[slot[id]] = x;
+        sim.state.d.v[slot[id]] = v;
+        sim.state.d.rho[slot[id]] = 0.9 * rho0;
+    }
+    sim.ws.built_at.clear();
+    sim.evaluate();
+    for _ in 0..40 {
+        sim.step().expect("a step");
+    }
+    let (t, slot) = (sim.state.time, slot_of_id(&sim.state.id));
+    assert_eq!(sim.ws.spray.members().len(), 3);
+    // (the particles' masses differ a little: they came from different depths)
+    let m: Vec<f64> = (0..3).map(|id| sim.state.d.mass[slot[id]]).collect();
+    let v0 = (0..3).map(|id| start[id].1 * m[id]).sum::<Vector2<f64>>() / m.iter().sum::<f64>();
+    assert!((v0 - Vector2::new(0.0, 0.2)).norm() < 1e-3);
+    for (id, &(x0, _)) in start.iter().enumerate() {
+        let k = slot[id];
+        assert!(sim.ws.spray.is_spray(k));
+        let want = x0 + v0 * t + g * (0.5 * t * t);
+        assert!(
+            (sim.state.d.x[k] - want).norm() < 1e-12,
+            "particle {id} at {:?}, ballistic {want:?}",
+            sim.state.d.x[k]
+        );
+        assert!((sim.state.d.v[k] - (v0 + g * t)).norm() < 1e-12);
+        assert_eq!(sim.state.d.rho[k], rho0);
+    }
+}
+
+#[test]
+fn term_accelerations_add_up_to_the_engines_and_leave_it_untouched() {
+    // Every term the scene models appears once, their sum is the acceleration the
+    // fused sweep gives at the same state (to rounding: the split passes add in
+    // another order), and the probe leaves the run as it was. Checked on the dam
+    // break (walls, gravity; sph's symmetric pressure and fpm's corrected one) and
+    // on the coarse oscillating drop (kgf, surface tension, no gravity).
+    let drop = Simulation::of(
+        &Scene::builtin("oscillating_droplet").expect("built-in case"),
+        &[Change::Spacing(5e-5)],
+    )
+    .expect("valid");
+    let cases = [
+        (
+            coarse_dam_break(Some(Scheme::Sph)),
+            vec!["pressure", "viscosity", "gravity"],
+        ),
+        (
+            coarse_dam_break(None),
+            vec!["viscosity", "pressure", "gravity"],
+        ),
+        (drop, vec!["viscosity", "pressure", "surface_tension"]),
+    ];
+    for (mut sim, names) in cases {
+        for _ in 0..5 {
+            sim.step().expect("a few steps do not diverge");
+        }
+        let before = sim.state.rates.acc.clone();
+        let terms = sim.term_accelerations();
+        assert_eq!(
+            sim.state.rates.acc, before,
+            "the probe must not change the run"
+        );
+        // the fused evaluation at the same state (the step's own used its predicted
+        // velocity)
+        let mut fused = sim.clone();
+        fused.evaluate();
+        let acc = fused.state.rates.acc;
+        let got: Vec<&str> = terms.iter().map(|(n, _)| *n).collect();
+        assert_eq!(got, names);
+        let scale = acc.iter().map(|a| a.norm()).fold(0.0, f64::max);
+        for (i, a) in acc.iter().enumerate() {
+            let sum: Vector2<f64> = terms.iter().map(|(_, t)| t[i]).sum();
+            assert!(
+                (sum - a).norm() <= 1e-9 * scale,
+                "particle {i}: {sum} vs {a}"
+            );
+        }
+    }
+}
