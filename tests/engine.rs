@@ -78,12 +78,16 @@ fn a_resting_column_stays_hydrostatic() {
 
 #[test]
 fn dam_break_at_coarse_spacing() {
-    // Δx = 0.04 m: 300 particles, 0.6 s. What must hold at any resolution: mass is
-    // exact (particles carry fixed masses), no particle crosses a wall, and the front
-    // is never faster than Ritter's inviscid shallow-water front x = a + 2√(gH) t
-    // (an upper bound: vertical acceleration and wall effects only slow it), plus one
-    // spacing for the particle-edge definition. The residual height is a bulk quantity
-    // that is resolved even here: within the 0.05 of Martin & Moyce.
+    // Δx = 0.04 m: 300 particles, 0.6 s (the front table ends at 0.53 s). On Martin &
+    // Moyce's own clock (T = 1.19 where the front reaches Z = 1.44) the front is within
+    // the session issue's 0.15 even this coarse (measured max |ΔZ| 0.115 sph, 0.124 fpm;
+    // 0.118 and 0.107 at the case's 0.01 m). Counted from the release it leads by a near-
+    // constant time: max |ΔZ| measured 0.318 (sph) and 0.308 (fpm); the band [0.28, 0.35]
+    // is a regression bound, which any change of the front's speed by 0.03 in Z moves
+    // out of. The residual height is a bulk quantity resolved even here: within the
+    // issue's 0.05 of Martin & Moyce (measured 0.020, 0.025). The fluid volume Σ m/ρ
+    // changes only by the weak compressibility (Mach 0.1: density within ~1%; measured
+    // at most 0.24%), and no particle crosses a wall.
     for scheme in [Scheme::Sph, Scheme::Fpm] {
         let (_, sum) = run_case(
             "dam_break",
@@ -93,25 +97,15 @@ fn dam_break_at_coarse_spacing() {
                 Change::End(0.6),
             ],
         );
-        assert_eq!(sum.validation["escaped_max"], 0.0);
-        let front = &sum.series["front_x"];
-        let ritter = 2.0 * (9.81f64 * 1.0).sqrt();
-        for (t, x) in front.t.iter().zip(&front.value) {
-            assert!(
-                *x <= 0.5 + ritter * t + 0.04,
-                "{scheme}: front {x} m at {t} s beats Ritter"
-            );
-        }
-        assert!(
-            front.value.last().unwrap() > &1.5,
-            "{scheme}: the column did not collapse"
-        );
-        assert!(
-            sum.validation["height_max_dh"] <= 0.05,
-            "{scheme}: {:?}",
-            sum.validation
-        );
-        assert!(sum.validation["height_points"] >= 5.0);
+        let v = &sum.validation;
+        assert_eq!(v["escaped_max"], 0.0, "{scheme}: {v:?}");
+        assert_eq!(v["front_anchored_points"], 14.0, "{scheme}: {v:?}");
+        assert!(v["front_anchored_max_dz"] <= 0.15, "{scheme}: {v:?}");
+        let unshifted = v["front_max_dz"];
+        assert!((0.28..=0.35).contains(&unshifted), "{scheme}: {v:?}");
+        assert!(v["height_max_dh"] <= 0.05, "{scheme}: {v:?}");
+        assert!(v["height_points"] >= 5.0);
+        assert!(v["volume_max_relative_change"] <= 0.003, "{scheme}: {v:?}");
         // only the terms a dam break needs were built
         assert!(sum.term_seconds.contains_key("gravity") && sum.term_seconds.contains_key("walls"));
         assert!(!sum.term_seconds.contains_key("surface_tension"));
@@ -165,6 +159,18 @@ fn the_default_dam_break_runs_to_its_end_with_sph() {
     assert_eq!(v["front_points"], 15.0, "{v:?}");
     assert!(v["front_shifted_max_dz"] <= 0.25, "{v:?}");
     assert!(v["front_shift_t"] < 0.41, "{v:?}");
+    // On Martin & Moyce's own clock — they set every run's clock to read T = 1.19 at
+    // Z = 1.44, not being able to see the release — the front is within the session
+    // issue's 0.15 at every other point of the table (measured 0.118, RMS 0.076; the
+    // simulated clock reads T = 0.890 there). Unshifted (counted from the release), max
+    // |ΔZ| is measured 0.467: the band [0.44, 0.49] is a regression bound that any change
+    // of the front's speed by 0.02 in Z leaves.
+    assert_eq!(v["front_anchored_points"], 14.0, "{v:?}");
+    assert!(v["front_anchored_max_dz"] <= 0.15, "{v:?}");
+    assert!((0.44..=0.49).contains(&v["front_max_dz"]), "{v:?}");
+    // the fluid volume Σ m/ρ changes only by the weak compressibility (measured at
+    // most 0.24%)
+    assert!(v["volume_max_relative_change"] <= 0.003, "{v:?}");
 }
 
 #[test]
@@ -223,6 +229,29 @@ fn oscillating_droplet_has_lambs_period_and_decay() {
         !sum.term_seconds.contains_key("gravity")
             && sum.term_seconds.contains_key("surface_tension")
     );
+    // the Laplace compression within 0.02% (measured −0.832% against −0.833%); momentum
+    // drift measured 0.10% of M √(σ/(ρR')): bound 0.2%
+    laplace_compression_and_momentum(&sum, 2e-4, 0.002);
+}
+
+/// A free drop's fluid volume and momentum. The drop starts at ρ0 (p = 0) and its
+/// interior settles at the Laplace pressure σ/R, which the Tait equation's slope c0² at
+/// ρ0 turns into a compression: ΔV/V = −σ/(R ρ0 c0²) (−0.833% for the oscillating drop,
+/// c0 = 3.91 m/s; −0.128% for the square drop, c0 = 10 m/s). The volume at the end must
+/// be that within `volume` of the initial volume (measured: −0.832% and −0.129%). The
+/// drop is free (no walls, no gravity), so its momentum changes only where the forces are
+/// not pairwise antisymmetric — the corrected pressure gradient in the bulk (kgf) and the
+/// CSF surface force; the largest drift over the run must stay below `momentum` of the
+/// momentum of the drop moving as a whole at its Laplace speed.
+fn laplace_compression_and_momentum(sum: &Summary, volume: f64, momentum: f64) {
+    let scene = Scene::builtin(&sum.case).unwrap();
+    let (r, c0) = (scene.equivalent_radius(), scene.sound_speed());
+    let sigma = scene.file.physics.surface_tension.unwrap();
+    let theory = -sigma / (r * scene.file.material.density * c0 * c0);
+    let v = &sum.validation;
+    let dv = v["volume_relative_change"];
+    assert!((dv - theory).abs() <= volume, "ΔV/V {dv} against {theory}: {v:?}");
+    assert!(v["momentum_drift"] <= momentum, "{v:?}");
 }
 
 #[test]
@@ -244,7 +273,9 @@ fn square_droplet_relaxes_to_a_round_drop_at_the_laplace_pressure() {
     assert!(v["mode4_tail_rms_over_radius"] < 0.01, "{v:?}");
     // without forcing, kinetic + surface energy does not grow (perimeter estimate ~0.5%)
     assert!(v["energy_relative_growth"] <= 0.005, "{v:?}");
-    assert_eq!(v["mass_relative_change"], 0.0, "{v:?}");
+    // the Laplace compression within 0.02% (measured −0.129% against −0.128%); the kgf
+    // bulk gradient drifts the momentum (measured 2.75% of M √(σ/(ρR'))): bound 4%
+    laplace_compression_and_momentum(&sum, 2e-4, 0.04);
 }
 
 #[test]
@@ -313,6 +344,53 @@ fn scheme_and_kernel_switch_while_running() {
         }
     }
     assert!(sim.time_step().limit == Limit::Acoustic || sim.time_step().limit == Limit::BodyForce);
+}
+
+#[test]
+fn after_a_live_switch_the_forces_are_a_fresh_simulations() {
+    // The coarse dam break stepped 40 times with the case's fpm and cubic spline, then
+    // switched live to kgf with the quintic spline (and, a second time, to sph with the
+    // Gaussian, α = 0.05, h = 1.5Δx): the accelerations and density rates the running
+    // simulation re-evaluated at the switch must be those of a simulation built afresh
+    // with the new settings from the same state (its own neighbour search). Rounding only
+    // (1e-9 of the largest): the lists hold the pairs in another order. Without the
+    // re-evaluation the old scheme's forces would differ by their whole size.
+    let s = Scene::builtin("dam_break").unwrap();
+    let mut sim = Simulation::of(&s, &[Change::Spacing(0.04)]).unwrap();
+    for _ in 0..40 {
+        sim.step().unwrap();
+    }
+    let switches: [&[Change]; 2] = [
+        &[Change::Scheme(Scheme::Kgf), Change::Kernel(Kernel::QuinticSpline)],
+        &[
+            Change::Scheme(Scheme::Sph),
+            Change::Kernel(Kernel::Gaussian),
+            Change::ArtificialViscosity(0.05),
+            Change::HFactor(1.5),
+        ],
+    ];
+    for changes in switches {
+        let (before, _) = sim.rates();
+        let before = before.to_vec();
+        for &c in changes {
+            sim.apply(c).unwrap();
+        }
+        let fresh =
+            Simulation::from_snapshot(sim.shared_scene(), sim.settings().clone(), &sim.snapshot())
+                .unwrap();
+        let ((a, d), (b, e)) = (sim.rates(), fresh.rates());
+        let scale = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let dscale = e.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let moved = a.iter().zip(&before).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max);
+        assert!(moved > 1e-3 * scale, "{changes:?} changed no force");
+        for i in 0..a.len() {
+            assert!((a[i] - b[i]).norm() <= 1e-9 * scale, "{changes:?}: particle {i}");
+            assert!((d[i] - e[i]).abs() <= 1e-9 * dscale, "{changes:?}: particle {i}");
+        }
+        for _ in 0..20 {
+            sim.step().expect("steps on after the switch");
+        }
+    }
 }
 
 #[test]

@@ -479,9 +479,10 @@ fn sigint_ends_the_run_cleanly_with_a_complete_file() {
             child.try_wait().unwrap().is_none(),
             "the run ended before it was interrupted"
         );
+        // a guard against a hung run, not a measure of speed
         assert!(
-            start.elapsed() < Duration::from_secs(180),
-            "no frames in the file after 180 s"
+            start.elapsed() < Duration::from_secs(1200),
+            "no frames in the file after 20 minutes"
         );
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -503,8 +504,19 @@ fn sigint_ends_the_run_cleanly_with_a_complete_file() {
     let chunks = read_chunks(&path).expect("the interrupted file is complete");
     let rows = particle_rows(&chunks);
     assert!(rows.len() >= 2);
-    // the frames are consecutive output frames: the stepping never skipped one
+    // the frames are consecutive output frames, evenly spaced in simulated time: frame k
+    // is the state after the first step that reached k × 0.01 s (the case's interval), so
+    // it lies within one time step (≤ 0.8 h/c0 = 4.7e-4 s here) after k × 0.01 s, however
+    // fast the machine stepped and wherever the interrupt fell
     assert!(rows.windows(2).all(|w| w[1].step > w[0].step));
+    for (k, r) in rows.iter().enumerate() {
+        let t = r.sim_time_ns as f64 * 1e-9;
+        let due = k as f64 * 0.01;
+        assert!(
+            t >= due * (1.0 - 1e-9) - 1e-9 && t <= due + 5e-4,
+            "frame {k} at t = {t} s, due at {due} s"
+        );
+    }
     assert!(events(&chunks).iter().any(|t| t == "run interrupted"));
     verify_with_cli(&path);
     std::fs::remove_dir_all(dir).unwrap();

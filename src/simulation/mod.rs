@@ -338,6 +338,11 @@ impl Simulation {
         }
     }
 
+    /// The last evaluation's accelerations and density rates, in slot order.
+    pub fn rates(&self) -> (&[Vector2<f64>], &[f64]) {
+        (&self.state.rates.acc, &self.state.rates.drho)
+    }
+
     /// The neighbour list of fluid slot `k` (slot indices; entries ≥ the fluid count are
     /// wall particles).
     pub fn neighbours_of(&self, k: usize) -> &[u32] {
