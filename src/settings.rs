@@ -374,13 +374,8 @@ impl Change {
             | Change::SurfaceTension(b)
             | Change::SplitTerms(b)
             | Change::Curvature(b) => onoff(b),
-            Change::HFactor(v)
-            | Change::Spacing(v)
-            | Change::Cfl(v)
-            | Change::ArtificialViscosity(v)
-            | Change::DensityDiffusion(v)
-            | Change::FrameInterval(v)
-            | Change::End(v) => format!("{v}"),
+            // the numeric settings
+            _ => format!("{}", self.number().unwrap_or(f64::NAN)),
         }
     }
 

@@ -250,7 +250,10 @@ fn laplace_compression_and_momentum(sum: &Summary, volume: f64, momentum: f64) {
     let theory = -sigma / (r * scene.file.material.density * c0 * c0);
     let v = &sum.validation;
     let dv = v["volume_relative_change"];
-    assert!((dv - theory).abs() <= volume, "ΔV/V {dv} against {theory}: {v:?}");
+    assert!(
+        (dv - theory).abs() <= volume,
+        "ΔV/V {dv} against {theory}: {v:?}"
+    );
     assert!(v["momentum_drift"] <= momentum, "{v:?}");
 }
 
@@ -361,7 +364,10 @@ fn after_a_live_switch_the_forces_are_a_fresh_simulations() {
         sim.step().unwrap();
     }
     let switches: [&[Change]; 2] = [
-        &[Change::Scheme(Scheme::Kgf), Change::Kernel(Kernel::QuinticSpline)],
+        &[
+            Change::Scheme(Scheme::Kgf),
+            Change::Kernel(Kernel::QuinticSpline),
+        ],
         &[
             Change::Scheme(Scheme::Sph),
             Change::Kernel(Kernel::Gaussian),
@@ -381,11 +387,21 @@ fn after_a_live_switch_the_forces_are_a_fresh_simulations() {
         let ((a, d), (b, e)) = (sim.rates(), fresh.rates());
         let scale = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
         let dscale = e.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        let moved = a.iter().zip(&before).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max);
+        let moved = a
+            .iter()
+            .zip(&before)
+            .map(|(x, y)| (x - y).norm())
+            .fold(0.0, f64::max);
         assert!(moved > 1e-3 * scale, "{changes:?} changed no force");
         for i in 0..a.len() {
-            assert!((a[i] - b[i]).norm() <= 1e-9 * scale, "{changes:?}: particle {i}");
-            assert!((d[i] - e[i]).abs() <= 1e-9 * dscale, "{changes:?}: particle {i}");
+            assert!(
+                (a[i] - b[i]).norm() <= 1e-9 * scale,
+                "{changes:?}: particle {i}"
+            );
+            assert!(
+                (d[i] - e[i]).abs() <= 1e-9 * dscale,
+                "{changes:?}: particle {i}"
+            );
         }
         for _ in 0..20 {
             sim.step().expect("steps on after the switch");

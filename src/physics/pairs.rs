@@ -384,6 +384,24 @@ struct Acc {
     by_wall: bool,
 }
 
+impl std::ops::AddAssign for Acc {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Acc) {
+        self.rate += o.rate;
+        self.force += o.force;
+        self.detect += o.detect;
+        self.by_wall |= o.by_wall;
+    }
+}
+
+impl std::ops::AddAssign for Corrected {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Corrected) {
+        self.p_sym += o.p_sym;
+        self.m += o.m;
+    }
+}
+
 impl Sweep {
     /// The passes this sweep makes, each with a name for the term timer: one fused pass,
     /// or (split) one per term.
@@ -696,24 +714,8 @@ impl Sweep {
                 self.batch_range_corrected(f, packed, &b, &shape, gradient_tests, range)
             })
             .collect();
-        let mut parts = parts.into_iter();
-        let (mut res, mut mom) = parts.next().unwrap_or_default();
-        for (r, m) in parts {
-            for (x, y) in res.iter_mut().zip(r) {
-                x.rate += y.rate;
-                x.force += y.force;
-                x.detect += y.detect;
-                x.by_wall |= y.by_wall;
-            }
-            for (x, y) in mom.iter_mut().zip(m) {
-                x.p_sym += y.p_sym;
-                x.m += y.m;
-            }
-        }
-        for (i, c) in mom.iter().enumerate() {
-            out.p_sym[i] = c.p_sym;
-            out.moments[i] = c.m;
-        }
+        let (res, mom) = merge(parts);
+        write_moments(&mom, out);
         self.write(f, packed, res, out);
     }
 
@@ -815,14 +817,8 @@ impl Sweep {
                     );
                 }
             }
-            let a = &mut acc[i];
-            a.rate += ai.rate;
-            a.force += ai.force;
-            a.detect += ai.detect;
-            a.by_wall |= ai.by_wall;
-            let m = &mut mom[i];
-            m.p_sym += mi.p_sym;
-            m.m += mi.m;
+            acc[i] += ai;
+            mom[i] += mi;
         }
         (acc, mom)
     }
@@ -839,122 +835,129 @@ impl Sweep {
         let parts: Vec<(Vec<Acc>, Vec<Corrected>)> = (0..nf.div_ceil(chunk))
             .into_par_iter()
             .map(|t| {
-                let mut acc = vec![Acc::default(); nf];
-                let mut mom = vec![Corrected::default(); n_moments];
-                for i in t * chunk..((t + 1) * chunk).min(nf) {
-                    let me = &packed[i];
-                    let pi = pressure::Symmetric::new(me);
-                    let vis = self
-                        .viscosity
-                        .map(|p| viscosity::Pairwise::new(&p, me, f.h[i]));
-                    let h = f.h[i];
-                    let (inv_h, p_own) = (1.0 / h, me.p_rho2 * me.rho * me.rho);
-                    // i's sums stay in registers; only j's go through memory
-                    let mut ai = Acc::default();
-                    let mut mi = Corrected::default();
-                    // fluid pairs from the lower index only (j < i was done by j)
-                    pairs_from::<MOMENTS>(f, packed, i, i + 1, |p| {
-                        let j = p.j;
-                        if p.fluid {
-                            let aj = &mut acc[j];
-                            if let Some(c) = &self.continuity {
-                                let (ri, rj) = continuity::Rate::pair_both(c, me, p);
-                                ai.rate += ri;
-                                aj.rate += rj;
-                            }
-                            // pressure and viscosity as one vector w along ∇ᵢW_ij
-                            // (and v_ij for Morris): a_i += m_j w, a_j −= m_i w
-                            if self.pressure || vis.is_some() {
-                                let (mut along_gw, mut along_v) = (0.0, 0.0);
-                                if self.pressure {
-                                    along_gw -= pi.factor(p);
-                                }
-                                if let Some(v) = &vis {
-                                    let (a, b) = v.factors(me, p);
-                                    along_gw += a;
-                                    along_v = b;
-                                }
-                                let mut w = p.gw * along_gw;
-                                if vis.as_ref().is_some_and(|v| v.along_v()) {
-                                    w += (me.v - p.pj.v) * along_v;
-                                }
-                                ai.force += w * p.pj.mass;
-                                aj.force -= w * me.mass;
-                            }
-                            if self.detect {
-                                let (di, dj) = free_surface::Sums::pair_both(me.volume, p);
-                                ai.detect += di;
-                                aj.detect += dj;
-                            }
-                            if MOMENTS {
-                                // t = s ξ: h∇ᵢW (s = −h² x_ij·∇ᵢW/r²) or ξW
-                                let s = if gradient_tests { -h * h * p.gw_r } else { p.w };
-                                let pj = p.pj;
-                                let mj = &mut mom[j];
-                                let sp = pi.shared(p);
-                                mi.p_sym -= sp * pj.mass;
-                                mj.p_sym += sp * me.mass;
-                                mi.m.pair_both(
-                                    &mut mj.m,
-                                    -p.xij * inv_h,
-                                    p.w,
-                                    s,
-                                    p_own,
-                                    pj.p_rho2 * pj.rho * pj.rho,
-                                    me.volume,
-                                    pj.volume,
-                                );
-                            }
-                        } else {
-                            if let Some(c) = &self.continuity {
-                                ai.rate.add(c, me, p);
-                            }
-                            if self.pressure {
-                                ai.force -= pi.pair(p);
-                            }
-                            if MOMENTS {
-                                mi.p_sym -= pi.pair(p);
-                            }
-                            if self.detect {
-                                ai.detect.add(p);
-                                ai.by_wall = true;
-                            }
-                        }
-                    });
-                    let a = &mut acc[i];
-                    a.rate += ai.rate;
-                    a.force += ai.force;
-                    a.detect += ai.detect;
-                    a.by_wall |= ai.by_wall;
-                    if let Some(m) = mom.get_mut(i) {
-                        m.p_sym += mi.p_sym;
-                        m.m += mi.m;
-                    }
-                }
-                (acc, mom)
+                let range = t * chunk..((t + 1) * chunk).min(nf);
+                self.fused_range::<MOMENTS>(f, packed, gradient_tests, n_moments, range)
             })
             .collect();
-        let mut parts = parts.into_iter();
-        let (mut res, mut mom) = parts.next().unwrap_or_default();
-        for (b, bm) in parts {
-            for (x, y) in res.iter_mut().zip(b) {
-                x.rate += y.rate;
-                x.force += y.force;
-                x.detect += y.detect;
-                x.by_wall |= y.by_wall;
-            }
-            for (x, y) in mom.iter_mut().zip(bm) {
-                x.p_sym += y.p_sym;
-                x.m += y.m;
-            }
-        }
+        let (res, mom) = merge(parts);
         if MOMENTS {
-            for (i, c) in mom.iter().enumerate() {
-                out.p_sym[i] = c.p_sym;
-                out.moments[i] = c.m;
-            }
+            write_moments(&mom, out);
         }
         self.write(f, packed, res, out);
+    }
+
+    /// [`Sweep::fused`]'s work for one range of particles, into arrays of all fluid
+    /// particles (the moments' only with `MOMENTS`).
+    fn fused_range<const MOMENTS: bool>(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        gradient_tests: bool,
+        n_moments: usize,
+        range: std::ops::Range<usize>,
+    ) -> (Vec<Acc>, Vec<Corrected>) {
+        let nf = f.n_fluid;
+        let mut acc = vec![Acc::default(); nf];
+        let mut mom = vec![Corrected::default(); n_moments];
+        for i in range {
+            let me = &packed[i];
+            let pi = pressure::Symmetric::new(me);
+            let vis = self
+                .viscosity
+                .map(|p| viscosity::Pairwise::new(&p, me, f.h[i]));
+            let h = f.h[i];
+            let (inv_h, p_own) = (1.0 / h, me.p_rho2 * me.rho * me.rho);
+            // i's sums stay in registers; only j's go through memory
+            let mut ai = Acc::default();
+            let mut mi = Corrected::default();
+            // fluid pairs from the lower index only (j < i was done by j)
+            pairs_from::<MOMENTS>(f, packed, i, i + 1, |p| {
+                let j = p.j;
+                if p.fluid {
+                    let aj = &mut acc[j];
+                    if let Some(c) = &self.continuity {
+                        let (ri, rj) = continuity::Rate::pair_both(c, me, p);
+                        ai.rate += ri;
+                        aj.rate += rj;
+                    }
+                    // pressure and viscosity as one vector w along ∇ᵢW_ij
+                    // (and v_ij for Morris): a_i += m_j w, a_j −= m_i w
+                    if self.pressure || vis.is_some() {
+                        let (mut along_gw, mut along_v) = (0.0, 0.0);
+                        if self.pressure {
+                            along_gw -= pi.factor(p);
+                        }
+                        if let Some(v) = &vis {
+                            let (a, b) = v.factors(me, p);
+                            along_gw += a;
+                            along_v = b;
+                        }
+                        let mut w = p.gw * along_gw;
+                        if vis.as_ref().is_some_and(|v| v.along_v()) {
+                            w += (me.v - p.pj.v) * along_v;
+                        }
+                        ai.force += w * p.pj.mass;
+                        aj.force -= w * me.mass;
+                    }
+                    if self.detect {
+                        let (di, dj) = free_surface::Sums::pair_both(me.volume, p);
+                        ai.detect += di;
+                        aj.detect += dj;
+                    }
+                    if MOMENTS {
+                        // t = s ξ: h∇ᵢW (s = −h² x_ij·∇ᵢW/r²) or ξW
+                        let s = if gradient_tests { -h * h * p.gw_r } else { p.w };
+                        let pj = p.pj;
+                        let mj = &mut mom[j];
+                        let sp = pi.shared(p);
+                        mi.p_sym -= sp * pj.mass;
+                        mj.p_sym += sp * me.mass;
+                        mi.m.pair_both(
+                            &mut mj.m,
+                            -p.xij * inv_h,
+                            p.w,
+                            s,
+                            p_own,
+                            pj.p_rho2 * pj.rho * pj.rho,
+                            me.volume,
+                            pj.volume,
+                        );
+                    }
+                } else {
+                    self.wall_pair::<MOMENTS>(me, &pi, p, &mut ai, &mut mi);
+                }
+            });
+            acc[i] += ai;
+            if let Some(m) = mom.get_mut(i) {
+                *m += mi;
+            }
+        }
+        (acc, mom)
+    }
+
+    /// A wall pair's terms in [`Sweep::fused`] (walls have no rates: i's sums only).
+    #[inline(always)]
+    fn wall_pair<const MOMENTS: bool>(
+        &self,
+        me: &Particle,
+        pi: &pressure::Symmetric,
+        p: &Pair,
+        ai: &mut Acc,
+        mi: &mut Corrected,
+    ) {
+        if let Some(c) = &self.continuity {
+            ai.rate.add(c, me, p);
+        }
+        if self.pressure {
+            ai.force -= pi.pair(p);
+        }
+        if MOMENTS {
+            mi.p_sym -= pi.pair(p);
+        }
+        if self.detect {
+            ai.detect.add(p);
+            ai.by_wall = true;
+        }
     }
 
     /// The gathering pass: each particle sums over its own list.
@@ -1008,6 +1011,26 @@ impl Sweep {
                 out.by_wall[i] = a.by_wall;
             }
         }
+    }
+}
+
+/// The per-range sums of a fused pass added in range order (so the result does not
+/// depend on the number of threads).
+fn merge(parts: Vec<(Vec<Acc>, Vec<Corrected>)>) -> (Vec<Acc>, Vec<Corrected>) {
+    let mut parts = parts.into_iter();
+    let (mut res, mut mom) = parts.next().unwrap_or_default();
+    for (r, m) in parts {
+        res.iter_mut().zip(r).for_each(|(x, y)| *x += y);
+        mom.iter_mut().zip(m).for_each(|(x, y)| *x += y);
+    }
+    (res, mom)
+}
+
+/// The corrected schemes' sums into the output.
+fn write_moments(mom: &[Corrected], out: &mut Out<'_>) {
+    for (i, c) in mom.iter().enumerate() {
+        out.p_sym[i] = c.p_sym;
+        out.moments[i] = c.m;
     }
 }
 

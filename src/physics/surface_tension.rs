@@ -205,15 +205,7 @@ pub fn curvature_and_force(
     let nf = f.n_fluid;
     // band membership: free-surface particles and their fluid neighbours, where the
     // colour gradient is large enough to define a direction
-    let in_band = super::free_surface::near_surface(f, surface);
-    let mut local = vec![u32::MAX; nf];
-    let mut members = Vec::new();
-    for i in 0..nf {
-        if in_band[i] && grad_c[i].norm() * f.h[i] >= BAND {
-            local[i] = members.len() as u32;
-            members.push(i);
-        }
-    }
+    let (local, members) = band_members(f, grad_c, surface);
     let mut curvature = vec![f64::NAN; nf];
     if members.is_empty() {
         return Band {
@@ -271,26 +263,7 @@ pub fn curvature_and_force(
     // 1/(R − d) and bias the force and the mean curvature upwards (measured on the
     // square drop at h = 2Δx: +10.5%; on ringed discs +4.6% to +8%, and +0.9% to +1.7%
     // with the particle's own depth only).
-    let table = &tables.colour;
-    let depth: Vec<f64> = (0..members.len())
-        .into_par_iter()
-        .map(|k| {
-            let i = members[k];
-            let n = Vector2::new(nx[k], ny[k]);
-            let (mut c, mut cw, mut xw) = (0.0, 0.0, Vector2::zeros());
-            for &j in f.neighbours.of(i) {
-                let j = j as usize;
-                let w = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
-                c += w;
-                if j < nf && local[j] != u32::MAX {
-                    cw += w;
-                    xw += (f.x[j] - f.x[i]) * w;
-                }
-            }
-            let inward = if cw > 0.0 { -(n.dot(&xw) / cw) } else { 0.0 };
-            depth_of_colour(table, c) + inward.max(0.0)
-        })
-        .collect();
+    let depth = band_depth(f, &members, &local, &nx, &ny, &tables.colour);
     let mut fallbacks = 0;
     for (k, &i) in members.iter().enumerate() {
         let kd = res[k].0;
@@ -327,6 +300,60 @@ pub fn curvature_and_force(
         curvature,
         fallbacks,
     }
+}
+
+/// The band: free-surface particles and their fluid neighbours where the colour
+/// gradient defines a direction (|∇c| h ≥ [`BAND`]); each fluid slot's index among the
+/// members (`u32::MAX` outside), and the members' slots.
+fn band_members(
+    f: &Fields<'_>,
+    grad_c: &[Vector2<f64>],
+    surface: &[bool],
+) -> (Vec<u32>, Vec<usize>) {
+    let nf = f.n_fluid;
+    let in_band = super::free_surface::near_surface(f, surface);
+    let mut local = vec![u32::MAX; nf];
+    let mut members = Vec::new();
+    for i in 0..nf {
+        if in_band[i] && grad_c[i].norm() * f.h[i] >= BAND {
+            local[i] = members.len() as u32;
+            members.push(i);
+        }
+    }
+    (local, members)
+}
+
+/// Each band member's depth below the interface: read from its colour Σ_j V_j W_ij
+/// through the flat lattice's `table`, plus how far inward (along −n̂) the band
+/// neighbours its divergence is fitted over sit (see [`curvature_and_force`]).
+fn band_depth(
+    f: &Fields<'_>,
+    members: &[usize],
+    local: &[u32],
+    nx: &[f64],
+    ny: &[f64],
+    table: &[(f64, f64)],
+) -> Vec<f64> {
+    let nf = f.n_fluid;
+    (0..members.len())
+        .into_par_iter()
+        .map(|k| {
+            let i = members[k];
+            let n = Vector2::new(nx[k], ny[k]);
+            let (mut c, mut cw, mut xw) = (0.0, 0.0, Vector2::zeros());
+            for &j in f.neighbours.of(i) {
+                let j = j as usize;
+                let w = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
+                c += w;
+                if j < nf && local[j] != u32::MAX {
+                    cw += w;
+                    xw += (f.x[j] - f.x[i]) * w;
+                }
+            }
+            let inward = if cw > 0.0 { -(n.dot(&xw) / cw) } else { 0.0 };
+            depth_of_colour(table, c) + inward.max(0.0)
+        })
+        .collect()
 }
 
 /// The surface measure each band member samples, Σ_j V_j |∇c_j| K(t_ij) over the band
