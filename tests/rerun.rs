@@ -8,7 +8,8 @@ use rerun::log::{Chunk, LogMsg};
 use rerun::{ComponentIdentifier, StoreKind, TimelineName};
 use sphlab::colour::Colouring;
 use sphlab::session::{
-    Command as SessionCommand, Monitor, Report, Session, SessionOptions, Status, Summary,
+    Command as SessionCommand, Monitor, Report, Session, SessionOptions, Status, Summary, View,
+    ViewRequest,
 };
 use sphlab::settings::{Change, Settings};
 use sphlab::sink::EventKind;
@@ -679,13 +680,13 @@ fn the_cli_records_by_default_and_rejects_bad_targets_in_one_line() {
 struct Pauses(std::sync::mpsc::Sender<Report>);
 
 impl Monitor for Pauses {
-    fn wants(&mut self, r: &Report) -> Option<FieldSet> {
+    fn wants(&mut self, r: &Report) -> Option<ViewRequest> {
         if r.status != Status::Running {
             let _ = self.0.send(r.clone());
         }
         None
     }
-    fn show(&mut self, _frame: Frame, _report: &Report) {}
+    fn show(&mut self, _view: View, _report: &Report) {}
 }
 
 /// Keeps the frames handed to it with the run they belong to.

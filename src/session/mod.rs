@@ -55,6 +55,13 @@ pub enum Command {
     Reset,
     /// End the run: the sinks are finished, the summary made.
     Stop,
+    /// Fork the current state into a second simulation with these changes (another
+    /// scheme or kernel, say): from the next step on both step in lockstep, each step the
+    /// smaller of their two time steps, and a [`Monitor`] is shown both. A second
+    /// `Compare` forks again; a reset ends the comparison.
+    Compare(Vec<Change>),
+    /// Drop the second simulation.
+    EndCompare,
 }
 
 /// How a session runs.
@@ -101,16 +108,44 @@ pub struct Report {
     pub settings: Settings,
     /// Changes accepted for the next reset.
     pub pending: Vec<Change>,
+    /// The second simulation's settings and divergence, when comparing.
+    pub compare: Option<(Settings, Option<String>)>,
+}
+
+/// What a [`Monitor`] asks for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewRequest {
+    /// The fields of the frames.
+    pub fields: FieldSet,
+    /// A particle id whose neighbours to list.
+    pub pick: Option<u32>,
+}
+
+/// What a [`Monitor`] is shown.
+#[derive(Clone, Debug)]
+pub struct View {
+    /// The simulation's frame (with the engine's metrics; the case's are in the frames
+    /// the sinks get).
+    pub frame: crate::frame::Frame,
+    /// The second simulation's frame, when comparing.
+    pub twin: Option<crate::frame::Frame>,
+    /// The picked particle's neighbours within the support: fluid ids and wall indices.
+    pub neighbours: Option<(Vec<u32>, Vec<u32>)>,
+}
+
+/// The second simulation of a comparison.
+struct Twin {
+    sim: Simulation,
+    diverged: Option<String>,
 }
 
 /// A live observer of a session (a panel): told where the session is after every step
 /// and every command, and handed a frame whenever it asks for one.
 pub trait Monitor: Send {
-    /// The fields of a frame wanted now (None: no frame now). Asked often: be cheap.
-    fn wants(&mut self, report: &Report) -> Option<FieldSet>;
-    /// The frame asked for (with the engine's metrics; the case's are in the frames the
-    /// sinks get).
-    fn show(&mut self, frame: crate::frame::Frame, report: &Report);
+    /// What it wants to be shown now (None: nothing now). Asked often: be cheap.
+    fn wants(&mut self, report: &Report) -> Option<ViewRequest>;
+    /// What it asked for.
+    fn show(&mut self, view: View, report: &Report);
 }
 
 /// The one stepping loop (see the module docs).
@@ -139,6 +174,7 @@ pub struct Session {
     started: Instant,
     waited: Duration,
     monitor: Option<Box<dyn Monitor>>,
+    twin: Option<Twin>,
 }
 
 // the live panel runs sessions on a worker thread
@@ -173,6 +209,7 @@ impl Session {
             started: Instant::now(),
             waited: Duration::ZERO,
             monitor: None,
+            twin: None,
         }
     }
 
@@ -194,6 +231,10 @@ impl Session {
             status: self.status.clone(),
             settings: self.sim.settings().clone(),
             pending: self.settings.changes_from(self.sim.settings()),
+            compare: self
+                .twin
+                .as_ref()
+                .map(|t| (t.sim.settings().clone(), t.diverged.clone())),
         }
     }
 
@@ -203,9 +244,14 @@ impl Session {
             return;
         };
         let report = self.report();
-        if let Some(fields) = m.wants(&report) {
+        if let Some(r) = m.wants(&report) {
             // the engine's metrics only: the case measures the frames of the series
-            m.show(self.sim.frame(fields, false), &report);
+            let view = View {
+                frame: self.sim.frame(r.fields, false),
+                twin: self.twin.as_mut().map(|t| t.sim.frame(r.fields, false)),
+                neighbours: r.pick.map(|id| self.sim.neighbours_of_particle(id)),
+            };
+            m.show(view, &report);
         }
         self.monitor = Some(m);
     }
@@ -382,8 +428,40 @@ impl Session {
                 self.waited = Duration::ZERO;
             }
             Command::Stop => self.stopped = true,
+            Command::Compare(changes) => self.compare(&changes)?,
+            Command::EndCompare => {
+                if self.twin.take().is_some() {
+                    self.event(EventKind::Compare, "comparison ended".into())?;
+                }
+            }
         }
         Ok(())
+    }
+
+    /// Fork the current state into a second simulation with `changes`.
+    fn compare(&mut self, changes: &[Change]) -> Result<(), SinkError> {
+        let mut sim = self.sim.clone();
+        let mut applied = Vec::new();
+        for &c in changes {
+            match sim.apply(c) {
+                Ok(Applied::Live) => applied.push(c.to_string()),
+                Ok(Applied::AtReset(why)) => {
+                    return self.event(
+                        EventKind::Refused,
+                        format!("refused to compare with {c}: {why}"),
+                    );
+                }
+                Err(e) => {
+                    return self.event(EventKind::Refused, format!("refused to compare: {e}"));
+                }
+            }
+        }
+        self.twin = Some(Twin {
+            sim,
+            diverged: None,
+        });
+        let text = format!("comparison: forked with {}", applied.join(", "));
+        self.event(EventKind::Compare, text)
     }
 
     /// Apply a change to the simulation (or keep it for the next reset) and tell the sinks.
@@ -430,6 +508,7 @@ impl Session {
         }
         self.budget = None;
         self.divergence = None;
+        self.twin = None;
         self.runs += 1;
         let info = self.run_info();
         let text = format!("reset: run {} from t = 0", self.runs);
@@ -437,9 +516,19 @@ impl Session {
         self.emit(true)
     }
 
-    /// One step, the frame when one is due, and the budget of a [`Command::Step`].
+    /// One step (in lockstep with a second simulation when comparing), the frame when one
+    /// is due, and the budget of a [`Command::Step`].
     fn step(&mut self) -> Result<(), SinkError> {
-        match self.sim.step() {
+        let live = self.twin.as_ref().filter(|t| t.diverged.is_none());
+        let dt = live.map(|t| self.sim.time_step().dt.min(t.sim.time_step().dt));
+        if let (Some(t), Some(_)) = (&mut self.twin, dt)
+            && let Err(d) = t.sim.step_with(dt)
+        {
+            let text = format!("comparison: the second simulation {d}");
+            t.diverged = Some(text.clone());
+            self.event(EventKind::Compare, text)?;
+        }
+        match self.sim.step_with(dt) {
             Ok(_) => {}
             Err(d) => {
                 self.emit(true)?;

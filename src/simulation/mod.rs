@@ -349,6 +349,32 @@ impl Simulation {
         self.ws.nb.of(k)
     }
 
+    /// The neighbours of the particle with id `id` within the kernel's support: fluid
+    /// particle ids, and wall particles as indices into [`Simulation::walls`]. Empty for an
+    /// id that is not a fluid particle.
+    pub fn neighbours_of_particle(&self, id: u32) -> (Vec<u32>, Vec<u32>) {
+        let nf = self.state.d.n_fluid;
+        let Some(k) = self.state.id.iter().position(|&i| i == id) else {
+            return (Vec::new(), Vec::new());
+        };
+        let x = &self.state.d.x;
+        let h = self.settings.h();
+        let s2 = self.settings.kernel.support(h).powi(2);
+        let (mut fluid, mut walls) = (Vec::new(), Vec::new());
+        for &j in self.ws.nb.of(k) {
+            let j = j as usize;
+            if (x[j] - x[k]).norm_squared() >= s2 {
+                continue;
+            }
+            if j < nf {
+                fluid.push(self.state.id[j]);
+            } else {
+                walls.push((j - nf) as u32);
+            }
+        }
+        (fluid, walls)
+    }
+
     /// A copy of the particle state and bookkeeping.
     pub fn snapshot(&self) -> Snapshot {
         Snapshot {
@@ -421,11 +447,26 @@ impl Simulation {
 
     /// Advance one time step.
     pub fn step(&mut self) -> Result<StepInfo, Divergence> {
+        self.step_with(None)
+    }
+
+    /// Advance one step of `dt` instead of the limits' (two simulations in lockstep take
+    /// the smaller of their steps; see [`crate::session::Command::Compare`]). The step is
+    /// reported under the limit that sets this simulation's own step, or
+    /// [`Limit::Fixed`] when `dt` is smaller.
+    pub fn step_with(&mut self, dt: Option<f64>) -> Result<StepInfo, Divergence> {
         self.state.since_sort += 1;
         if self.state.since_sort >= SORT_INTERVAL {
             self.sort_particles();
         }
-        let info = self.time_step();
+        let own = self.time_step();
+        let info = match dt {
+            Some(dt) if dt < own.dt => StepInfo {
+                dt,
+                limit: Limit::Fixed,
+            },
+            _ => own,
+        };
         let dt = info.dt;
         // spray clusters move as one body (physics::spray)
         self.ws

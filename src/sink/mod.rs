@@ -108,6 +108,8 @@ pub enum EventKind {
     Reset(Box<RunInfo>),
     /// The run diverged (the text is the message).
     Divergence,
+    /// A comparison began, ended, or its second simulation diverged.
+    Compare,
 }
 
 /// Receives the frames of a run.
