@@ -26,6 +26,7 @@ pub mod colour;
 pub mod diagnostics;
 pub mod fields;
 pub mod frame;
+pub mod gui;
 pub mod kernel;
 pub mod linalg;
 pub mod neighbours;

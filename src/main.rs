@@ -41,6 +41,41 @@ enum Command {
     /// The paper's 1D consistency study: every scheme × kernel × function × distribution × h.
     #[command(allow_negative_numbers = true)]
     Consistency(ConsistencyArgs),
+    /// Open the live explorer panel: a case running, switched live between schemes and
+    /// kernels, its consistency errors per particle, its plots, a comparison of two
+    /// schemes side by side, and the 1D study.
+    Gui(GuiArgs),
+}
+
+#[derive(Args)]
+struct GuiArgs {
+    /// Case file (TOML), or the name of a built-in case. Default: dam_break.
+    case: Option<String>,
+    /// Particle spacing Δx, m (overrides the case).
+    #[arg(long, value_name = "DX")]
+    spacing: Option<f64>,
+    /// Scheme (overrides the case).
+    #[arg(long, value_enum)]
+    scheme: Option<Scheme>,
+    /// Kernel (overrides the case).
+    #[arg(long, value_enum)]
+    kernel: Option<Kernel>,
+    /// Start paused.
+    #[arg(long)]
+    paused: bool,
+    /// Open on the 1D consistency study.
+    #[arg(long)]
+    study: bool,
+    /// Also record the run to this rerun file (the panel's switches appear as events).
+    #[arg(long, value_name = "OUT.rrd")]
+    save: Option<PathBuf>,
+    /// Also stream the run to a rerun viewer it starts.
+    #[arg(long)]
+    spawn: bool,
+    /// Close the window after T seconds and print the frame rate and the simulation's
+    /// steps per second (for scripted runs).
+    #[arg(long = "quit-after", value_name = "T")]
+    quit_after: Option<f64>,
 }
 
 #[derive(Args)]
@@ -510,6 +545,36 @@ fn check(files: Vec<String>) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn run_gui(a: GuiArgs) -> anyhow::Result<()> {
+    let mut changes = Vec::new();
+    changes.extend(a.spacing.map(Change::Spacing));
+    changes.extend(a.scheme.map(Change::Scheme));
+    changes.extend(a.kernel.map(Change::Kernel));
+    let case = a.case.unwrap_or_else(|| "dam_break".into());
+    // the case and the overrides are checked before the window opens: a bad one is one
+    // line, exit 2 (once the panel runs, it shows errors in the window)
+    let scene = load_case(&case)?;
+    Settings::new(&scene, &changes).map_err(|e| anyhow::anyhow!(e.for_cli()))?;
+    let record = (a.save.is_some() || a.spawn).then(|| Target {
+        save: a.save.clone(),
+        spawn: a.spawn,
+        connect: None,
+    });
+    if let Some(t) = &record {
+        // open once here so that a bad path or a missing viewer is one line, exit 2
+        rr::open(t, &scene.file.name).map(|r| rr::close(&r)).map_err(rerun_input)?.map_err(rerun_input)?;
+    }
+    sphlab::gui::run(sphlab::gui::Start {
+        case: Some(case),
+        changes,
+        paused: a.paused,
+        record,
+        study: a.study,
+        quit_after: a.quit_after,
+    })?;
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -518,6 +583,7 @@ fn main() -> ExitCode {
             .map_err(Failure::Input),
         Command::Run(a) => run_case(a),
         Command::Check { files } => check(files).map(|_| Outcome::Done).map_err(Failure::Input),
+        Command::Gui(a) => run_gui(a).map(|_| Outcome::Done).map_err(Failure::Input),
     };
     match result {
         Ok(Outcome::Done) => ExitCode::SUCCESS,

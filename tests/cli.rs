@@ -275,3 +275,63 @@ fn a_diverging_run_exits_1_with_its_message_and_says_diverged_in_the_json() {
     assert!(first.ends_with(message), "{first} vs {message}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn the_panel_says_in_one_line_when_there_is_no_display() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args(["gui", "--spacing", "0.05"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("the binary runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("error: no display")
+            && err.contains("sphlab run")
+            && err.contains("xvfb-run"),
+        "{err}"
+    );
+    // a bad case or override is refused before any window is opened
+    let (code, _, err) = sphlab(&["gui", "/no/such/case.toml"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no such case file"), "{err}");
+    let (code, _, err) = sphlab(&["gui", "--spacing", "-1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.starts_with("error: --spacing: -1 is not allowed"), "{err}");
+}
+
+#[test]
+fn the_panel_opens_a_real_window_under_a_virtual_display() {
+    // The real window (eframe, OpenGL through Mesa's software rasteriser) under Xvfb, the
+    // coarse dam break running in it for 6 s: it must draw frames while the simulation
+    // steps, and close cleanly. Needs xvfb-run (.ci/run installs it); skipped without.
+    if std::process::Command::new("xvfb-run").arg("--help").output().is_err() {
+        eprintln!("note: xvfb-run is not installed; the real-window test is skipped");
+        return;
+    }
+    let out = std::process::Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1600x1000x24"])
+        .arg(env!("CARGO_BIN_EXE_sphlab"))
+        .args(["gui", "--spacing", "0.05", "--quit-after", "6"])
+        .output()
+        .expect("xvfb-run runs");
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("panel: "))
+        .unwrap_or_else(|| panic!("no measurement line: {stdout}\n{stderr}"));
+    // "panel: N frames in S s (…), median frame interval M ms; simulation K steps/s"
+    let number_after = |key: &str| -> f64 {
+        let rest = &line[line.find(key).expect(key) + key.len()..];
+        rest.split_whitespace().next().unwrap().parse().unwrap()
+    };
+    assert!(number_after("panel: ") >= 5.0, "{line}");
+    assert!(number_after("simulation ") > 0.0, "{line}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

@@ -1,0 +1,386 @@
+//! The particle view: the particles as one mesh of textured quads coloured by a field,
+//! the walls as grey squares, a colour bar; pan, zoom, hover and pick. In a comparison
+//! the two simulations side by side on one colour range, and their difference.
+
+use super::app::App;
+use super::controls::{field_label, format_value, support};
+use crate::colour::{Colouring, GREY, viridis};
+use crate::frame::Frame;
+use eframe::egui::{self, Color32, Mesh, Pos2, Rect, Sense, Shape, Stroke, pos2, vec2};
+use nalgebra::Vector2;
+
+/// Where the view looks: the world point at its centre and pixels per metre.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// World point at the centre of the view, m.
+    pub centre: Vector2<f64>,
+    /// Pixels per metre (0: not fitted yet).
+    pub scale: f64,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera {
+            centre: Vector2::zeros(),
+            scale: 0.0,
+        }
+    }
+}
+
+impl Camera {
+    /// The screen point of a world point in a view drawn in `rect`.
+    pub fn to_screen(&self, rect: Rect, p: Vector2<f64>) -> Pos2 {
+        let c = rect.center();
+        pos2(
+            c.x + ((p.x - self.centre.x) * self.scale) as f32,
+            c.y - ((p.y - self.centre.y) * self.scale) as f32,
+        )
+    }
+
+    fn to_world(&self, rect: Rect, s: Pos2) -> Vector2<f64> {
+        let c = rect.center();
+        Vector2::new(
+            self.centre.x + (s.x - c.x) as f64 / self.scale,
+            self.centre.y - (s.y - c.y) as f64 / self.scale,
+        )
+    }
+
+    /// Fit the points into the rect with a margin.
+    fn fit(&mut self, rect: Rect, points: impl Iterator<Item = Vector2<f64>>) {
+        let (mut lo, mut hi) = (
+            Vector2::repeat(f64::INFINITY),
+            Vector2::repeat(f64::NEG_INFINITY),
+        );
+        for p in points.filter(|p| p.x.is_finite() && p.y.is_finite()) {
+            lo = lo.inf(&p);
+            hi = hi.sup(&p);
+        }
+        if !(lo.x < hi.x || lo.y < hi.y) {
+            return;
+        }
+        let size = (hi - lo).map(|v| v.max(1e-12));
+        self.centre = (lo + hi) * 0.5;
+        self.scale = 0.92 * (rect.width() as f64 / size.x).min(rect.height() as f64 / size.y);
+    }
+}
+
+/// The view's state between frames.
+#[derive(Default)]
+pub struct ViewState {
+    /// Pan and zoom.
+    pub camera: Camera,
+    /// The picked particle id.
+    pub picked: Option<u32>,
+    /// The colour range last drawn (in the field's own values).
+    pub last_range: Option<(f64, f64)>,
+    /// Where the (first) view was drawn.
+    pub rect: Option<Rect>,
+    dot: Option<egui::TextureHandle>,
+}
+
+/// Draw the view (or the two of a comparison, and their difference).
+pub fn show(app: &mut App, ui: &mut egui::Ui) {
+    let Some((view, report)) = app.latest.clone() else {
+        ui.centered_and_justified(|ui| ui.label("starting the simulation..."));
+        return;
+    };
+    let c = app.colouring;
+    let a = values(&view.frame, c);
+    let b = view.twin.as_ref().map(|t| values(t, c));
+    // one colour range for both simulations
+    let mut all = a.clone();
+    if let Some(b) = &b {
+        all.extend_from_slice(b);
+    }
+    let ends = c.ends(&all);
+    app.view.last_range = ends.map(|(lo, hi)| match c.by.info().scale {
+        crate::fields::Scale::Log => (10f64.powf(lo), 10f64.powf(hi)),
+        _ => (lo, hi),
+    });
+    let radius = 0.5 * view.frame.spacing;
+    let support = support(&report.settings);
+    let mut panes: Vec<(String, &Frame, Vec<f64>, Option<(f64, f64)>, bool)> = vec![(
+        format!("{} + {}", report.settings.scheme, report.settings.kernel),
+        &view.frame,
+        a.clone(),
+        ends,
+        false,
+    )];
+    if let (Some(t), Some(b)) = (&view.twin, &b) {
+        let (s, _) = report.compare.clone().expect("a twin comes with its settings");
+        panes.push((format!("{} + {}", s.scheme, s.kernel), t, b.clone(), ends, false));
+        if app.show_difference {
+            let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+            let m = d
+                .iter()
+                .filter(|v| v.is_finite())
+                .fold(0.0f64, |m, v| m.max(v.abs()))
+                .max(1e-300);
+            panes.push((
+                format!("difference of {} (first - second)", c.by.name()),
+                &view.frame,
+                d,
+                Some((-m, m)),
+                true,
+            ));
+        }
+    }
+    let n = panes.len();
+    app.view.rect = None;
+    let avail = ui.available_size();
+    let width = (avail.x - 8.0 * (n as f32 - 1.0)) / n as f32;
+    ui.horizontal(|ui| {
+        for (title, frame, values, ends, diverging) in panes {
+            let (rect, response) = ui.allocate_exact_size(vec2(width, avail.y), Sense::click_and_drag());
+            app.view.rect.get_or_insert(rect);
+            pane(app, ui, rect, &response, frame, &values, ends, diverging, radius, support, &view, &title);
+        }
+    });
+}
+
+/// The mapped values of the colouring's field (NaN where the frame lacks it).
+fn values(f: &Frame, c: Colouring) -> Vec<f64> {
+    match f.field(c.by) {
+        Some(v) => c.mapped(v),
+        None => vec![f64::NAN; f.len()],
+    }
+}
+
+/// Blue–white–red for a signed difference in [−1, 1].
+fn diverging(t: f64) -> [u8; 3] {
+    if !t.is_finite() {
+        return GREY;
+    }
+    let t = t.clamp(-1.0, 1.0);
+    let (a, b) = if t < 0.0 {
+        ([0x3b, 0x4c, 0xc0], -t)
+    } else {
+        ([0xb4, 0x04, 0x26], t)
+    };
+    std::array::from_fn(|k| (0xdd as f64 + (a[k] as f64 - 0xdd as f64) * b).round() as u8)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn pane(
+    app: &mut App,
+    ui: &mut egui::Ui,
+    rect: Rect,
+    response: &egui::Response,
+    frame: &Frame,
+    values: &[f64],
+    ends: Option<(f64, f64)>,
+    diverging_map: bool,
+    radius: f64,
+    support: f64,
+    view: &crate::session::View,
+    title: &str,
+) {
+    let cam = &mut app.view.camera;
+    if cam.scale == 0.0 {
+        cam.fit(rect, frame.position.iter().chain(frame.walls.iter()).copied());
+    }
+    navigate(cam, ui, rect, response);
+    let cam = app.view.camera;
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 0.0, Color32::from_gray(18));
+    // walls: grey squares, one mesh
+    let half = (radius * cam.scale).max(0.75) as f32;
+    let mut walls = Mesh::default();
+    for w in frame.walls.iter() {
+        let s = cam.to_screen(rect, *w);
+        if rect.expand(half).contains(s) {
+            walls.add_colored_rect(
+                Rect::from_center_size(s, vec2(1.8 * half, 1.8 * half)),
+                Color32::from_gray(95),
+            );
+        }
+    }
+    painter.add(Shape::mesh(walls));
+    // particles: one mesh of textured quads
+    let tex = dot(&mut app.view.dot, ui.ctx()).id();
+    let (lo, hi) = ends.unwrap_or((0.0, 1.0));
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let mut mesh = Mesh::with_texture(tex);
+    mesh.reserve_vertices(4 * frame.len());
+    let uv = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
+    let r = half.max(1.5);
+    for (p, &v) in frame.position.iter().zip(values) {
+        let s = cam.to_screen(rect, *p);
+        if !rect.expand(r).contains(s) {
+            continue;
+        }
+        let [cr, cg, cb] = if diverging_map {
+            diverging(v / hi.max(1e-300))
+        } else if v.is_finite() {
+            viridis((v - lo) / span)
+        } else {
+            GREY
+        };
+        mesh.add_rect_with_uv(
+            Rect::from_center_size(s, vec2(2.0 * r, 2.0 * r)),
+            uv,
+            Color32::from_rgb(cr, cg, cb),
+        );
+    }
+    painter.add(Shape::mesh(mesh));
+    picked_overlay(app, &painter, rect, frame, view, support, r);
+    hover_and_pick(app, ui, rect, response, frame, r);
+    colour_bar(&painter, rect, lo, hi, diverging_map, app.colouring);
+    painter.text(
+        rect.left_top() + vec2(8.0, 6.0),
+        egui::Align2::LEFT_TOP,
+        format!("{title}   t = {:.5} s", frame.time),
+        egui::FontId::proportional(14.0),
+        Color32::from_gray(230),
+    );
+}
+
+/// Drag to pan, wheel or pinch to zoom about the pointer; double-click to fit again.
+fn navigate(cam: &mut Camera, ui: &egui::Ui, rect: Rect, response: &egui::Response) {
+    if response.dragged() {
+        let d = response.drag_delta();
+        cam.centre.x -= d.x as f64 / cam.scale;
+        cam.centre.y += d.y as f64 / cam.scale;
+    }
+    if response.double_clicked() {
+        cam.scale = 0.0;
+        return;
+    }
+    if let Some(p) = response.hover_pos() {
+        let (scroll, zoom) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta()));
+        let factor = zoom as f64 * (scroll as f64 * 0.0025).exp();
+        if (factor - 1.0).abs() > 1e-6 {
+            let before = cam.to_world(rect, p);
+            cam.scale *= factor;
+            let after = cam.to_world(rect, p);
+            cam.centre += before - after;
+        }
+    }
+}
+
+/// The dot texture: a soft-edged disc.
+fn dot<'a>(slot: &'a mut Option<egui::TextureHandle>, ctx: &egui::Context) -> &'a egui::TextureHandle {
+    slot.get_or_insert_with(|| {
+        let n = 32;
+        let mut img = egui::ColorImage::filled([n, n], Color32::TRANSPARENT);
+        for y in 0..n {
+            for x in 0..n {
+                let d = (x as f32 + 0.5 - n as f32 / 2.0).hypot(y as f32 + 0.5 - n as f32 / 2.0)
+                    / (n as f32 / 2.0);
+                let a = ((1.0 - d) * n as f32 / 2.0).clamp(0.0, 1.0);
+                img[(x, y)] = Color32::from_white_alpha((a * 255.0) as u8);
+            }
+        }
+        ctx.load_texture("particle", img, egui::TextureOptions::LINEAR)
+    })
+}
+
+/// The picked particle: its support circle, a ring on it and one on each neighbour.
+fn picked_overlay(
+    app: &App,
+    painter: &egui::Painter,
+    rect: Rect,
+    frame: &Frame,
+    view: &crate::session::View,
+    support: f64,
+    r: f32,
+) {
+    let Some(id) = app.view.picked else { return };
+    let cam = app.view.camera;
+    let Some(p) = frame.position.get(id as usize) else {
+        return;
+    };
+    let s = cam.to_screen(rect, *p);
+    let gold = Color32::from_rgb(0xf0, 0xa0, 0x30);
+    painter.circle_stroke(s, (support * cam.scale) as f32, Stroke::new(1.5, gold));
+    if let Some((fluid, walls)) = &view.neighbours {
+        let ring = Stroke::new(1.2, Color32::WHITE);
+        for &j in fluid {
+            if let Some(q) = frame.position.get(j as usize) {
+                painter.circle_stroke(cam.to_screen(rect, *q), r + 1.0, ring);
+            }
+        }
+        for &w in walls {
+            if let Some(q) = frame.walls.get(w as usize) {
+                painter.circle_stroke(cam.to_screen(rect, *q), r + 1.0, ring);
+            }
+        }
+    }
+    painter.circle_stroke(s, r + 2.5, Stroke::new(2.5, gold));
+}
+
+/// The particle nearest the pointer within its radius (and a few pixels), if any.
+fn nearest(cam: Camera, rect: Rect, frame: &Frame, at: Pos2, r: f32) -> Option<usize> {
+    let reach = (r + 3.0).powi(2);
+    frame
+        .position
+        .iter()
+        .map(|p| cam.to_screen(rect, *p).distance_sq(at))
+        .enumerate()
+        .filter(|(_, d)| *d <= reach)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i)
+}
+
+/// Hovering shows a particle's values; a click picks it (or unpicks, off any particle).
+fn hover_and_pick(
+    app: &mut App,
+    _ui: &egui::Ui,
+    rect: Rect,
+    response: &egui::Response,
+    frame: &Frame,
+    r: f32,
+) {
+    let cam = app.view.camera;
+    if let Some(at) = response.hover_pos()
+        && let Some(i) = nearest(cam, rect, frame, at, r)
+    {
+        response.clone().on_hover_ui_at_pointer(|ui| {
+            ui.label(format!("particle {i}"));
+            for (field, v) in &frame.fields {
+                ui.label(format!("{}: {}", field_label(*field), format_value(*field, v[i])));
+            }
+        });
+    }
+    if response.clicked() {
+        let hit = response
+            .interact_pointer_pos()
+            .and_then(|at| nearest(cam, rect, frame, at, r));
+        app.view.picked = hit.map(|i| i as u32);
+        app.push_wish();
+    }
+}
+
+/// A vertical colour bar at the right of the view with its ends and unit.
+fn colour_bar(painter: &egui::Painter, rect: Rect, lo: f64, hi: f64, div: bool, c: Colouring) {
+    let bar = Rect::from_min_size(
+        pos2(rect.right() - 26.0, rect.top() + 40.0),
+        vec2(14.0, (rect.height() - 80.0).max(40.0)),
+    );
+    let mut mesh = Mesh::default();
+    let steps = 32;
+    for k in 0..steps {
+        let t = (k as f64 + 0.5) / steps as f64;
+        let [r, g, b] = if div { diverging(2.0 * t - 1.0) } else { viridis(t) };
+        let y1 = bar.bottom() - bar.height() * k as f32 / steps as f32;
+        let y0 = bar.bottom() - bar.height() * (k + 1) as f32 / steps as f32;
+        mesh.add_colored_rect(
+            Rect::from_min_max(pos2(bar.left(), y0), pos2(bar.right(), y1)),
+            Color32::from_rgb(r, g, b),
+        );
+    }
+    painter.add(Shape::mesh(mesh));
+    let text = |v: f64| {
+        if c.by.info().scale == crate::fields::Scale::Log && !div {
+            format!("1e{v:.1}")
+        } else {
+            format!("{v:.3e}")
+        }
+    };
+    let font = egui::FontId::proportional(12.0);
+    let white = Color32::from_gray(220);
+    painter.text(bar.center_top() - vec2(0.0, 4.0), egui::Align2::RIGHT_BOTTOM, text(hi), font.clone(), white);
+    painter.text(bar.center_bottom() + vec2(0.0, 4.0), egui::Align2::RIGHT_TOP, text(lo), font.clone(), white);
+    let unit = if div { "difference".to_string() } else { format!("{} ({})", c.by.name(), c.unit()) };
+    painter.text(bar.left_center() - vec2(6.0, 0.0), egui::Align2::RIGHT_CENTER, unit, font, white);
+}

@@ -1,0 +1,240 @@
+//! The live panel driven through its real widgets with egui_kittest (no window, no
+//! display): the controls change the running session, pause, step and reset do what
+//! they say, a click picks a particle, the comparison runs two simulations from one state,
+//! a bad case file is an error in the window, and the 1D study follows its sliders.
+//! The coarse dam break (Δx = 0.05 m, 200 particles) keeps every test to seconds.
+
+use eframe::egui::{self, Key, Role};
+use egui_kittest::{Harness, kittest::Queryable as _};
+use sphlab::gui::{App, Start};
+use sphlab::session::Status;
+use sphlab::settings::Change;
+use sphlab::{Field, Kernel, Scheme};
+use std::time::{Duration, Instant};
+
+fn panel(paused: bool) -> Harness<'static, App> {
+    Harness::builder()
+        .with_size(egui::vec2(1500.0, 950.0))
+        .build_eframe(move |cc| {
+            App::new(
+                cc.egui_ctx.clone(),
+                Start {
+                    case: Some("dam_break".into()),
+                    changes: vec![Change::Spacing(0.05)],
+                    paused,
+                    ..Default::default()
+                },
+            )
+        })
+}
+
+/// Step the panel until `done` holds of it (the worker runs on its own thread; a stuck
+/// session fails here after two minutes, which no machine needs for these steps).
+fn until(h: &mut Harness<'_, App>, what: &str, done: impl Fn(&App) -> bool) {
+    let start = Instant::now();
+    while !done(h.state()) {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the panel never showed {what}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+}
+
+fn report(app: &App) -> Option<&sphlab::session::Report> {
+    app.latest.as_ref().map(|(_, r)| r)
+}
+
+/// Open a combo box by its label and choose an entry.
+fn choose(h: &mut Harness<'_, App>, combo: &str, entry: &str) {
+    h.get_by_role_and_label(Role::ComboBox, combo).click();
+    h.step();
+    h.step();
+    h.get_by_label(entry).click();
+    h.step();
+    h.step();
+}
+
+#[test]
+fn the_scheme_and_kernel_controls_switch_the_running_session() {
+    let mut h = panel(false);
+    until(&mut h, "a running session", |a| {
+        report(a).is_some_and(|r| r.step > 5 && r.status == Status::Running)
+    });
+    assert_eq!(report(h.state()).unwrap().settings.scheme, Scheme::Fpm);
+    choose(&mut h, "scheme", "kgf");
+    choose(&mut h, "kernel", "quintic_spline");
+    until(&mut h, "kgf with the quintic spline", |a| {
+        report(a).is_some_and(|r| {
+            r.settings.scheme == Scheme::Kgf && r.settings.kernel == Kernel::QuinticSpline
+        })
+    });
+    let switched = report(h.state()).unwrap().step;
+    // stepping continues with finite values
+    until(&mut h, "twenty more steps", |a| {
+        report(a).is_some_and(|r| r.step > switched + 20)
+    });
+    let (view, r) = h.state().latest.clone().unwrap();
+    assert_eq!(
+        (view.frame.approximation.scheme, view.frame.approximation.kernel),
+        (Scheme::Kgf, Kernel::QuinticSpline)
+    );
+    assert!(r.time.is_finite() && r.dt > 0.0);
+    let p = view.frame.field(Field::Pressure).unwrap();
+    assert!(p.iter().all(|v| v.is_finite()));
+    assert!(view.frame.position.iter().all(|x| x.x.is_finite() && x.y.is_finite()));
+    // the switches are events of the session, marked on the plots
+    let shared = h.state().shared().unwrap();
+    let texts: Vec<&str> = shared.events.iter().map(|e| e.text.as_str()).collect();
+    assert!(texts.contains(&"scheme = kgf") && texts.contains(&"kernel = quintic_spline"), "{texts:?}");
+}
+
+#[test]
+fn pause_single_step_and_reset_do_what_they_say() {
+    let mut h = panel(true);
+    until(&mut h, "the paused start", |a| {
+        report(a).is_some_and(|r| r.status == Status::Paused && r.step == 0)
+    });
+    h.get_by_label("Step (Right)").click();
+    until(&mut h, "one step", |a| report(a).is_some_and(|r| r.step == 1));
+    h.key_press(Key::ArrowRight);
+    until(&mut h, "a second step", |a| report(a).is_some_and(|r| r.step == 2));
+    // paused, it stays at step 2
+    for _ in 0..20 {
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+    assert_eq!(report(h.state()).unwrap().step, 2);
+    h.key_press(Key::Space);
+    until(&mut h, "the run going on", |a| report(a).is_some_and(|r| r.step > 10));
+    h.get_by_label("Pause (Space)").click();
+    until(&mut h, "a pause", |a| {
+        report(a).is_some_and(|r| r.status == Status::Paused)
+    });
+    let at = report(h.state()).unwrap().step;
+    for _ in 0..20 {
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+    assert_eq!(report(h.state()).unwrap().step, at, "a paused session stepped");
+    h.key_press(Key::R);
+    until(&mut h, "the second run at t = 0", |a| {
+        report(a).is_some_and(|r| r.run == 2 && r.step == 0 && r.time == 0.0)
+    });
+    assert_eq!(report(h.state()).unwrap().status, Status::Paused);
+}
+
+#[test]
+fn a_click_picks_a_particle_and_shows_its_fields() {
+    let mut h = panel(true);
+    until(&mut h, "the first view", |a| {
+        a.latest.is_some() && a.view.rect.is_some()
+    });
+    // let the layout settle (the panels size themselves over the first frames)
+    for _ in 0..5 {
+        h.step();
+    }
+    let (view, _) = h.state().latest.clone().unwrap();
+    let id = 7;
+    let at = h.state().screen_of(view.frame.position[id]).expect("drawn");
+    h.event(egui::Event::PointerMoved(at));
+    h.step();
+    for pressed in [true, false] {
+        h.event(egui::Event::PointerButton {
+            pos: at,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+        h.step();
+    }
+    assert_eq!(h.state().view.picked, Some(id as u32));
+    // every field of the registry, and the neighbours within the support
+    until(&mut h, "the picked particle's fields", |a| {
+        a.latest
+            .as_ref()
+            .is_some_and(|(v, _)| v.neighbours.is_some() && v.frame.fields.len() == Field::ALL.len())
+    });
+    h.step();
+    assert!(h.query_by_label("first_error").is_some());
+    assert!(h.query_by_label("condition").is_some());
+    assert!(h.query_by_label_contains("fluid, ").is_some(), "the neighbour count");
+    let (view, _) = h.state().latest.clone().unwrap();
+    let (fluid, _) = view.neighbours.clone().unwrap();
+    assert!(fluid.len() >= 3, "{fluid:?}");
+}
+
+#[test]
+fn compare_runs_two_simulations_from_one_state() {
+    let mut h = panel(true);
+    until(&mut h, "the paused start", |a| report(a).is_some());
+    h.get_by_label("Step (Right)").click();
+    until(&mut h, "one step", |a| report(a).is_some_and(|r| r.step == 1));
+    // the second simulation: sph with the cubic spline (the case runs fpm)
+    choose(&mut h, "with scheme", "sph");
+    h.get_by_label("Fork and compare").click();
+    until(&mut h, "a comparison", |a| {
+        a.latest.as_ref().is_some_and(|(v, r)| v.twin.is_some() && r.compare.is_some())
+    });
+    let (view, _) = h.state().latest.clone().unwrap();
+    let twin = view.twin.as_ref().unwrap();
+    // forked from one state: the same positions at the fork
+    assert_eq!(twin.position, view.frame.position);
+    assert_eq!(twin.approximation.scheme, Scheme::Sph);
+    h.key_press(Key::Space);
+    until(&mut h, "both stepping", |a| report(a).is_some_and(|r| r.step > 20));
+    h.key_press(Key::Space);
+    until(&mut h, "a pause", |a| {
+        report(a).is_some_and(|r| r.status == Status::Paused)
+    });
+    let (view, _) = h.state().latest.clone().unwrap();
+    let twin = view.twin.as_ref().unwrap();
+    // in lockstep: the same step and time, and by now different states
+    assert_eq!((twin.step, twin.time), (view.frame.step, view.frame.time));
+    assert_ne!(twin.position, view.frame.position);
+    assert!(h.query_by_label_contains("comparing with sph").is_some());
+}
+
+#[test]
+fn a_bad_case_file_is_an_error_in_the_window() {
+    let dir = std::env::temp_dir().join(format!("sphlab-gui-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    let good = include_str!("../cases/dam_break.toml");
+    std::fs::write(&path, good.replace("spacing = 0.01", "spacing = -0.01")).unwrap();
+    let mut h = panel(true);
+    until(&mut h, "the first view", |a| report(a).is_some());
+    h.get_by_role_and_label(Role::TextInput, "case file:").focus();
+    h.step();
+    h.get_by_role_and_label(Role::TextInput, "case file:")
+        .type_text(path.to_str().unwrap());
+    h.step();
+    h.get_by_label("Open").click();
+    h.step();
+    h.step();
+    let e = h.state().error.clone().expect("an error is shown");
+    assert!(e.contains("bad.toml") && e.contains("method.spacing"), "{e}");
+    assert!(h.query_by_label_contains("method.spacing").is_some());
+    // the running case goes on
+    assert_eq!(h.state().case, "dam_break");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn the_1d_study_follows_its_sliders() {
+    let mut h = panel(true);
+    h.get_by_label("1D study").click();
+    h.step();
+    h.step();
+    let before = h.state().study.report.clone().unwrap().unwrap();
+    assert_eq!(before.config.particles, 10);
+    h.get_by_role_and_label(Role::Slider, "particles").set_value_accesskit(40.0);
+    h.step();
+    h.step();
+    let after = h.state().study.report.clone().unwrap().unwrap();
+    assert_eq!(after.config.particles, 40);
+    assert_eq!(after.cases[0].samples.len(), 40);
+    // four schemes, each on the 40 particles
+    assert_eq!(after.cases.len(), 4);
+}
