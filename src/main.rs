@@ -76,6 +76,10 @@ struct GuiArgs {
     /// steps per second (for scripted runs).
     #[arg(long = "quit-after", value_name = "T")]
     quit_after: Option<f64>,
+    /// The most views of the running simulation per second (1 to 120; default 20): each
+    /// view is a frame the worker builds and the window draws, time the simulation shares.
+    #[arg(long = "views-per-second", value_name = "N", value_parser = parse_views)]
+    views_per_second: Option<f32>,
 }
 
 #[derive(Args)]
@@ -270,6 +274,13 @@ fn parse_jitter(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() && (0.0..1.0).contains(&v) => Ok(v),
         _ => Err("must be a fraction of the cell width in [0, 1)".into()),
+    }
+}
+
+fn parse_views(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if (1.0..=120.0).contains(&v) => Ok(v),
+        _ => Err("must be a number of views per second from 1 to 120".into()),
     }
 }
 
@@ -562,7 +573,10 @@ fn run_gui(a: GuiArgs) -> anyhow::Result<()> {
     });
     if let Some(t) = &record {
         // open once here so that a bad path or a missing viewer is one line, exit 2
-        rr::open(t, &scene.file.name).map(|r| rr::close(&r)).map_err(rerun_input)?.map_err(rerun_input)?;
+        rr::open(t, &scene.file.name)
+            .map(|r| rr::close(&r))
+            .map_err(rerun_input)?
+            .map_err(rerun_input)?;
     }
     sphlab::gui::run(sphlab::gui::Start {
         case: Some(case),
@@ -571,6 +585,7 @@ fn run_gui(a: GuiArgs) -> anyhow::Result<()> {
         record,
         study: a.study,
         quit_after: a.quit_after,
+        views_per_second: a.views_per_second,
     })?;
     Ok(())
 }

@@ -299,7 +299,10 @@ fn the_panel_says_in_one_line_when_there_is_no_display() {
     assert!(err.contains("no such case file"), "{err}");
     let (code, _, err) = sphlab(&["gui", "--spacing", "-1"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.starts_with("error: --spacing: -1 is not allowed"), "{err}");
+    assert!(
+        err.starts_with("error: --spacing: -1 is not allowed"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -307,7 +310,11 @@ fn the_panel_opens_a_real_window_under_a_virtual_display() {
     // The real window (eframe, OpenGL through Mesa's software rasteriser) under Xvfb, the
     // coarse dam break running in it for 6 s: it must draw frames while the simulation
     // steps, and close cleanly. Needs xvfb-run (.ci/run installs it); skipped without.
-    if std::process::Command::new("xvfb-run").arg("--help").output().is_err() {
+    if std::process::Command::new("xvfb-run")
+        .arg("--help")
+        .output()
+        .is_err()
+    {
         eprintln!("note: xvfb-run is not installed; the real-window test is skipped");
         return;
     }

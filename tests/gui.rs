@@ -77,17 +77,28 @@ fn the_scheme_and_kernel_controls_switch_the_running_session() {
     });
     let (view, r) = h.state().latest.clone().unwrap();
     assert_eq!(
-        (view.frame.approximation.scheme, view.frame.approximation.kernel),
+        (
+            view.frame.approximation.scheme,
+            view.frame.approximation.kernel
+        ),
         (Scheme::Kgf, Kernel::QuinticSpline)
     );
     assert!(r.time.is_finite() && r.dt > 0.0);
     let p = view.frame.field(Field::Pressure).unwrap();
     assert!(p.iter().all(|v| v.is_finite()));
-    assert!(view.frame.position.iter().all(|x| x.x.is_finite() && x.y.is_finite()));
+    assert!(
+        view.frame
+            .position
+            .iter()
+            .all(|x| x.x.is_finite() && x.y.is_finite())
+    );
     // the switches are events of the session, marked on the plots
     let shared = h.state().shared().unwrap();
     let texts: Vec<&str> = shared.events.iter().map(|e| e.text.as_str()).collect();
-    assert!(texts.contains(&"scheme = kgf") && texts.contains(&"kernel = quintic_spline"), "{texts:?}");
+    assert!(
+        texts.contains(&"scheme = kgf") && texts.contains(&"kernel = quintic_spline"),
+        "{texts:?}"
+    );
 }
 
 #[test]
@@ -97,9 +108,13 @@ fn pause_single_step_and_reset_do_what_they_say() {
         report(a).is_some_and(|r| r.status == Status::Paused && r.step == 0)
     });
     h.get_by_label("Step (Right)").click();
-    until(&mut h, "one step", |a| report(a).is_some_and(|r| r.step == 1));
+    until(&mut h, "one step", |a| {
+        report(a).is_some_and(|r| r.step == 1)
+    });
     h.key_press(Key::ArrowRight);
-    until(&mut h, "a second step", |a| report(a).is_some_and(|r| r.step == 2));
+    until(&mut h, "a second step", |a| {
+        report(a).is_some_and(|r| r.step == 2)
+    });
     // paused, it stays at step 2
     for _ in 0..20 {
         std::thread::sleep(Duration::from_millis(10));
@@ -107,7 +122,9 @@ fn pause_single_step_and_reset_do_what_they_say() {
     }
     assert_eq!(report(h.state()).unwrap().step, 2);
     h.key_press(Key::Space);
-    until(&mut h, "the run going on", |a| report(a).is_some_and(|r| r.step > 10));
+    until(&mut h, "the run going on", |a| {
+        report(a).is_some_and(|r| r.step > 10)
+    });
     h.get_by_label("Pause (Space)").click();
     until(&mut h, "a pause", |a| {
         report(a).is_some_and(|r| r.status == Status::Paused)
@@ -117,7 +134,11 @@ fn pause_single_step_and_reset_do_what_they_say() {
         std::thread::sleep(Duration::from_millis(10));
         h.step();
     }
-    assert_eq!(report(h.state()).unwrap().step, at, "a paused session stepped");
+    assert_eq!(
+        report(h.state()).unwrap().step,
+        at,
+        "a paused session stepped"
+    );
     h.key_press(Key::R);
     until(&mut h, "the second run at t = 0", |a| {
         report(a).is_some_and(|r| r.run == 2 && r.step == 0 && r.time == 0.0)
@@ -152,14 +173,19 @@ fn a_click_picks_a_particle_and_shows_its_fields() {
     assert_eq!(h.state().view.picked, Some(id as u32));
     // every field of the registry, and the neighbours within the support
     until(&mut h, "the picked particle's fields", |a| {
-        a.latest
-            .as_ref()
-            .is_some_and(|(v, _)| v.neighbours.is_some() && v.frame.fields.len() == Field::ALL.len())
+        a.latest.as_ref().is_some_and(|(v, _)| {
+            v.neighbours.is_some()
+                && v.frame.field(Field::FirstError).is_some()
+                && v.frame.field(Field::Condition).is_some()
+        })
     });
     h.step();
     assert!(h.query_by_label("first_error").is_some());
     assert!(h.query_by_label("condition").is_some());
-    assert!(h.query_by_label_contains("fluid, ").is_some(), "the neighbour count");
+    assert!(
+        h.query_by_label_contains("fluid, ").is_some(),
+        "the neighbour count"
+    );
     let (view, _) = h.state().latest.clone().unwrap();
     let (fluid, _) = view.neighbours.clone().unwrap();
     assert!(fluid.len() >= 3, "{fluid:?}");
@@ -170,12 +196,16 @@ fn compare_runs_two_simulations_from_one_state() {
     let mut h = panel(true);
     until(&mut h, "the paused start", |a| report(a).is_some());
     h.get_by_label("Step (Right)").click();
-    until(&mut h, "one step", |a| report(a).is_some_and(|r| r.step == 1));
+    until(&mut h, "one step", |a| {
+        report(a).is_some_and(|r| r.step == 1)
+    });
     // the second simulation: sph with the cubic spline (the case runs fpm)
     choose(&mut h, "with scheme", "sph");
     h.get_by_label("Fork and compare").click();
     until(&mut h, "a comparison", |a| {
-        a.latest.as_ref().is_some_and(|(v, r)| v.twin.is_some() && r.compare.is_some())
+        a.latest
+            .as_ref()
+            .is_some_and(|(v, r)| v.twin.is_some() && r.compare.is_some())
     });
     let (view, _) = h.state().latest.clone().unwrap();
     let twin = view.twin.as_ref().unwrap();
@@ -183,7 +213,9 @@ fn compare_runs_two_simulations_from_one_state() {
     assert_eq!(twin.position, view.frame.position);
     assert_eq!(twin.approximation.scheme, Scheme::Sph);
     h.key_press(Key::Space);
-    until(&mut h, "both stepping", |a| report(a).is_some_and(|r| r.step > 20));
+    until(&mut h, "both stepping", |a| {
+        report(a).is_some_and(|r| r.step > 20)
+    });
     h.key_press(Key::Space);
     until(&mut h, "a pause", |a| {
         report(a).is_some_and(|r| r.status == Status::Paused)
@@ -205,7 +237,8 @@ fn a_bad_case_file_is_an_error_in_the_window() {
     std::fs::write(&path, good.replace("spacing = 0.01", "spacing = -0.01")).unwrap();
     let mut h = panel(true);
     until(&mut h, "the first view", |a| report(a).is_some());
-    h.get_by_role_and_label(Role::TextInput, "case file:").focus();
+    h.get_by_role_and_label(Role::TextInput, "case file:")
+        .focus();
     h.step();
     h.get_by_role_and_label(Role::TextInput, "case file:")
         .type_text(path.to_str().unwrap());
@@ -214,7 +247,10 @@ fn a_bad_case_file_is_an_error_in_the_window() {
     h.step();
     h.step();
     let e = h.state().error.clone().expect("an error is shown");
-    assert!(e.contains("bad.toml") && e.contains("method.spacing"), "{e}");
+    assert!(
+        e.contains("bad.toml") && e.contains("method.spacing"),
+        "{e}"
+    );
     assert!(h.query_by_label_contains("method.spacing").is_some());
     // the running case goes on
     assert_eq!(h.state().case, "dam_break");
@@ -229,7 +265,8 @@ fn the_1d_study_follows_its_sliders() {
     h.step();
     let before = h.state().study.report.clone().unwrap().unwrap();
     assert_eq!(before.config.particles, 10);
-    h.get_by_role_and_label(Role::Slider, "particles").set_value_accesskit(40.0);
+    h.get_by_role_and_label(Role::Slider, "particles")
+        .set_value_accesskit(40.0);
     h.step();
     h.step();
     let after = h.state().study.report.clone().unwrap().unwrap();

@@ -32,6 +32,8 @@ pub struct Start {
     /// Close the window after this many seconds and print what was measured (the UI's
     /// frame times, the simulation's steps per second): for scripted runs.
     pub quit_after: Option<f64>,
+    /// The most views of the running simulation per second (default 20).
+    pub views_per_second: Option<f32>,
 }
 
 /// Which page the panel shows.
@@ -88,7 +90,11 @@ impl App {
     pub fn new(ctx: egui::Context, start: Start) -> App {
         let mut app = App {
             ctx,
-            tab: if start.study { Tab::Study } else { Tab::Simulation },
+            tab: if start.study {
+                Tab::Study
+            } else {
+                Tab::Simulation
+            },
             case: start.case.clone().unwrap_or_else(|| "dam_break".into()),
             file_input: String::new(),
             scene: None,
@@ -100,7 +106,7 @@ impl App {
             colouring: Colouring::default(),
             view: ViewState::default(),
             pace: 0,
-            view_rate: 20.0,
+            view_rate: start.views_per_second.unwrap_or(20.0).clamp(1.0, 120.0),
             compare_with: (Scheme::Sph, Kernel::CubicSpline),
             show_difference: true,
             frame_ms: VecDeque::new(),
@@ -177,19 +183,28 @@ impl App {
         if self.view.picked.is_some() {
             fields = FieldSet::ALL;
         }
-        let mut wish = w.wish.lock().expect("the worker does not panic holding the wish");
+        let mut wish = w
+            .wish
+            .lock()
+            .expect("the worker does not panic holding the wish");
         wish.request = ViewRequest {
             fields,
             pick: self.view.picked,
         };
         wish.pace = (self.pace > 0).then_some(self.pace);
         wish.interval = Duration::from_secs_f32(1.0 / self.view_rate.max(1.0));
+        drop(wish);
+        // a paused session shows the new wish at once
+        w.send(Command::Refresh);
     }
 
     /// Copy what the worker published since the last frame.
     fn take_latest(&mut self) {
         let Some(w) = &self.worker else { return };
-        let mut s = w.shared.lock().expect("the worker does not panic holding the state");
+        let mut s = w
+            .shared
+            .lock()
+            .expect("the worker does not panic holding the state");
         if s.views != self.seq {
             self.seq = s.views;
             self.latest = s.view.take();
@@ -206,9 +221,11 @@ impl App {
 
     /// The shared state, to read.
     pub fn shared(&self) -> Option<std::sync::MutexGuard<'_, Shared>> {
-        self.worker
-            .as_ref()
-            .map(|w| w.shared.lock().expect("the worker does not panic holding the state"))
+        self.worker.as_ref().map(|w| {
+            w.shared
+                .lock()
+                .expect("the worker does not panic holding the state")
+        })
     }
 
     /// Simulation steps per wall second over the last views.
@@ -271,6 +288,11 @@ impl App {
                 self.run_buttons(ui);
             }
         });
+        // where the run is, on a row of its own so that the rows above keep their height
+        // as the numbers change (the view below does not move)
+        if self.tab == Tab::Simulation {
+            ui.horizontal(|ui| self.run_status(ui));
+        }
         if let Some(e) = self.error.clone() {
             ui.horizontal(|ui| {
                 ui.colored_label(egui::Color32::from_rgb(0xff, 0x70, 0x60), e);
@@ -309,7 +331,11 @@ impl App {
         let status = self.latest.as_ref().map(|(_, r)| r.status.clone());
         let running = matches!(status, None | Some(Status::Running));
         if ui
-            .button(if running { "Pause (Space)" } else { "Resume (Space)" })
+            .button(if running {
+                "Pause (Space)"
+            } else {
+                "Resume (Space)"
+            })
             .clicked()
         {
             self.toggle_pause();
@@ -328,7 +354,9 @@ impl App {
         if self.pace != before {
             self.push_wish();
         }
-        ui.separator();
+    }
+
+    fn run_status(&self, ui: &mut egui::Ui) {
         if let Some((v, r)) = &self.latest {
             ui.label(format!(
                 "t = {:.5} s   step {}   dt = {:.3e} s ({})",
@@ -340,7 +368,10 @@ impl App {
             ui.label(format!("{} particles", v.frame.len()));
         }
         let ms = self.frame_time();
-        ui.label(format!("frame {ms:.1} ms ({:.0} fps)", 1000.0 / ms.max(0.1)));
+        ui.label(format!(
+            "frame {ms:.1} ms ({:.0} fps)",
+            1000.0 / ms.max(0.1)
+        ));
     }
 
     fn status_line(&mut self, ui: &mut egui::Ui) {
@@ -432,7 +463,10 @@ impl App {
             (Some(a), Some(b)) => b.0.duration_since(a.0).as_secs_f64(),
             _ => 0.0,
         };
-        let steps = match (self.log.first().and_then(|l| l.2), self.log.last().and_then(|l| l.2)) {
+        let steps = match (
+            self.log.first().and_then(|l| l.2),
+            self.log.last().and_then(|l| l.2),
+        ) {
             (Some((a, ra)), Some((b, rb))) if ra == rb && span > 0.0 => (b - a) as f64 / span,
             _ => f64::NAN,
         };

@@ -27,7 +27,9 @@ fn settings(app: &mut App, ui: &mut egui::Ui) {
         ui.label("starting...");
         return;
     };
-    let Some(scene) = app.scene.clone() else { return };
+    let Some(scene) = app.scene.clone() else {
+        return;
+    };
     let running = report.settings.clone();
     let mut next = running.clone();
     for &c in &report.pending {
@@ -127,7 +129,10 @@ fn colouring(app: &mut App, ui: &mut egui::Ui) {
     let mut fixed = app.colouring.range.is_some();
     ui.checkbox(&mut fixed, "fixed range");
     if fixed {
-        let (mut lo, mut hi) = app.colouring.range.unwrap_or(app.view.last_range.unwrap_or((0.0, 1.0)));
+        let (mut lo, mut hi) = app
+            .colouring
+            .range
+            .unwrap_or(app.view.last_range.unwrap_or((0.0, 1.0)));
         let speed = ((hi - lo).abs() * 0.01).max(1e-12);
         ui.horizontal(|ui| {
             let l = ui.label("min");
@@ -145,7 +150,7 @@ fn colouring(app: &mut App, ui: &mut egui::Ui) {
     }
     let label = ui.label("views per second");
     let rate = app.view_rate;
-    ui.add(egui::Slider::new(&mut app.view_rate, 2.0..=60.0))
+    ui.add(egui::Slider::new(&mut app.view_rate, 1.0..=120.0))
         .labelled_by(label.id)
         .on_hover_text("how often the simulation hands the panel a view while it runs; more views cost the simulation steps");
     if app.colouring != before || app.view_rate != rate {
@@ -201,7 +206,9 @@ fn picked(app: &mut App, ui: &mut egui::Ui) {
         ui.weak("click a particle to pick it");
         return;
     };
-    let Some((view, report)) = &app.latest else { return };
+    let Some((view, report)) = &app.latest else {
+        return;
+    };
     let f = &view.frame;
     let i = id as usize;
     if i >= f.len() {
@@ -212,10 +219,16 @@ fn picked(app: &mut App, ui: &mut egui::Ui) {
         ui.label(format!("{id}"));
         ui.end_row();
         ui.label("position (m)");
-        ui.label(format!("({:.4e}, {:.4e})", f.position[i].x, f.position[i].y));
+        ui.label(format!(
+            "({:.4e}, {:.4e})",
+            f.position[i].x, f.position[i].y
+        ));
         ui.end_row();
         ui.label("velocity (m/s)");
-        ui.label(format!("({:.3e}, {:.3e})", f.velocity[i].x, f.velocity[i].y));
+        ui.label(format!(
+            "({:.3e}, {:.3e})",
+            f.velocity[i].x, f.velocity[i].y
+        ));
         ui.end_row();
         for (field, v) in &f.fields {
             ui.label(field_label(*field));

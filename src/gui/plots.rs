@@ -38,11 +38,14 @@ pub fn show(app: &mut App, ui: &mut egui::Ui) {
                 ui.vertical(|ui| {
                     ui.set_width(width);
                     ui.label(&p.title);
-                    plot(ui, p, &series, &late, &marks, width, height - 22.0);
+                    plot(ui, p, &series, &late, &marks, width, height - 26.0);
                 });
             }
         });
     }
+    // the panel keeps the height it was given (a panel shrinks to what it holds)
+    let rest = ui.available_size().max(egui::Vec2::ZERO);
+    ui.allocate_space(rest);
 }
 
 /// A line's id as a legend entry (the full labels are in the recording and the docs).
@@ -78,7 +81,10 @@ fn plot(
                     LineValue::Metric { name, scale } => {
                         if let Some(s) = series.get(name) {
                             let pts: PlotPoints =
-                                s.t.iter().zip(&s.value).map(|(t, v)| [*t, v * scale]).collect();
+                                s.t.iter()
+                                    .zip(&s.value)
+                                    .map(|(t, v)| [*t, v * scale])
+                                    .collect();
                             pu.line(
                                 Line::new(short(&line.id), pts)
                                     .color(rgb(VIRIDIS[(3 + 3 * k) % 9])),
@@ -107,5 +113,9 @@ fn plot(
 
 fn points(pu: &mut egui_plot::PlotUi, label: &str, pts: &[(f64, f64)], colour: Color32) {
     let pts: PlotPoints = pts.iter().map(|&(t, v)| [t, v]).collect();
-    pu.points(Points::new(label.to_string(), pts).radius(3.0).color(colour));
+    pu.points(
+        Points::new(label.to_string(), pts)
+            .radius(3.0)
+            .color(colour),
+    );
 }

@@ -155,18 +155,28 @@ impl StudyUi {
         egui::ComboBox::from_label("split")
             .selected_text(format!("{:?}", self.split).to_lowercase())
             .show_ui(ui, |ui| {
-                for s in [SplitChoice::Paper, SplitChoice::On, SplitChoice::Off, SplitChoice::Both] {
+                for s in [
+                    SplitChoice::Paper,
+                    SplitChoice::On,
+                    SplitChoice::Off,
+                    SplitChoice::Both,
+                ] {
                     ui.selectable_value(&mut self.split, s, format!("{s:?}").to_lowercase());
                 }
             });
         ui.add(egui::Slider::new(&mut self.h_factor, 0.5..=4.0).text("h/Δx"));
-        ui.add(egui::Slider::new(&mut self.particles, 2..=400).logarithmic(true).text("particles"));
+        ui.add(
+            egui::Slider::new(&mut self.particles, 2..=400)
+                .logarithmic(true)
+                .text("particles"),
+        );
         ui.add(egui::Slider::new(&mut self.jitter, 0.0..=0.95).text("jitter"));
         ui.add(egui::Slider::new(&mut self.discontinuity, 0.05..=0.95).text("jump at x"));
         ui.add(egui::Slider::new(&mut self.ratio, 0.8..=1.5).text("cell ratio"));
         ui.horizontal(|ui| {
             let l = ui.label("seed");
-            ui.add(egui::DragValue::new(&mut self.seed)).labelled_by(l.id);
+            ui.add(egui::DragValue::new(&mut self.seed))
+                .labelled_by(l.id);
         });
         if ui.button("the paper's setup").clicked() {
             let keep = (self.function, self.distribution, self.kernel);
@@ -219,7 +229,11 @@ impl StudyUi {
                                 [x, if which == 0 { f } else { d }]
                             })
                             .collect();
-                        pu.line(Line::new("exact", pts).color(Color32::from_gray(230)).width(2.0));
+                        pu.line(
+                            Line::new("exact", pts)
+                                .color(Color32::from_gray(230))
+                                .width(2.0),
+                        );
                     }
                     for (k, c) in report.cases.iter().enumerate() {
                         let colour = SCHEME_COLOURS[k % SCHEME_COLOURS.len()];
@@ -234,7 +248,11 @@ impl StudyUi {
                                 pts.iter().copied().filter(|p| part(p[0], xd)).collect();
                             pu.line(Line::new(c.label(), PlotPoints::from(side)).color(colour));
                         }
-                        pu.points(Points::new(c.label(), PlotPoints::from(pts)).radius(3.5).color(colour));
+                        pu.points(
+                            Points::new(c.label(), PlotPoints::from(pts))
+                                .radius(3.5)
+                                .color(colour),
+                        );
                     }
                 });
         }
@@ -243,7 +261,9 @@ impl StudyUi {
     /// The largest |f error| and |f′ error| per region for every scheme.
     fn table(&self, ui: &mut egui::Ui) {
         ui.heading("largest errors");
-        let Some(Ok(report)) = &self.report else { return };
+        let Some(Ok(report)) = &self.report else {
+            return;
+        };
         egui::Grid::new("study table").striped(true).show(ui, |ui| {
             ui.label("scheme");
             for r in Region::ALL {

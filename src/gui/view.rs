@@ -107,8 +107,17 @@ pub fn show(app: &mut App, ui: &mut egui::Ui) {
         false,
     )];
     if let (Some(t), Some(b)) = (&view.twin, &b) {
-        let (s, _) = report.compare.clone().expect("a twin comes with its settings");
-        panes.push((format!("{} + {}", s.scheme, s.kernel), t, b.clone(), ends, false));
+        let (s, _) = report
+            .compare
+            .clone()
+            .expect("a twin comes with its settings");
+        panes.push((
+            format!("{} + {}", s.scheme, s.kernel),
+            t,
+            b.clone(),
+            ends,
+            false,
+        ));
         if app.show_difference {
             let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
             let m = d
@@ -131,9 +140,13 @@ pub fn show(app: &mut App, ui: &mut egui::Ui) {
     let width = (avail.x - 8.0 * (n as f32 - 1.0)) / n as f32;
     ui.horizontal(|ui| {
         for (title, frame, values, ends, diverging) in panes {
-            let (rect, response) = ui.allocate_exact_size(vec2(width, avail.y), Sense::click_and_drag());
+            let (rect, response) =
+                ui.allocate_exact_size(vec2(width, avail.y), Sense::click_and_drag());
             app.view.rect.get_or_insert(rect);
-            pane(app, ui, rect, &response, frame, &values, ends, diverging, radius, support, &view, &title);
+            pane(
+                app, ui, rect, &response, frame, &values, ends, diverging, radius, support, &view,
+                &title,
+            );
         }
     });
 }
@@ -177,7 +190,10 @@ fn pane(
 ) {
     let cam = &mut app.view.camera;
     if cam.scale == 0.0 {
-        cam.fit(rect, frame.position.iter().chain(frame.walls.iter()).copied());
+        cam.fit(
+            rect,
+            frame.position.iter().chain(frame.walls.iter()).copied(),
+        );
     }
     navigate(cam, ui, rect, response);
     let cam = app.view.camera;
@@ -259,7 +275,10 @@ fn navigate(cam: &mut Camera, ui: &egui::Ui, rect: Rect, response: &egui::Respon
 }
 
 /// The dot texture: a soft-edged disc.
-fn dot<'a>(slot: &'a mut Option<egui::TextureHandle>, ctx: &egui::Context) -> &'a egui::TextureHandle {
+fn dot<'a>(
+    slot: &'a mut Option<egui::TextureHandle>,
+    ctx: &egui::Context,
+) -> &'a egui::TextureHandle {
     slot.get_or_insert_with(|| {
         let n = 32;
         let mut img = egui::ColorImage::filled([n, n], Color32::TRANSPARENT);
@@ -338,7 +357,11 @@ fn hover_and_pick(
         response.clone().on_hover_ui_at_pointer(|ui| {
             ui.label(format!("particle {i}"));
             for (field, v) in &frame.fields {
-                ui.label(format!("{}: {}", field_label(*field), format_value(*field, v[i])));
+                ui.label(format!(
+                    "{}: {}",
+                    field_label(*field),
+                    format_value(*field, v[i])
+                ));
             }
         });
     }
@@ -361,7 +384,11 @@ fn colour_bar(painter: &egui::Painter, rect: Rect, lo: f64, hi: f64, div: bool, 
     let steps = 32;
     for k in 0..steps {
         let t = (k as f64 + 0.5) / steps as f64;
-        let [r, g, b] = if div { diverging(2.0 * t - 1.0) } else { viridis(t) };
+        let [r, g, b] = if div {
+            diverging(2.0 * t - 1.0)
+        } else {
+            viridis(t)
+        };
         let y1 = bar.bottom() - bar.height() * k as f32 / steps as f32;
         let y0 = bar.bottom() - bar.height() * (k + 1) as f32 / steps as f32;
         mesh.add_colored_rect(
@@ -379,8 +406,30 @@ fn colour_bar(painter: &egui::Painter, rect: Rect, lo: f64, hi: f64, div: bool, 
     };
     let font = egui::FontId::proportional(12.0);
     let white = Color32::from_gray(220);
-    painter.text(bar.center_top() - vec2(0.0, 4.0), egui::Align2::RIGHT_BOTTOM, text(hi), font.clone(), white);
-    painter.text(bar.center_bottom() + vec2(0.0, 4.0), egui::Align2::RIGHT_TOP, text(lo), font.clone(), white);
-    let unit = if div { "difference".to_string() } else { format!("{} ({})", c.by.name(), c.unit()) };
-    painter.text(bar.left_center() - vec2(6.0, 0.0), egui::Align2::RIGHT_CENTER, unit, font, white);
+    painter.text(
+        bar.center_top() - vec2(0.0, 4.0),
+        egui::Align2::RIGHT_BOTTOM,
+        text(hi),
+        font.clone(),
+        white,
+    );
+    painter.text(
+        bar.center_bottom() + vec2(0.0, 4.0),
+        egui::Align2::RIGHT_TOP,
+        text(lo),
+        font.clone(),
+        white,
+    );
+    let unit = if div {
+        "difference".to_string()
+    } else {
+        format!("{} ({})", c.by.name(), c.unit())
+    };
+    painter.text(
+        bar.left_center() - vec2(6.0, 0.0),
+        egui::Align2::RIGHT_CENTER,
+        unit,
+        font,
+        white,
+    );
 }

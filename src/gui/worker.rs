@@ -84,7 +84,10 @@ struct PanelMonitor {
 
 impl Monitor for PanelMonitor {
     fn wants(&mut self, report: &Report) -> Option<ViewRequest> {
-        let wish = *self.wish.lock().expect("the UI does not panic holding the wish");
+        let wish = *self
+            .wish
+            .lock()
+            .expect("the UI does not panic holding the wish");
         self.steps += 1;
         let changed = self.last_status.as_ref() != Some(&(report.run, report.status.clone()));
         let due = match (report.status == Status::Running, wish.pace) {
@@ -98,7 +101,10 @@ impl Monitor for PanelMonitor {
 
     fn show(&mut self, view: View, report: &Report) {
         let seq = {
-            let mut s = self.shared.lock().expect("the UI does not panic holding the state");
+            let mut s = self
+                .shared
+                .lock()
+                .expect("the UI does not panic holding the state");
             s.views += 1;
             s.view = Some((view, report.clone()));
             s.views
@@ -112,7 +118,9 @@ impl Monitor for PanelMonitor {
             // N steps per drawn frame: wait until the UI has drawn this view (a hidden
             // window draws nothing: give up after 200 ms and step on)
             let (lock, cvar) = &*self.drawn;
-            let drawn = lock.lock().expect("the UI does not panic holding the count");
+            let drawn = lock
+                .lock()
+                .expect("the UI does not panic holding the count");
             let _ = cvar.wait_timeout_while(drawn, Duration::from_millis(200), |d| d.seq < seq);
         }
     }
@@ -131,7 +139,10 @@ impl Sink for PanelSink {
     }
 
     fn begin(&mut self, run: &RunInfo) -> Result<(), SinkError> {
-        let mut s = self.shared.lock().expect("the UI does not panic holding the state");
+        let mut s = self
+            .shared
+            .lock()
+            .expect("the UI does not panic holding the state");
         s.run = Some(run.clone());
         s.series.clear();
         s.late.clear();
@@ -139,7 +150,10 @@ impl Sink for PanelSink {
     }
 
     fn frame(&mut self, frame: &Frame) -> Result<(), SinkError> {
-        let mut s = self.shared.lock().expect("the UI does not panic holding the state");
+        let mut s = self
+            .shared
+            .lock()
+            .expect("the UI does not panic holding the state");
         for (name, v) in frame.metrics.iter() {
             s.series
                 .entry(name.to_string())
@@ -151,7 +165,10 @@ impl Sink for PanelSink {
 
     fn event(&mut self, e: &Event) -> Result<(), SinkError> {
         {
-            let mut s = self.shared.lock().expect("the UI does not panic holding the state");
+            let mut s = self
+                .shared
+                .lock()
+                .expect("the UI does not panic holding the state");
             if let EventKind::Reset(info) = &e.kind {
                 s.run = Some((**info).clone());
                 s.series.clear();
@@ -164,7 +181,10 @@ impl Sink for PanelSink {
     }
 
     fn reference(&mut self, r: &LateReference) -> Result<(), SinkError> {
-        let mut s = self.shared.lock().expect("the UI does not panic holding the state");
+        let mut s = self
+            .shared
+            .lock()
+            .expect("the UI does not panic holding the state");
         s.late.push(r.clone());
         Ok(())
     }

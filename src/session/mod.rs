@@ -62,6 +62,9 @@ pub enum Command {
     Compare(Vec<Change>),
     /// Drop the second simulation.
     EndCompare,
+    /// Ask the monitor again what it wants (its wish changed: another field, a picked
+    /// particle): a paused session hands it a new view; a running one does at its next.
+    Refresh,
 }
 
 /// How a session runs.
@@ -428,6 +431,8 @@ impl Session {
                 self.waited = Duration::ZERO;
             }
             Command::Stop => self.stopped = true,
+            // a blocked session notifies the monitor after every command
+            Command::Refresh => {}
             Command::Compare(changes) => self.compare(&changes)?,
             Command::EndCompare => {
                 if self.twin.take().is_some() {
