@@ -20,6 +20,10 @@ pub const VIRIDIS: [[u8; 3]; 9] = [
 
 /// The colour of non-finite values (and of the walls).
 pub const GREY: [u8; 3] = [0x8c, 0x8c, 0x8c];
+
+/// log10 of where a logarithmic field's automatic colour range starts (round-off).
+pub const LOG_FLOOR: f64 = -16.0;
+
 /// The colour of reference data (experiment, theory): it stands out on a dark
 /// background.
 pub const REFERENCE: [u8; 3] = [0xf0, 0xa0, 0x30];
@@ -91,13 +95,22 @@ impl Colouring {
 
     /// The ends of the map for these mapped values: the fixed range (log10 of it for a
     /// logarithmic field), 0–1 for a flag, else their finite min and max (None if no
-    /// value is finite).
+    /// value is finite); a logarithmic field's automatic range starts at 1e-16
+    /// (round-off).
     pub fn ends(&self, mapped: &[f64]) -> Option<(f64, f64)> {
         let scale = self.by.info().scale;
         match (self.range, scale) {
             (Some((lo, hi)), Scale::Log) => Some((lo.max(1e-300).log10(), hi.max(1e-300).log10())),
             (Some(r), _) => Some(r),
             (None, Scale::Flag) => Some((0.0, 1.0)),
+            // a logarithmic field's automatic range starts at round-off (1e-16, about
+            // f64's epsilon): an exact 0 (a consistency error of an exact scheme, taken
+            // as 1e-300) would otherwise stretch the map over 285 decades and show every
+            // error that matters in one colour
+            (None, Scale::Log) => finite_range(mapped).map(|(lo, hi)| {
+                let lo = lo.max(LOG_FLOOR);
+                (lo.min(hi - 1.0), hi)
+            }),
             (None, _) => finite_range(mapped),
         }
     }
@@ -185,5 +198,22 @@ mod tests {
             range: Some((1.0, 1e4)),
         };
         assert_eq!(fixed.colours(&[100.0]).0[0], VIRIDIS[4]);
+    }
+
+    #[test]
+    fn an_exact_zero_does_not_stretch_a_log_map_past_round_off() {
+        let c = Colouring {
+            by: Field::FirstError,
+            range: None,
+        };
+        // an exact scheme's 0 beside a surface error of 1e-2: the map spans 1e-16 to 1e-2
+        let (col, ends) = c.colours(&[0.0, 1e-16, 1e-9, 1e-2]);
+        assert_eq!(ends, Some((-16.0, -2.0)));
+        assert_eq!(
+            (col[0], col[1], col[2], col[3]),
+            (VIRIDIS[0], VIRIDIS[0], VIRIDIS[4], VIRIDIS[8])
+        );
+        // every error at round-off or below: one decade below the largest
+        assert_eq!(c.colours(&[0.0, 1e-17]).1, Some((-18.0, -17.0)));
     }
 }

@@ -275,3 +275,42 @@ fn the_1d_study_follows_its_sliders() {
     // four schemes, each on the 40 particles
     assert_eq!(after.cases.len(), 4);
 }
+
+#[test]
+fn a_divergence_stops_the_run_shows_its_message_and_offers_a_reset() {
+    // the dam break with a fixed step ~30x its acoustic limit (as the CLI's divergence test)
+    let dir = std::env::temp_dir().join(format!("sphlab-gui-diverge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("diverge.toml");
+    let good = include_str!("../cases/dam_break.toml");
+    std::fs::write(&path, good.replace("[time]", "[time]\nfixed_dt = 1.0e-2")).unwrap();
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1500.0, 950.0))
+        .build_eframe(|cc| {
+            App::new(
+                cc.egui_ctx.clone(),
+                Start {
+                    case: Some(path.to_str().unwrap().into()),
+                    changes: vec![Change::Spacing(0.05)],
+                    ..Default::default()
+                },
+            )
+        });
+    until(&mut h, "the divergence", |a| {
+        report(a).is_some_and(|r| matches!(r.status, Status::Diverged(_)))
+    });
+    let at = report(h.state()).unwrap().step;
+    h.step();
+    assert!(h.query_by_label_contains("diverged at t = ").is_some());
+    // stopped: no more steps
+    for _ in 0..20 {
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+    assert_eq!(report(h.state()).unwrap().step, at);
+    h.get_by_label("Reset").click();
+    until(&mut h, "the second run", |a| {
+        report(a).is_some_and(|r| r.run == 2)
+    });
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -36,6 +36,16 @@ pub struct Start {
     pub views_per_second: Option<f32>,
 }
 
+/// One UI frame as `quit_after` measures it.
+struct Sample {
+    /// When it was drawn.
+    at: Instant,
+    /// The interval since the frame before, ms.
+    dt: f32,
+    /// The step and run of the view it showed.
+    step: Option<(u64, u32)>,
+}
+
 /// Which page the panel shows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Tab {
@@ -81,8 +91,8 @@ pub struct App {
     pub study: StudyUi,
     quit_after: Option<f64>,
     started: Instant,
-    /// (wall time, frame interval ms, steps and run of the latest view) per UI frame.
-    log: Vec<(Instant, f32, Option<(u64, u32)>)>,
+    /// What `quit_after` measures, per UI frame.
+    log: Vec<Sample>,
 }
 
 impl App {
@@ -449,23 +459,23 @@ impl App {
         let step = self.latest.as_ref().map(|(_, r)| (r.step, r.run));
         let now = Instant::now();
         if now.duration_since(self.started).as_secs_f64() > 2.0 {
-            self.log.push((now, dt, step));
+            self.log.push(Sample { at: now, dt, step });
         }
         // keep drawing while measuring: the worker wakes the UI, this keeps it awake
         ctx.request_repaint_after(Duration::from_millis(100));
         if now.duration_since(self.started).as_secs_f64() < q {
             return;
         }
-        let mut dts: Vec<f32> = self.log.iter().map(|l| l.1).collect();
+        let mut dts: Vec<f32> = self.log.iter().map(|l| l.dt).collect();
         dts.sort_by(f32::total_cmp);
         let median = dts.get(dts.len() / 2).copied().unwrap_or(f32::NAN);
         let span = match (self.log.first(), self.log.last()) {
-            (Some(a), Some(b)) => b.0.duration_since(a.0).as_secs_f64(),
+            (Some(a), Some(b)) => b.at.duration_since(a.at).as_secs_f64(),
             _ => 0.0,
         };
         let steps = match (
-            self.log.first().and_then(|l| l.2),
-            self.log.last().and_then(|l| l.2),
+            self.log.first().and_then(|l| l.step),
+            self.log.last().and_then(|l| l.step),
         ) {
             (Some((a, ra)), Some((b, rb))) if ra == rb && span > 0.0 => (b - a) as f64 / span,
             _ => f64::NAN,

@@ -29,7 +29,7 @@ impl Default for Camera {
 
 impl Camera {
     /// The screen point of a world point in a view drawn in `rect`.
-    pub fn to_screen(&self, rect: Rect, p: Vector2<f64>) -> Pos2 {
+    pub fn to_screen(self, rect: Rect, p: Vector2<f64>) -> Pos2 {
         let c = rect.center();
         pos2(
             c.x + ((p.x - self.centre.x) * self.scale) as f32,
@@ -37,7 +37,7 @@ impl Camera {
         )
     }
 
-    fn to_world(&self, rect: Rect, s: Pos2) -> Vector2<f64> {
+    fn to_world(self, rect: Rect, s: Pos2) -> Vector2<f64> {
         let c = rect.center();
         Vector2::new(
             self.centre.x + (s.x - c.x) as f64 / self.scale,
@@ -99,25 +99,27 @@ pub fn show(app: &mut App, ui: &mut egui::Ui) {
     });
     let radius = 0.5 * view.frame.spacing;
     let support = support(&report.settings);
-    let mut panes: Vec<(String, &Frame, Vec<f64>, Option<(f64, f64)>, bool)> = vec![(
-        format!("{} + {}", report.settings.scheme, report.settings.kernel),
-        &view.frame,
-        a.clone(),
+    let first = Pane {
+        title: format!("{} + {}", report.settings.scheme, report.settings.kernel),
+        frame: &view.frame,
+        values: a.clone(),
         ends,
-        false,
-    )];
+        diverging: false,
+        radius,
+        support,
+    };
+    let mut panes = vec![first];
     if let (Some(t), Some(b)) = (&view.twin, &b) {
         let (s, _) = report
             .compare
             .clone()
             .expect("a twin comes with its settings");
-        panes.push((
-            format!("{} + {}", s.scheme, s.kernel),
-            t,
-            b.clone(),
-            ends,
-            false,
-        ));
+        panes.push(Pane {
+            title: format!("{} + {}", s.scheme, s.kernel),
+            frame: t,
+            values: b.clone(),
+            ..panes[0].clone()
+        });
         if app.show_difference {
             let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
             let m = d
@@ -125,13 +127,17 @@ pub fn show(app: &mut App, ui: &mut egui::Ui) {
                 .filter(|v| v.is_finite())
                 .fold(0.0f64, |m, v| m.max(v.abs()))
                 .max(1e-300);
-            panes.push((
-                format!("difference of {} (first - second)", c.by.name()),
-                &view.frame,
-                d,
-                Some((-m, m)),
-                true,
-            ));
+            let of = match c.by.info().scale {
+                crate::fields::Scale::Log => format!("log10 {} (decades)", c.by.name()),
+                _ => c.by.name().to_string(),
+            };
+            panes.push(Pane {
+                title: format!("difference of {of}, first - second"),
+                values: d,
+                ends: Some((-m, m)),
+                diverging: true,
+                ..panes[0].clone()
+            });
         }
     }
     let n = panes.len();
@@ -139,16 +145,29 @@ pub fn show(app: &mut App, ui: &mut egui::Ui) {
     let avail = ui.available_size();
     let width = (avail.x - 8.0 * (n as f32 - 1.0)) / n as f32;
     ui.horizontal(|ui| {
-        for (title, frame, values, ends, diverging) in panes {
+        for p in &panes {
             let (rect, response) =
                 ui.allocate_exact_size(vec2(width, avail.y), Sense::click_and_drag());
             app.view.rect.get_or_insert(rect);
-            pane(
-                app, ui, rect, &response, frame, &values, ends, diverging, radius, support, &view,
-                &title,
-            );
+            pane(app, ui, rect, &response, p, &view);
         }
     });
+}
+
+/// One particle view: what it shows and how.
+#[derive(Clone)]
+struct Pane<'a> {
+    title: String,
+    frame: &'a Frame,
+    /// The mapped values of the colouring's field, one per particle.
+    values: Vec<f64>,
+    /// The colour map's ends (None: no finite value).
+    ends: Option<(f64, f64)>,
+    /// A signed difference (blue–white–red) instead of viridis.
+    diverging: bool,
+    /// A particle's radius and the kernel's support radius, m.
+    radius: f64,
+    support: f64,
 }
 
 /// The mapped values of the colouring's field (NaN where the frame lacks it).
@@ -173,21 +192,23 @@ fn diverging(t: f64) -> [u8; 3] {
     std::array::from_fn(|k| (0xdd as f64 + (a[k] as f64 - 0xdd as f64) * b).round() as u8)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn pane(
     app: &mut App,
     ui: &mut egui::Ui,
     rect: Rect,
     response: &egui::Response,
-    frame: &Frame,
-    values: &[f64],
-    ends: Option<(f64, f64)>,
-    diverging_map: bool,
-    radius: f64,
-    support: f64,
+    p: &Pane<'_>,
     view: &crate::session::View,
-    title: &str,
 ) {
+    let Pane {
+        ref title,
+        frame,
+        ref values,
+        ends,
+        diverging: diverging_map,
+        radius,
+        support,
+    } = *p;
     let cam = &mut app.view.camera;
     if cam.scale == 0.0 {
         cam.fit(
