@@ -420,6 +420,10 @@ impl App {
             .default_size(330.0)
             .show(ui, |ui| {
                 super::plots::show(self, ui);
+                // the panel keeps the height it was given, whatever it shows (a panel
+                // shrinks to what it holds)
+                let rest = ui.available_size().max(egui::Vec2::ZERO);
+                ui.allocate_space(rest);
             });
         egui::CentralPanel::default().show(ui, |ui| {
             self.status_line(ui);

@@ -27,6 +27,21 @@ pub fn show(app: &mut App, ui: &mut egui::Ui) {
         .map(|e| (e.time, e.text.clone()))
         .collect();
     drop(shared);
+    if !marks.is_empty() {
+        // the latest switches first, each at its simulated time
+        let list: Vec<String> = marks
+            .iter()
+            .take(4)
+            .map(|(t, text)| format!("t = {t:.4} s: {text}"))
+            .collect();
+        let more = marks.len().saturating_sub(4);
+        let tail = if more > 0 {
+            format!("   (+{more} earlier)")
+        } else {
+            String::new()
+        };
+        ui.label(format!("switches: {}{tail}", list.join("   ")));
+    }
     let plots = &run.plots;
     let rows = 2usize;
     let columns = plots.len().div_ceil(rows).max(1);
@@ -43,9 +58,6 @@ pub fn show(app: &mut App, ui: &mut egui::Ui) {
             }
         });
     }
-    // the panel keeps the height it was given (a panel shrinks to what it holds)
-    let rest = ui.available_size().max(egui::Vec2::ZERO);
-    ui.allocate_space(rest);
 }
 
 /// A line's id as a legend entry (the full labels are in the recording and the docs).
@@ -105,8 +117,9 @@ fn plot(
                     points(pu, &short(&r.line.id), pts, rgb(REFERENCE));
                 }
             }
-            for (t, text) in marks {
-                pu.vline(VLine::new(text.clone(), *t).color(Color32::from_rgb(0xd0, 0x50, 0x50)));
+            // one legend entry for every switch (listed above the plots)
+            for (t, _) in marks {
+                pu.vline(VLine::new("switches", *t).color(Color32::from_rgb(0xd0, 0x50, 0x50)));
             }
         });
 }

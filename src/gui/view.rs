@@ -76,6 +76,9 @@ pub struct ViewState {
     /// Where the (first) view was drawn.
     pub rect: Option<Rect>,
     dot: Option<egui::TextureHandle>,
+    /// The view size the camera was last fitted to, while the user has not panned or
+    /// zoomed since (a resized view is fitted again).
+    fitted: Option<egui::Vec2>,
 }
 
 /// Draw the view (or the two of a comparison, and their difference).
@@ -121,18 +124,32 @@ pub fn show(app: &mut App, ui: &mut egui::Ui) {
             ..panes[0].clone()
         });
         if app.show_difference {
-            let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+            // a logarithmic field's difference in decades above round-off (an exact
+            // scheme's 0 would otherwise count 300 decades)
+            let log = c.by.info().scale == crate::fields::Scale::Log;
+            let floor = |v: f64| {
+                if log {
+                    v.max(crate::colour::LOG_FLOOR)
+                } else {
+                    v
+                }
+            };
+            let d: Vec<f64> = a
+                .iter()
+                .zip(b)
+                .map(|(x, y)| floor(*x) - floor(*y))
+                .collect();
             let m = d
                 .iter()
                 .filter(|v| v.is_finite())
                 .fold(0.0f64, |m, v| m.max(v.abs()))
                 .max(1e-300);
-            let of = match c.by.info().scale {
-                crate::fields::Scale::Log => format!("log10 {} (decades)", c.by.name()),
-                _ => c.by.name().to_string(),
+            let of = match log {
+                true => format!("log10 {} (decades)", c.by.name()),
+                false => c.by.name().to_string(),
             };
             panes.push(Pane {
-                title: format!("difference of {of}, first - second"),
+                title: format!("{} - {}: {of}", report.settings.scheme, s.scheme),
                 values: d,
                 ends: Some((-m, m)),
                 diverging: true,
@@ -210,13 +227,29 @@ fn pane(
         support,
     } = *p;
     let cam = &mut app.view.camera;
-    if cam.scale == 0.0 {
+    // while the user has not moved the camera, fit again when the view is resized or a
+    // particle other than spray leaves it (a drop overshooting its first shape)
+    let spray = frame.field(crate::fields::Field::Spray);
+    let refit = app.view.fitted.is_some_and(|size| {
+        size != rect.size()
+            || frame.position.iter().enumerate().any(|(i, p)| {
+                let flying = spray.is_some_and(|s| s[i] > 0.5);
+                !flying
+                    && p.x.is_finite()
+                    && p.y.is_finite()
+                    && !rect.contains(cam.to_screen(rect, *p))
+            })
+    });
+    if cam.scale == 0.0 || refit {
+        app.view.fitted = Some(rect.size());
         cam.fit(
             rect,
             frame.position.iter().chain(frame.walls.iter()).copied(),
         );
     }
-    navigate(cam, ui, rect, response);
+    if navigate(cam, ui, rect, response) {
+        app.view.fitted = None;
+    }
     let cam = app.view.camera;
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 0.0, Color32::from_gray(18));
@@ -272,16 +305,19 @@ fn pane(
     );
 }
 
-/// Drag to pan, wheel or pinch to zoom about the pointer; double-click to fit again.
-fn navigate(cam: &mut Camera, ui: &egui::Ui, rect: Rect, response: &egui::Response) {
+/// Drag to pan, wheel or pinch to zoom about the pointer (true: the camera moved);
+/// double-click to fit again.
+fn navigate(cam: &mut Camera, ui: &egui::Ui, rect: Rect, response: &egui::Response) -> bool {
+    let mut moved = false;
     if response.dragged() {
         let d = response.drag_delta();
         cam.centre.x -= d.x as f64 / cam.scale;
         cam.centre.y += d.y as f64 / cam.scale;
+        moved = d != egui::Vec2::ZERO;
     }
     if response.double_clicked() {
         cam.scale = 0.0;
-        return;
+        return false;
     }
     if let Some(p) = response.hover_pos() {
         let (scroll, zoom) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta()));
@@ -291,8 +327,10 @@ fn navigate(cam: &mut Camera, ui: &egui::Ui, rect: Rect, response: &egui::Respon
             cam.scale *= factor;
             let after = cam.to_world(rect, p);
             cam.centre += before - after;
+            moved = true;
         }
     }
+    moved
 }
 
 /// The dot texture: a soft-edged disc.
@@ -315,7 +353,7 @@ fn dot<'a>(
     })
 }
 
-/// The picked particle: its support circle, a ring on it and one on each neighbour.
+/// The picked particle: its support circle, a ring on it and a white dot in each neighbour.
 fn picked_overlay(
     app: &App,
     painter: &egui::Painter,
@@ -332,20 +370,21 @@ fn picked_overlay(
     };
     let s = cam.to_screen(rect, *p);
     let gold = Color32::from_rgb(0xf0, 0xa0, 0x30);
-    painter.circle_stroke(s, (support * cam.scale) as f32, Stroke::new(1.5, gold));
     if let Some((fluid, walls)) = &view.neighbours {
-        let ring = Stroke::new(1.2, Color32::WHITE);
+        // a white dot in each neighbour (rings as large as the particles would overlap)
+        let dot = (0.4 * r).max(1.5);
         for &j in fluid {
             if let Some(q) = frame.position.get(j as usize) {
-                painter.circle_stroke(cam.to_screen(rect, *q), r + 1.0, ring);
+                painter.circle_filled(cam.to_screen(rect, *q), dot, Color32::WHITE);
             }
         }
         for &w in walls {
             if let Some(q) = frame.walls.get(w as usize) {
-                painter.circle_stroke(cam.to_screen(rect, *q), r + 1.0, ring);
+                painter.circle_filled(cam.to_screen(rect, *q), dot, Color32::WHITE);
             }
         }
     }
+    painter.circle_stroke(s, (support * cam.scale) as f32, Stroke::new(2.0, gold));
     painter.circle_stroke(s, r + 2.5, Stroke::new(2.5, gold));
 }
 

@@ -73,6 +73,9 @@ pub enum Limit {
     BodyForce,
     /// `time.fixed_dt`
     Fixed,
+    /// A smaller step imposed from outside: the second simulation's, stepping in lockstep
+    /// with this one ([`Simulation::step_with`]).
+    Lockstep,
 }
 
 impl std::fmt::Display for Limit {
@@ -83,6 +86,7 @@ impl std::fmt::Display for Limit {
             Limit::SurfaceTension => "surface-tension",
             Limit::BodyForce => "body-force",
             Limit::Fixed => "fixed",
+            Limit::Lockstep => "lockstep: the second simulation's",
         })
     }
 }
@@ -453,7 +457,7 @@ impl Simulation {
     /// Advance one step of `dt` instead of the limits' (two simulations in lockstep take
     /// the smaller of their steps; see [`crate::session::Command::Compare`]). The step is
     /// reported under the limit that sets this simulation's own step, or
-    /// [`Limit::Fixed`] when `dt` is smaller.
+    /// [`Limit::Lockstep`] when `dt` is smaller.
     pub fn step_with(&mut self, dt: Option<f64>) -> Result<StepInfo, Divergence> {
         self.state.since_sort += 1;
         if self.state.since_sort >= SORT_INTERVAL {
@@ -463,7 +467,7 @@ impl Simulation {
         let info = match dt {
             Some(dt) if dt < own.dt => StepInfo {
                 dt,
-                limit: Limit::Fixed,
+                limit: Limit::Lockstep,
             },
             _ => own,
         };
