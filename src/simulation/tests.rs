@@ -431,3 +431,29 @@ fn term_accelerations_add_up_to_the_engines_and_leave_it_untouched() {
         }
     }
 }
+
+#[test]
+fn a_picked_particles_neighbours_are_the_particles_of_the_frame_within_its_support() {
+    // The panel draws a picked particle's neighbours at their places in a frame (fluid
+    // by id, walls by index): after a spatial sort has permuted the state (every 100
+    // steps), they must be exactly the frame's particles within the support.
+    let mut sim = coarse_dam_break(Some(Scheme::Fpm));
+    for _ in 0..150 {
+        sim.step().expect("the coarse dam break is stable");
+    }
+    let frame = sim.frame(crate::fields::FieldSet::NONE, false);
+    let support = sim.settings.kernel.support(sim.settings.h());
+    for id in [0u32, 7, 100, (frame.len() - 1) as u32] {
+        let (mut fluid, mut walls) = sim.neighbours_of_particle(id);
+        fluid.sort_unstable();
+        walls.sort_unstable();
+        let at = frame.position[id as usize];
+        let near = |xs: &[nalgebra::Vector2<f64>]| -> Vec<u32> {
+            (0..xs.len() as u32)
+                .filter(|&j| (xs[j as usize] - at).norm() < support)
+                .collect()
+        };
+        assert_eq!(fluid, near(&frame.position), "fluid neighbours of {id}");
+        assert_eq!(walls, near(&frame.walls), "wall neighbours of {id}");
+    }
+}
