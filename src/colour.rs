@@ -21,6 +21,18 @@ pub const VIRIDIS: [[u8; 3]; 9] = [
 /// The colour of non-finite values (and of the walls).
 pub const GREY: [u8; 3] = [0x8c, 0x8c, 0x8c];
 
+/// Colours of the schemes in the 1D study's plots (colour-blind-safe, Okabe & Ito).
+pub const SCHEME_COLOURS: [[u8; 3]; 8] = [
+    [0xe6, 0x9f, 0x00],
+    [0x56, 0xb4, 0xe9],
+    [0x00, 0x9e, 0x73],
+    [0xd5, 0x5e, 0x00],
+    [0xcc, 0x79, 0xa7],
+    [0x00, 0x72, 0xb2],
+    [0xf0, 0xe4, 0x42],
+    [0x99, 0x99, 0x99],
+];
+
 /// log10 of where a logarithmic field's automatic colour range starts (round-off).
 pub const LOG_FLOOR: f64 = -16.0;
 

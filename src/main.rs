@@ -44,22 +44,40 @@ enum Command {
     /// Open the live explorer panel: a case running, switched live between schemes and
     /// kernels, its consistency errors per particle, its plots, a comparison of two
     /// schemes side by side, and the 1D study.
+    #[command(allow_negative_numbers = true)]
     Gui(GuiArgs),
+}
+
+/// The spacing, scheme and kernel a run or the panel starts with, over the case's.
+#[derive(Args)]
+struct CaseChoice {
+    /// Particle spacing Δx, m (overrides the case).
+    #[arg(long, value_name = "DX")]
+    spacing: Option<f64>,
+    /// Scheme (sph, dsph, fpm, kgf; overrides the case).
+    #[arg(long, value_enum)]
+    scheme: Option<Scheme>,
+    /// Kernel (overrides the case).
+    #[arg(long, value_enum)]
+    kernel: Option<Kernel>,
+}
+
+impl CaseChoice {
+    fn changes(&self) -> Vec<Change> {
+        let mut c = Vec::new();
+        c.extend(self.spacing.map(Change::Spacing));
+        c.extend(self.scheme.map(Change::Scheme));
+        c.extend(self.kernel.map(Change::Kernel));
+        c
+    }
 }
 
 #[derive(Args)]
 struct GuiArgs {
     /// Case file (TOML), or the name of a built-in case. Default: dam_break.
     case: Option<String>,
-    /// Particle spacing Δx, m (overrides the case).
-    #[arg(long, value_name = "DX")]
-    spacing: Option<f64>,
-    /// Scheme (overrides the case).
-    #[arg(long, value_enum)]
-    scheme: Option<Scheme>,
-    /// Kernel (overrides the case).
-    #[arg(long, value_enum)]
-    kernel: Option<Kernel>,
+    #[command(flatten)]
+    choice: CaseChoice,
     /// Start paused.
     #[arg(long)]
     paused: bool,
@@ -144,15 +162,8 @@ struct RunArgs {
     /// Stop at this simulated time, s, instead of the case's end time.
     #[arg(long, value_name = "T")]
     until: Option<f64>,
-    /// Particle spacing Δx, m (overrides the case).
-    #[arg(long, value_name = "DX")]
-    spacing: Option<f64>,
-    /// Scheme (sph, dsph, fpm, kgf; overrides the case).
-    #[arg(long, value_enum)]
-    scheme: Option<Scheme>,
-    /// Kernel (overrides the case).
-    #[arg(long, value_enum)]
-    kernel: Option<Kernel>,
+    #[command(flatten)]
+    choice: CaseChoice,
     /// Time integrator (overrides the case's time.integrator).
     #[arg(long, value_enum)]
     integrator: Option<Integrator>,
@@ -457,11 +468,8 @@ fn stop_on_interrupt(tx: Sender<SessionCommand>) -> Result<Arc<AtomicBool>, Fail
 
 /// The settings the command line overrides, in the order of `sphlab run --help`.
 fn overrides(a: &RunArgs) -> Vec<Change> {
-    let mut c = Vec::new();
+    let mut c = a.choice.changes();
     let push = |c: &mut Vec<Change>, v: Option<Change>| c.extend(v);
-    push(&mut c, a.spacing.map(Change::Spacing));
-    push(&mut c, a.scheme.map(Change::Scheme));
-    push(&mut c, a.kernel.map(Change::Kernel));
     push(&mut c, a.integrator.map(Change::Integrator));
     push(&mut c, a.h_factor.map(Change::HFactor));
     push(&mut c, a.cfl.map(Change::Cfl));
@@ -557,10 +565,7 @@ fn check(files: Vec<String>) -> anyhow::Result<()> {
 }
 
 fn run_gui(a: GuiArgs) -> anyhow::Result<()> {
-    let mut changes = Vec::new();
-    changes.extend(a.spacing.map(Change::Spacing));
-    changes.extend(a.scheme.map(Change::Scheme));
-    changes.extend(a.kernel.map(Change::Kernel));
+    let changes = a.choice.changes();
     let case = a.case.unwrap_or_else(|| "dam_break".into());
     // the case and the overrides are checked before the window opens: a bad one is one
     // line, exit 2 (once the panel runs, it shows errors in the window)

@@ -308,8 +308,10 @@ fn the_panel_says_in_one_line_when_there_is_no_display() {
 #[test]
 fn the_panel_opens_a_real_window_under_a_virtual_display() {
     // The real window (eframe, OpenGL through Mesa's software rasteriser) under Xvfb, the
-    // coarse dam break running in it for 6 s: it must draw frames while the simulation
-    // steps, and close cleanly. Needs xvfb-run (.ci/run installs it); skipped without.
+    // default dam break (Δx = 0.01 m: it runs far longer than the test, where a coarse one
+    // would reach its end time before the measurement starts) running in it for 6 s: it
+    // must draw frames while the simulation steps, and close cleanly. Needs xvfb-run
+    // (.ci/run installs it); skipped without.
     if std::process::Command::new("xvfb-run")
         .arg("--help")
         .output()
@@ -321,7 +323,7 @@ fn the_panel_opens_a_real_window_under_a_virtual_display() {
     let out = std::process::Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1600x1000x24"])
         .arg(env!("CARGO_BIN_EXE_sphlab"))
-        .args(["gui", "--spacing", "0.05", "--quit-after", "6"])
+        .args(["gui", "--quit-after", "6"])
         .output()
         .expect("xvfb-run runs");
     let (stdout, stderr) = (

@@ -57,15 +57,6 @@ impl Default for StudyUi {
     }
 }
 
-const SCHEME_COLOURS: [[u8; 3]; 6] = [
-    [0xe6, 0x9f, 0x00],
-    [0x56, 0xb4, 0xe9],
-    [0x00, 0x9e, 0x73],
-    [0xd5, 0x5e, 0x00],
-    [0xcc, 0x79, 0xa7],
-    [0xf0, 0xe4, 0x42],
-];
-
 impl StudyUi {
     /// The study's configuration: the paper's particles when the count and ratio are
     /// the paper's, as `sphlab consistency` does.
@@ -117,18 +108,7 @@ impl StudyUi {
     /// The controls; true if one changed.
     fn controls(&mut self, ui: &mut egui::Ui) -> bool {
         ui.heading("1D consistency study");
-        let before = (
-            self.function,
-            self.distribution,
-            self.kernel,
-            self.h_factor,
-            self.particles,
-            self.jitter,
-            self.seed,
-            self.discontinuity,
-            self.ratio,
-            self.split,
-        );
+        let before = self.config();
         egui::ComboBox::from_label("function")
             .selected_text(match self.function {
                 Function::C0 => "C0: 1, then 2",
@@ -188,19 +168,7 @@ impl StudyUi {
             };
             return true;
         }
-        before
-            != (
-                self.function,
-                self.distribution,
-                self.kernel,
-                self.h_factor,
-                self.particles,
-                self.jitter,
-                self.seed,
-                self.discontinuity,
-                self.ratio,
-                self.split,
-            )
+        before != self.config()
     }
 
     /// f and f′ against x, the exact curve with a gap at the jump and every scheme.
@@ -236,7 +204,8 @@ impl StudyUi {
                         );
                     }
                     for (k, c) in report.cases.iter().enumerate() {
-                        let colour = SCHEME_COLOURS[k % SCHEME_COLOURS.len()];
+                        let colour =
+                            crate::colour::SCHEME_COLOURS[k % crate::colour::SCHEME_COLOURS.len()];
                         let colour = Color32::from_rgb(colour[0], colour[1], colour[2]);
                         let pts: Vec<[f64; 2]> = c
                             .samples

@@ -153,7 +153,7 @@ pub enum ConfigError {
 }
 
 /// Everything the study varies.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ConsistencyConfig {
     /// Particles N (≥ 2).
     pub particles: usize,

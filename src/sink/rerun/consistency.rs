@@ -15,18 +15,6 @@ const EXACT: [u8; 3] = [0xe8, 0xe8, 0xe8];
 // ---------------------------------------------------------------------------------------
 // The 1D consistency study
 
-/// Colours of the schemes in the consistency plots (colour-blind-safe, Okabe & Ito).
-const SCHEME_COLOURS: [[u8; 3]; 8] = [
-    [0xe6, 0x9f, 0x00],
-    [0x56, 0xb4, 0xe9],
-    [0x00, 0x9e, 0x73],
-    [0xd5, 0x5e, 0x00],
-    [0xcc, 0x79, 0xa7],
-    [0x00, 0x72, 0xb2],
-    [0xf0, 0xe4, 0x42],
-    [0x99, 0x99, 0x99],
-];
-
 fn path(parts: &[&str]) -> EntityPath {
     EntityPath::new(parts.iter().map(|p| EntityPathPart::new(*p)).collect())
 }
@@ -114,7 +102,7 @@ pub fn record_consistency(
     }
     let colour = |label: &str| {
         let k = labels.iter().position(|l| l == label).unwrap_or(0);
-        rgb(SCHEME_COLOURS[k % SCHEME_COLOURS.len()])
+        rgb(crate::colour::SCHEME_COLOURS[k % crate::colour::SCHEME_COLOURS.len()])
     };
     for group in consistency_groups(report) {
         let c0 = group[0];
