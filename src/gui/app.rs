@@ -211,10 +211,7 @@ impl App {
     /// Copy what the worker published since the last frame.
     fn take_latest(&mut self) {
         let Some(w) = &self.worker else { return };
-        let mut s = w
-            .shared
-            .lock()
-            .expect("the worker does not panic holding the state");
+        let mut s = w.state();
         if s.views != self.seq {
             self.seq = s.views;
             self.latest = s.view.take();
@@ -231,11 +228,7 @@ impl App {
 
     /// The shared state, to read.
     pub fn shared(&self) -> Option<std::sync::MutexGuard<'_, Shared>> {
-        self.worker.as_ref().map(|w| {
-            w.shared
-                .lock()
-                .expect("the worker does not panic holding the state")
-        })
+        self.worker.as_ref().map(|w| w.state())
     }
 
     /// Simulation steps per wall second over the last views.

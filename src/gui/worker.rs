@@ -40,6 +40,22 @@ pub struct Shared {
     pub ended: Option<Result<Summary, String>>,
 }
 
+impl Shared {
+    /// A run begins (or begins again at a reset): its description, no series yet.
+    fn renew(&mut self, run: RunInfo) {
+        self.run = Some(run);
+        self.series.clear();
+        self.late.clear();
+    }
+}
+
+/// The shared state, locked (neither the UI nor the worker panics while holding it).
+fn lock(shared: &Mutex<Shared>) -> std::sync::MutexGuard<'_, Shared> {
+    shared
+        .lock()
+        .expect("nothing panics holding the shared state")
+}
+
 /// What the UI asks of the monitor.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Wish {
@@ -101,10 +117,7 @@ impl Monitor for PanelMonitor {
 
     fn show(&mut self, view: View, report: &Report) {
         let seq = {
-            let mut s = self
-                .shared
-                .lock()
-                .expect("the UI does not panic holding the state");
+            let mut s = lock(&self.shared);
             s.views += 1;
             s.view = Some((view, report.clone()));
             s.views
@@ -139,21 +152,12 @@ impl Sink for PanelSink {
     }
 
     fn begin(&mut self, run: &RunInfo) -> Result<(), SinkError> {
-        let mut s = self
-            .shared
-            .lock()
-            .expect("the UI does not panic holding the state");
-        s.run = Some(run.clone());
-        s.series.clear();
-        s.late.clear();
+        lock(&self.shared).renew(run.clone());
         Ok(())
     }
 
     fn frame(&mut self, frame: &Frame) -> Result<(), SinkError> {
-        let mut s = self
-            .shared
-            .lock()
-            .expect("the UI does not panic holding the state");
+        let mut s = lock(&self.shared);
         for (name, v) in frame.metrics.iter() {
             s.series
                 .entry(name.to_string())
@@ -165,14 +169,9 @@ impl Sink for PanelSink {
 
     fn event(&mut self, e: &Event) -> Result<(), SinkError> {
         {
-            let mut s = self
-                .shared
-                .lock()
-                .expect("the UI does not panic holding the state");
+            let mut s = lock(&self.shared);
             if let EventKind::Reset(info) = &e.kind {
-                s.run = Some((**info).clone());
-                s.series.clear();
-                s.late.clear();
+                s.renew((**info).clone());
             }
             s.events.push(e.clone());
         }
@@ -181,10 +180,7 @@ impl Sink for PanelSink {
     }
 
     fn reference(&mut self, r: &LateReference) -> Result<(), SinkError> {
-        let mut s = self
-            .shared
-            .lock()
-            .expect("the UI does not panic holding the state");
+        let mut s = lock(&self.shared);
         s.late.push(r.clone());
         Ok(())
     }
@@ -247,9 +243,7 @@ impl Worker {
             .name("sphlab-session".into())
             .spawn(move || {
                 let ended = session.run().map_err(|e| e.to_string());
-                out.lock()
-                    .expect("the UI does not panic holding the state")
-                    .ended = Some(ended);
+                lock(&out).ended = Some(ended);
                 wake();
             })
             .expect("a thread can be started");
@@ -260,6 +254,11 @@ impl Worker {
             drawn,
             handle: Some(handle),
         }
+    }
+
+    /// What the worker published, locked.
+    pub fn state(&self) -> std::sync::MutexGuard<'_, Shared> {
+        lock(&self.shared)
     }
 
     /// Send a command (a session that has ended takes none: ignored).

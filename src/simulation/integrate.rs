@@ -84,15 +84,7 @@ impl Simulation {
             }
         });
         self.evaluate();
-        let eos = self.model.eos;
-        let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
-        self.times.time("integration", || {
-            for i in 0..nf {
-                d.v[i] = ws.v_half[i] + r.acc[i] * (0.5 * dt);
-                d.rho[i] = ws.rho_half[i] + r.drho[i] * (0.5 * dt);
-                d.p[i] = eos.pressure(d.rho[i]);
-            }
-        });
+        self.second_kick(dt, true);
     }
 
     /// [`crate::scene::Integrator::Verlet`]: velocity Verlet with the density advanced
@@ -120,11 +112,21 @@ impl Simulation {
             }
         });
         self.evaluate();
+        self.second_kick(dt, false);
+    }
+
+    /// Both integrators' second kick v = v½ + a dt/2 with the new rates (and, for the
+    /// predictor-corrector, the trapezoidal density ρ = ρ½ + ρ̇ dt/2), then the pressures.
+    fn second_kick(&mut self, dt: f64, trapezoidal_density: bool) {
+        let nf = self.state.d.n_fluid;
         let eos = self.model.eos;
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
         self.times.time("integration", || {
             for i in 0..nf {
                 d.v[i] = ws.v_half[i] + r.acc[i] * (0.5 * dt);
+                if trapezoidal_density {
+                    d.rho[i] = ws.rho_half[i] + r.drho[i] * (0.5 * dt);
+                }
                 d.p[i] = eos.pressure(d.rho[i]);
             }
         });
