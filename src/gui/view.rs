@@ -227,25 +227,25 @@ fn pane(
         support,
     } = *p;
     let cam = &mut app.view.camera;
-    // while the user has not moved the camera, fit again when the view is resized or a
-    // particle other than spray leaves it (a drop overshooting its first shape)
-    let spray = frame.field(crate::fields::Field::Spray);
+    // while the user has not moved the camera, fit again when the view is resized or, in
+    // a scene without walls (a free drop overshooting its first shape), when a particle
+    // leaves it; a tank stays framed by its walls whatever flies over them (below)
     let refit = app.view.fitted.is_some_and(|size| {
         size != rect.size()
-            || frame.position.iter().enumerate().any(|(i, p)| {
-                let flying = spray.is_some_and(|s| s[i] > 0.5);
-                !flying
-                    && p.x.is_finite()
-                    && p.y.is_finite()
-                    && !rect.contains(cam.to_screen(rect, *p))
-            })
+            || (frame.walls.is_empty()
+                && frame.position.iter().any(|p| {
+                    p.x.is_finite() && p.y.is_finite() && !rect.contains(cam.to_screen(rect, *p))
+                }))
     });
     if cam.scale == 0.0 || refit {
         app.view.fitted = Some(rect.size());
-        cam.fit(
-            rect,
-            frame.position.iter().chain(frame.walls.iter()).copied(),
-        );
+        // a tank is framed by its walls, a free drop by its particles
+        let framing = if frame.walls.is_empty() {
+            &frame.position
+        } else {
+            &frame.walls
+        };
+        cam.fit(rect, framing.iter().copied());
     }
     if navigate(cam, ui, rect, response) {
         app.view.fitted = None;
