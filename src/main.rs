@@ -8,6 +8,7 @@ use sphlab::settings::{Change, Settings};
 use sphlab::sink::csv::CsvSink;
 use sphlab::sink::rerun::{self as rr, RerunError, RerunSink, Target};
 use sphlab::study::consistency::{self, ConsistencyConfig, Distribution, Function, SplitChoice};
+use sphlab::study::tradeoff::{self, Family, Mode, batch, report::Report};
 use sphlab::{Field, Integrator, Kernel, Scene, Scheme, Simulation};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -46,6 +47,56 @@ enum Command {
     /// schemes side by side, and the 1D study.
     #[command(allow_negative_numbers = true)]
     Gui(GuiArgs),
+    /// The speed–accuracy trade study: every scheme × kernel at several resolutions and
+    /// h/Δx on smooth fields, the drops and the dam break; error against cost, convergence
+    /// orders, the cost of each term. Every point is an independent job (--list, --point,
+    /// --collect) for a batch system.
+    Tradeoff(TradeoffArgs),
+}
+
+#[derive(Args)]
+struct TradeoffArgs {
+    /// The quick study: coarser resolutions and shorter runs (a few minutes on 2 cores).
+    #[arg(long)]
+    quick: bool,
+    /// Output directory (default: out/tradeoff, or out/tradeoff_quick with --quick). A
+    /// whole run replaces the rows under DIR/rows; --point K adds its own.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print the (selected) points, one line each — number, case, scheme, kernel, level,
+    /// Δx, h/Δx, variant, tab-separated — and exit.
+    #[arg(long, conflicts_with_all = ["point", "collect"])]
+    list: bool,
+    /// Run point K only and write its row to DIR/rows/K.json (one job of a batch).
+    #[arg(long, value_name = "K", conflicts_with = "collect")]
+    point: Option<usize>,
+    /// Merge the rows under DIR (DIR/rows/*.json) into the tables, figures and recording,
+    /// written to DIR.
+    #[arg(long, value_name = "DIR")]
+    collect: Option<PathBuf>,
+    /// Only these cases, comma-separated (smooth_1d, smooth_2d, square_droplet,
+    /// oscillating_droplet, dam_break) or all.
+    #[arg(long = "case", value_name = "LIST", default_value = "all", value_parser = parse_families)]
+    cases: Names<Family>,
+    /// Only these schemes, comma-separated, or all.
+    #[arg(long, value_name = "LIST", default_value = "all", value_parser = parse_schemes)]
+    scheme: Names<Scheme>,
+    /// Only these kernels, comma-separated, or all.
+    #[arg(long, value_name = "LIST", default_value = "all", value_parser = parse_kernels)]
+    kernel: Names<Kernel>,
+    /// Points run at once (default: the number of cores).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
+    jobs: Option<u32>,
+    /// Threads each point runs on (default 1, so that points side by side measure the
+    /// cost per core).
+    #[arg(long, value_name = "T", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    threads: u32,
+    /// Write no recording (DIR/tradeoff.rrd).
+    #[arg(long = "no-rrd")]
+    no_rrd: bool,
+    /// No progress line.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 /// The spacing, scheme and kernel a run or the panel starts with, over the case's.
@@ -332,6 +383,9 @@ fn parse_schemes(s: &str) -> Result<Names<Scheme>, String> {
 fn parse_kernels(s: &str) -> Result<Names<Kernel>, String> {
     parse_names(s, &Kernel::ALL, Kernel::name)
 }
+fn parse_families(s: &str) -> Result<Names<Family>, String> {
+    parse_names(s, &Family::ALL, Family::name)
+}
 fn parse_functions(s: &str) -> Result<Names<Function>, String> {
     parse_names(s, &Function::ALL, Function::name)
 }
@@ -530,6 +584,117 @@ fn run_case(a: RunArgs) -> Result<Outcome, Failure> {
     Ok(Outcome::Done)
 }
 
+/// `sphlab tradeoff`: list, run one point, collect, or run the whole (selected) study.
+fn run_tradeoff(a: TradeoffArgs) -> Result<Outcome, Failure> {
+    let mode = if a.quick { Mode::Quick } else { Mode::Full };
+    let out = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from(if a.quick {
+            "out/tradeoff_quick"
+        } else {
+            "out/tradeoff"
+        })
+    });
+    let filter = batch::Filter {
+        families: Some(a.cases.0.clone()),
+        schemes: Some(a.scheme.0.clone()),
+        kernels: Some(a.kernel.0.clone()),
+    };
+    let input = |e: batch::BatchError| Failure::Input(anyhow::anyhow!(e));
+    if a.list {
+        for p in batch::select(mode, &filter) {
+            println!("{}", p.line());
+        }
+        return Ok(Outcome::Done);
+    }
+    if let Some(k) = a.point {
+        let (row, path) = batch::run_and_write(mode, k, a.threads as usize, &out).map_err(input)?;
+        if !a.quiet {
+            println!("{}\t{}\t{}", row.point.line(), row.status, path.display());
+        }
+        return Ok(Outcome::Done);
+    }
+    let (rows, dir) = if let Some(dir) = &a.collect {
+        (batch::read_rows(dir).map_err(input)?, dir.clone())
+    } else {
+        let points = batch::select(mode, &filter);
+        if points.is_empty() {
+            return Err(Failure::Input(anyhow::anyhow!(
+                "--case/--scheme/--kernel: no point of the {} study matches",
+                mode.name()
+            )));
+        }
+        // a whole run starts from no rows: stale rows of another selection would mix in
+        let rows_dir = out.join("rows");
+        if let Ok(entries) = std::fs::read_dir(&rows_dir) {
+            for e in entries.flatten() {
+                if e.path().extension().is_some_and(|x| x == "json") {
+                    std::fs::remove_file(e.path())
+                        .with_context(|| format!("cannot remove {}", e.path().display()))?;
+                }
+            }
+        }
+        let exe = std::env::current_exe().context("cannot find the sphlab executable")?;
+        let jobs = a.jobs.map(|j| j as usize).unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        });
+        if !a.quiet {
+            eprintln!(
+                "tradeoff: {} points of the {} study, {jobs} at a time, {} thread(s) each, into {}",
+                points.len(),
+                mode.name(),
+                a.threads,
+                out.display()
+            );
+        }
+        let started = std::time::Instant::now();
+        let rows = batch::run_children(
+            &exe,
+            mode,
+            &points,
+            &out,
+            jobs,
+            a.threads as usize,
+            !a.quiet,
+        )
+        .map_err(|e| Failure::Run(anyhow::anyhow!(e)))?;
+        if !a.quiet {
+            eprintln!(
+                "tradeoff: {} points in {:.1} s",
+                rows.len(),
+                started.elapsed().as_secs_f64()
+            );
+        }
+        (rows, out.clone())
+    };
+    let planned = tradeoff::plan(rows[0].mode).len();
+    let report = Report::new(rows);
+    let mut written = report
+        .write(&dir)
+        .with_context(|| format!("cannot write the results into {}", dir.display()))
+        .map_err(Failure::Run)?;
+    if !a.no_rrd {
+        let path = dir.join("tradeoff.rrd");
+        let target = Target {
+            save: Some(path.clone()),
+            ..Target::default()
+        };
+        rr::save_tradeoff(&report, &target).map_err(rerun_input)?;
+        written.push(path);
+    }
+    let diverged = report.rows.iter().filter(|r| r.status != "ok").count();
+    println!(
+        "{} of the {} study's {planned} points ({diverged} did not complete)",
+        report.rows.len(),
+        report.mode.name()
+    );
+    for p in written {
+        println!("wrote {}", p.display());
+    }
+    Ok(Outcome::Done)
+}
+
 fn check(files: Vec<String>) -> anyhow::Result<()> {
     for f in files {
         let scene = load_case(&f)?;
@@ -604,6 +769,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run_case(a),
         Command::Check { files } => check(files).map(|_| Outcome::Done).map_err(Failure::Input),
         Command::Gui(a) => run_gui(a).map(|_| Outcome::Done).map_err(Failure::Input),
+        Command::Tradeoff(a) => run_tradeoff(a),
     };
     match result {
         Ok(Outcome::Done) => ExitCode::SUCCESS,

@@ -1,6 +1,7 @@
 //! Minimal SVG line and scatter charts, so studies and validations can write pictures
 //! with no plotting dependency. A [`Figure`] holds panels side by side; each [`Panel`]
-//! holds series drawn as lines, markers or both, with automatic "nice" axis ticks.
+//! holds series drawn as lines, markers or both, with automatic "nice" axis ticks, on
+//! linear or logarithmic axes.
 
 use std::fmt::Write as _;
 
@@ -43,6 +44,10 @@ pub struct Panel {
     pub y_label: String,
     /// Series, drawn in order.
     pub series: Vec<Series>,
+    /// Logarithmic x axis (values ≤ 0 are not drawn).
+    pub log_x: bool,
+    /// Logarithmic y axis (values ≤ 0 are not drawn).
+    pub log_y: bool,
 }
 
 /// Panels laid out in a row, with an overall title.
@@ -97,6 +102,33 @@ fn fmt_tick(v: f64) -> String {
     }
 }
 
+/// Tick positions (in plot coordinates) and labels for an axis spanning [lo, hi]: on a
+/// log axis (lo, hi are log10 values) the decades inside, or, when fewer than two decades
+/// fall inside, nice values of the data mapped to their logarithms.
+fn axis_ticks(lo: f64, hi: f64, log: bool) -> Vec<(f64, String)> {
+    if !log {
+        return nice_ticks(lo, hi, 6)
+            .into_iter()
+            .map(|t| (t, fmt_tick(t)))
+            .collect();
+    }
+    let decades: Vec<i32> = (lo.ceil() as i32..=hi.floor() as i32).collect();
+    if decades.len() >= 2 {
+        // at most about eight labels: every k-th decade
+        let k = decades.len().div_ceil(8);
+        return decades
+            .into_iter()
+            .filter(|d| d.rem_euclid(k as i32) == 0)
+            .map(|d| (d as f64, format!("1e{d}")))
+            .collect();
+    }
+    nice_ticks(10f64.powf(lo), 10f64.powf(hi), 5)
+        .into_iter()
+        .filter(|v| *v > 0.0)
+        .map(|v| (v.log10(), fmt_tick(v)))
+        .collect()
+}
+
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
@@ -104,12 +136,26 @@ fn esc(s: &str) -> String {
 }
 
 impl Panel {
+    /// A data point in plot coordinates (log10 on a log axis); `None` when it cannot be
+    /// drawn (not finite, or ≤ 0 on a log axis).
+    fn map(&self, x: f64, y: f64) -> Option<(f64, f64)> {
+        let t = |v: f64, log: bool| {
+            if log {
+                (v > 0.0).then(|| v.log10())
+            } else {
+                Some(v)
+            }
+        };
+        let (x, y) = (t(x, self.log_x)?, t(y, self.log_y)?);
+        (x.is_finite() && y.is_finite()).then_some((x, y))
+    }
+
     fn range(&self) -> ((f64, f64), (f64, f64)) {
         let mut xr = (f64::INFINITY, f64::NEG_INFINITY);
         let mut yr = (f64::INFINITY, f64::NEG_INFINITY);
         for s in &self.series {
             for (&x, &y) in s.x.iter().zip(&s.y) {
-                if x.is_finite() && y.is_finite() {
+                if let Some((x, y)) = self.map(x, y) {
                     xr = (xr.0.min(x), xr.1.max(x));
                     yr = (yr.0.min(y), yr.1.max(y));
                 }
@@ -140,7 +186,7 @@ impl Panel {
             ox + ML,
             oy + MT
         );
-        for t in nice_ticks(x0, x1, 6) {
+        for (t, label) in axis_ticks(x0, x1, self.log_x) {
             let px = sx(t);
             let _ = writeln!(
                 out,
@@ -148,10 +194,10 @@ impl Panel {
                 oy + MT,
                 oy + MT + h,
                 oy + MT + h + 15.0,
-                fmt_tick(t)
+                label
             );
         }
-        for t in nice_ticks(y0, y1, 6) {
+        for (t, label) in axis_ticks(y0, y1, self.log_y) {
             let py = sy(t);
             let _ = writeln!(
                 out,
@@ -160,7 +206,7 @@ impl Panel {
                 ox + ML + w,
                 ox + ML - 5.0,
                 py + 4.0,
-                fmt_tick(t)
+                label
             );
         }
         let _ = writeln!(
@@ -198,7 +244,7 @@ impl Panel {
                 let mut d = String::new();
                 let mut pen = false;
                 for (&x, &y) in s.x.iter().zip(&s.y) {
-                    if x.is_finite() && y.is_finite() {
+                    if let Some((x, y)) = self.map(x, y) {
                         let _ = write!(
                             d,
                             "{}{:.2},{:.2} ",
@@ -227,7 +273,7 @@ impl Panel {
                 let radius = 2.6 + 1.3 * markers as f64;
                 markers += 1;
                 for (&x, &y) in s.x.iter().zip(&s.y) {
-                    if x.is_finite() && y.is_finite() {
+                    if let Some((x, y)) = self.map(x, y) {
                         let _ = writeln!(
                             out,
                             r#"<circle cx="{:.2}" cy="{:.2}" r="{radius:.1}" fill="none" stroke="{}" stroke-width="1.4"/>"#,
@@ -314,6 +360,7 @@ mod tests {
                     colour: PALETTE[0].into(),
                     style: Style::LineMarkers,
                 }],
+                ..Default::default()
             }],
         };
         let s = fig.to_svg();
@@ -321,5 +368,47 @@ mod tests {
         assert!(s.contains("a &lt; b &amp; c"));
         assert_eq!(s.matches("<circle").count(), 2);
         assert!(!s.contains("NaN") && !s.contains("inf"));
+    }
+
+    #[test]
+    fn log_axes_place_decades_and_drop_non_positive_values() {
+        let panel = Panel {
+            series: vec![Series {
+                label: "s".into(),
+                x: vec![1e-3, 1e-2, 1e-1, 0.0, 1.0],
+                y: vec![1e-6, 1e-4, 1e-2, 1.0, -1.0],
+                colour: PALETTE[0].into(),
+                style: Style::Markers,
+            }],
+            log_x: true,
+            log_y: true,
+            ..Default::default()
+        };
+        // the points on a log-log line lie on a straight line in plot coordinates
+        let p: Vec<_> = (0..3)
+            .map(|k| {
+                panel
+                    .map(panel.series[0].x[k], panel.series[0].y[k])
+                    .unwrap()
+            })
+            .collect();
+        let slope = |a: (f64, f64), b: (f64, f64)| (b.1 - a.1) / (b.0 - a.0);
+        assert!((slope(p[0], p[1]) - 2.0).abs() < 1e-12);
+        assert!((slope(p[1], p[2]) - 2.0).abs() < 1e-12);
+        assert_eq!(panel.map(0.0, 1.0), None);
+        assert_eq!(panel.map(1.0, -1.0), None);
+        let ticks = axis_ticks(-6.2, -1.9, true);
+        let labels: Vec<&str> = ticks.iter().map(|t| t.1.as_str()).collect();
+        assert_eq!(labels, ["1e-6", "1e-5", "1e-4", "1e-3", "1e-2"]);
+        let fig = Figure {
+            title: "log".into(),
+            panels: vec![panel],
+        };
+        let s = fig.to_svg();
+        assert_eq!(
+            s.matches("<circle").count(),
+            3,
+            "the two non-positive points are left out"
+        );
     }
 }

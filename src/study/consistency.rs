@@ -656,12 +656,14 @@ impl ConsistencyReport {
                 x_label: "x".into(),
                 y_label: "f".into(),
                 series: vec![exact(ef)],
+                ..Default::default()
             };
             let mut pd = Panel {
                 title: "f′".into(),
                 x_label: "x".into(),
                 y_label: "f′".into(),
                 series: vec![exact(ed)],
+                ..Default::default()
             };
             for (k, c) in g.iter().enumerate() {
                 let colour = PALETTE[k % PALETTE.len()].to_string();

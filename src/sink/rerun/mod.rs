@@ -34,9 +34,11 @@
 
 mod consistency;
 mod recording;
+mod tradeoff;
 
 pub use consistency::{consistency_entity, record_consistency, save_consistency};
 pub use recording::RerunSink;
+pub use tradeoff::{record_tradeoff, save_tradeoff};
 
 use crate::sink::SinkError;
 use rerun::blueprint::{Blueprint, BlueprintActivation, ContainerLike, TimePanel};

@@ -1,0 +1,725 @@
+//! The speed–accuracy trade study (`sphlab tradeoff`): every scheme × kernel at several
+//! resolutions and h/Δx, on smooth fields (1D and 2D, jittered particles, free
+//! boundaries), on the two drops and on the dam break; error against cost.
+//!
+//! The study is a list of independent **points** ([`plan`]): one scheme, kernel,
+//! resolution, h/Δx and variant of one case each, numbered in a fixed order, so that a
+//! batch system can run them anywhere (`--list`, `--point K`, `--collect DIR`; see
+//! [`batch`]) and a single `sphlab tradeoff` runs them as child processes of its own, a
+//! few at a time. A point's result is a [`Row`]: its errors (deterministic: the same on
+//! every machine and in every order) and its cost (measured: wall seconds per step and per
+//! simulated second, particle-steps per second, peak memory, seconds per physics term).
+//! [`report`] turns rows into the tables, the convergence orders, the per-term costs, the
+//! Pareto figures and the recording.
+//!
+//! Every point runs its work on one thread (its own rayon pool) unless told otherwise:
+//! points run side by side, and one thread each keeps their costs comparable (cost per
+//! core) instead of fighting over the cores.
+
+pub mod batch;
+pub mod report;
+
+use super::smooth;
+use crate::kernel::Kernel;
+use crate::scene::Scene;
+use crate::scheme::Scheme;
+use crate::session::{Session, SessionOptions};
+use crate::settings::{Change, Settings};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// How much of the study to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Coarser resolutions and shorter runs: minutes on two cores.
+    Quick,
+    /// The full study.
+    Full,
+}
+
+impl Mode {
+    /// "quick" or "full".
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Quick => "quick",
+            Mode::Full => "full",
+        }
+    }
+}
+
+/// The cases of the study.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Family {
+    /// cos 2πx on jittered 1D particles ([`smooth`]).
+    #[serde(rename = "smooth_1d")]
+    Smooth1d,
+    /// sin 2πx · cos πy on jittered 2D particles.
+    #[serde(rename = "smooth_2d")]
+    Smooth2d,
+    /// The square drop relaxing to a circle: curvature and Laplace pressure.
+    SquareDroplet,
+    /// The oscillating drop: period and decay rate against Lamb.
+    OscillatingDroplet,
+    /// The dam break: surge front and residual height against Martin & Moyce.
+    DamBreak,
+}
+
+impl Family {
+    /// Every case, in the order of the study.
+    pub const ALL: [Family; 5] = [
+        Family::Smooth1d,
+        Family::Smooth2d,
+        Family::SquareDroplet,
+        Family::OscillatingDroplet,
+        Family::DamBreak,
+    ];
+
+    /// The name used on the command line and in the outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Smooth1d => "smooth_1d",
+            Family::Smooth2d => "smooth_2d",
+            Family::SquareDroplet => "square_droplet",
+            Family::OscillatingDroplet => "oscillating_droplet",
+            Family::DamBreak => "dam_break",
+        }
+    }
+
+    /// Parse [`Family::name`].
+    pub fn from_name(s: &str) -> Option<Family> {
+        Family::ALL.into_iter().find(|f| f.name() == s)
+    }
+
+    /// True for the simulated cases (the others approximate a field once).
+    pub fn simulated(self) -> bool {
+        !matches!(self, Family::Smooth1d | Family::Smooth2d)
+    }
+
+    /// The error metrics of this case, (key, description): each is ≥ 0, smaller is better.
+    pub fn metrics(self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Family::Smooth1d | Family::Smooth2d => &[
+                ("value_interior", "max |⟨f⟩ − f| / max|f|, interior"),
+                ("value_boundary", "max |⟨f⟩ − f| / max|f|, boundary"),
+                ("grad_interior", "max |⟨∇f⟩ − ∇f| / max|∇f|, interior"),
+                ("grad_boundary", "max |⟨∇f⟩ − ∇f| / max|∇f|, boundary"),
+            ],
+            Family::SquareDroplet => &[
+                ("curvature", "|mean curvature · R − 1|"),
+                ("laplace_pressure", "|interior pressure / (σ/R) − 1|"),
+            ],
+            Family::OscillatingDroplet => &[
+                ("period", "|period / Lamb's − 1|"),
+                ("decay", "|decay rate / Lamb's − 1|"),
+            ],
+            Family::DamBreak => &[
+                (
+                    "front",
+                    "max |ΔZ| of the surge front, Martin & Moyce's clock (T = 1.19 at Z = 1.44)",
+                ),
+                ("height", "max |ΔH| of the residual column height"),
+            ],
+        }
+    }
+
+    /// The metrics the Pareto figures plot: for the smooth fields the worst of interior
+    /// and boundary, for the others each metric.
+    pub fn pareto_metrics(self) -> &'static [&'static str] {
+        match self {
+            Family::Smooth1d | Family::Smooth2d => &["value", "grad"],
+            Family::SquareDroplet => &["curvature", "laplace_pressure"],
+            Family::OscillatingDroplet => &["period", "decay"],
+            Family::DamBreak => &["front", "height"],
+        }
+    }
+
+    /// What the cost axis measures for this case.
+    pub fn cost_label(self) -> &'static str {
+        if self.simulated() {
+            "wall seconds per simulated second (one core)"
+        } else {
+            "seconds per pass: neighbour search + value and gradient (one core)"
+        }
+    }
+}
+
+/// A variant of a point: the case as it is, or with one optional term off, or with the
+/// pairwise terms in separate passes (to time each term).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Variant {
+    /// The case's physics.
+    Base,
+    /// The pairwise terms evaluated one by one (`--split-terms`): the time per term.
+    SplitTerms,
+    /// Surface tension off.
+    NoSurfaceTension,
+    /// δ-SPH density diffusion off.
+    NoDensityDiffusion,
+    /// Artificial viscosity off.
+    NoArtificialViscosity,
+}
+
+impl Variant {
+    /// The name used in the outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Base => "base",
+            Variant::SplitTerms => "split_terms",
+            Variant::NoSurfaceTension => "no_surface_tension",
+            Variant::NoDensityDiffusion => "no_density_diffusion",
+            Variant::NoArtificialViscosity => "no_artificial_viscosity",
+        }
+    }
+
+    /// The setting changes this variant makes.
+    fn changes(self) -> Vec<Change> {
+        match self {
+            Variant::Base => vec![],
+            Variant::SplitTerms => vec![Change::SplitTerms(true)],
+            Variant::NoSurfaceTension => vec![Change::SurfaceTension(false)],
+            Variant::NoDensityDiffusion => vec![Change::DensityDiffusion(0.0)],
+            Variant::NoArtificialViscosity => vec![Change::ArtificialViscosity(0.0)],
+        }
+    }
+}
+
+/// One point of the study.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    /// Its number in the study (stable for a mode: `--point K`).
+    pub id: usize,
+    /// The case.
+    pub family: Family,
+    /// Scheme.
+    pub scheme: Scheme,
+    /// Kernel.
+    pub kernel: Kernel,
+    /// Resolution level, 0 = coarsest.
+    pub level: usize,
+    /// The particle spacing Δx: 1/N for the smooth fields, metres for the others.
+    pub spacing: f64,
+    /// h/Δx.
+    pub h_factor: f64,
+    /// Variant.
+    pub variant: Variant,
+}
+
+impl Point {
+    /// One line: id, case, scheme, kernel, level, Δx, h/Δx, variant (tab-separated).
+    pub fn line(&self) -> String {
+        format!(
+            "{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}",
+            self.id,
+            self.family.name(),
+            self.scheme.name(),
+            self.kernel.name(),
+            self.level,
+            self.spacing,
+            self.h_factor,
+            self.variant.name()
+        )
+    }
+
+    /// An estimate of the point's work (arbitrary units), to start the long points first
+    /// and to estimate the time left.
+    pub fn weight(&self, mode: Mode) -> f64 {
+        let support = self.kernel.support_factor() * self.h_factor;
+        let corrected = if self.scheme == Scheme::Sph { 1.0 } else { 1.3 };
+        let g = grid(self.family, mode);
+        match self.family {
+            Family::Smooth1d => 1e-3,
+            Family::Smooth2d => 1e-6 / (self.spacing * self.spacing) * support * support,
+            _ => {
+                // particles ∝ Δx⁻², steps ∝ Δx⁻¹ (acoustic limit), pairs ∝ support²
+                let rel = g.spacings[0] / self.spacing;
+                let end = g.end.unwrap_or(1.0);
+                rel.powi(3) * support * support * corrected * end / g.end_scale
+            }
+        }
+    }
+}
+
+/// The resolutions, h/Δx and end time of one case in one mode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid {
+    /// Δx per level, coarsest first (1/N for the smooth fields).
+    pub spacings: Vec<f64>,
+    /// h/Δx values.
+    pub h_factors: Vec<f64>,
+    /// End time, s (None: the case's own).
+    pub end: Option<f64>,
+    /// The case's default end time, for [`Point::weight`].
+    end_scale: f64,
+}
+
+/// The jitter of the smooth-field particles: ±20% of Δx per coordinate.
+pub const SMOOTH_JITTER: f64 = 0.2;
+
+/// The grid of a case in a mode.
+pub fn grid(family: Family, mode: Mode) -> Grid {
+    let quick = mode == Mode::Quick;
+    let per = |ns: &[usize]| ns.iter().map(|&n| 1.0 / n as f64).collect::<Vec<_>>();
+    match family {
+        Family::Smooth1d => Grid {
+            spacings: per(if quick {
+                &[20, 40, 80, 160]
+            } else {
+                &[20, 40, 80, 160, 320]
+            }),
+            h_factors: vec![1.2, 1.6, 2.0],
+            end: None,
+            end_scale: 1.0,
+        },
+        Family::Smooth2d => Grid {
+            spacings: per(if quick {
+                &[16, 32, 64]
+            } else {
+                &[16, 32, 64, 128]
+            }),
+            h_factors: vec![1.2, 1.6, 2.0],
+            end: None,
+            end_scale: 1.0,
+        },
+        // the case runs h = 2.0Δx with the quintic spline: 1.6 is the other h/Δx; 10 to 20
+        // particles across the 1 mm square (the case's own 40 take 3 minutes a run on one
+        // core; quick: 8 to 12, half the relaxation time)
+        Family::SquareDroplet => Grid {
+            spacings: if quick {
+                vec![1.25e-4, 1e-4, 8.33e-5]
+            } else {
+                vec![1e-4, 6.67e-5, 5e-5]
+            },
+            h_factors: vec![1.6, 2.0],
+            end: Some(if quick { 0.03 } else { 0.06 }),
+            end_scale: 0.06,
+        },
+        Family::OscillatingDroplet => Grid {
+            spacings: if quick {
+                vec![1e-4, 8.33e-5, 7.07e-5]
+            } else {
+                vec![7.07e-5, 5e-5, 3.54e-5]
+            },
+            h_factors: vec![1.3, 1.6],
+            end: Some(if quick { 0.012 } else { 0.02 }),
+            end_scale: 0.02,
+        },
+        Family::DamBreak => Grid {
+            spacings: if quick {
+                vec![0.06, 0.045, 0.035]
+            } else {
+                vec![0.04, 0.028, 0.02]
+            },
+            h_factors: vec![1.3, 1.6],
+            // quick: past the front table's end (t = 0.53 s) and a third of the height's
+            end: Some(if quick { 0.6 } else { 1.7 }),
+            end_scale: 1.7,
+        },
+    }
+}
+
+/// The built-in scene of a simulated case.
+fn scene_of(family: Family) -> Scene {
+    Scene::builtin(family.name()).expect("every simulated family is a built-in case")
+}
+
+/// The optional terms a case builds, as the variants that switch one off.
+fn optional_terms(family: Family) -> Vec<Variant> {
+    if !family.simulated() {
+        return vec![];
+    }
+    let scene = scene_of(family);
+    let m = crate::simulation::Simulation::new(&scene, Settings::of_scene(&scene))
+        .model()
+        .clone();
+    let mut v = vec![];
+    if m.surface_tension.is_some() {
+        v.push(Variant::NoSurfaceTension);
+    }
+    if m.density_diffusion.is_some() {
+        v.push(Variant::NoDensityDiffusion);
+    }
+    if m.artificial_viscosity.is_some() {
+        v.push(Variant::NoArtificialViscosity);
+    }
+    v
+}
+
+/// Every point of the study in a mode, numbered 0, 1, …: for each case, scheme × kernel ×
+/// level × h/Δx with the case's physics; then for each simulated case, with its own
+/// scheme, kernel and h/Δx at every level, the pairwise terms timed one by one and each
+/// optional term it builds switched off.
+pub fn plan(mode: Mode) -> Vec<Point> {
+    let mut out = Vec::new();
+    let mut push = |family, scheme, kernel, level, spacing, h_factor, variant| {
+        let id = out.len();
+        out.push(Point {
+            id,
+            family,
+            scheme,
+            kernel,
+            level,
+            spacing,
+            h_factor,
+            variant,
+        });
+    };
+    for family in Family::ALL {
+        let g = grid(family, mode);
+        for scheme in Scheme::ALL {
+            for kernel in Kernel::ALL {
+                for (level, &dx) in g.spacings.iter().enumerate() {
+                    for &hf in &g.h_factors {
+                        push(family, scheme, kernel, level, dx, hf, Variant::Base);
+                    }
+                }
+            }
+        }
+    }
+    for family in Family::ALL.into_iter().filter(|f| f.simulated()) {
+        let g = grid(family, mode);
+        let s = Settings::of_scene(&scene_of(family));
+        let variants = std::iter::once(Variant::SplitTerms).chain(optional_terms(family));
+        for variant in variants {
+            for (level, &dx) in g.spacings.iter().enumerate() {
+                push(family, s.scheme, s.kernel, level, dx, s.h_factor, variant);
+            }
+        }
+    }
+    out
+}
+
+/// What a point cost.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Cost {
+    /// Wall seconds of the measured work.
+    pub wall_seconds: f64,
+    /// Wall seconds per step (per pass for the smooth fields).
+    pub seconds_per_step: f64,
+    /// Wall seconds per simulated second (simulated cases).
+    pub seconds_per_simulated_second: Option<f64>,
+    /// Particles × steps (passes) per wall second.
+    pub particle_steps_per_second: f64,
+    /// Peak resident memory of the process that ran the point, bytes (Linux; None
+    /// elsewhere or when several points shared the process).
+    pub peak_memory_bytes: Option<u64>,
+    /// Seconds per physics term (and neighbours, integration, …).
+    pub term_seconds: BTreeMap<String, f64>,
+    /// Threads the point ran on.
+    pub threads: usize,
+    /// How many times the work was repeated to time it (the smooth fields' passes are
+    /// repeated until they take a measurable time; 1 for the simulations).
+    pub repeats: u64,
+}
+
+/// The result of one point.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// The study mode the point belongs to.
+    pub mode: Mode,
+    /// The point.
+    pub point: Point,
+    /// `ok`, `diverged` or `refused`.
+    pub status: String,
+    /// Why it diverged or was refused.
+    pub message: Option<String>,
+    /// Fluid particles.
+    pub particles: usize,
+    /// Steps taken (1 for the smooth fields: one approximation pass).
+    pub steps: u64,
+    /// Simulated time reached, s (0 for the smooth fields).
+    pub simulated_seconds: f64,
+    /// The errors, by [`Family::metrics`] key; a metric the run could not measure is absent.
+    pub errors: BTreeMap<String, f64>,
+    /// Particles whose correction fell back (smooth fields).
+    pub fallbacks: Option<usize>,
+    /// What it cost.
+    pub cost: Cost,
+}
+
+impl Row {
+    /// The error plotted as `metric` of [`Family::pareto_metrics`].
+    pub fn pareto_error(&self, metric: &str) -> Option<f64> {
+        let e = |k: &str| self.errors.get(k).copied();
+        match metric {
+            "value" | "grad" => {
+                let (a, b) = (
+                    e(&format!("{metric}_interior")),
+                    e(&format!("{metric}_boundary")),
+                );
+                match (a, b) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    (a, b) => a.or(b),
+                }
+            }
+            m => e(m),
+        }
+    }
+
+    /// The cost plotted on the Pareto figures ([`Family::cost_label`]).
+    pub fn pareto_cost(&self) -> Option<f64> {
+        if self.point.family.simulated() {
+            self.cost.seconds_per_simulated_second
+        } else {
+            Some(self.cost.seconds_per_step)
+        }
+    }
+
+    /// The row without its measured cost: what must be the same wherever and however the
+    /// point ran.
+    pub fn accuracy(&self) -> Row {
+        Row {
+            cost: Cost::default(),
+            ..self.clone()
+        }
+    }
+}
+
+/// The peak and current resident memory of this process, bytes (Linux).
+pub fn memory() -> Option<(u64, u64)> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let read = |key: &str| {
+        s.lines()
+            .find(|l| l.starts_with(key))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse::<u64>().ok())
+            .map(|kb| kb * 1024)
+    };
+    Some((read("VmHWM:")?, read("VmRSS:")?))
+}
+
+/// Run one point on `threads` threads. `own_process`: the point is the only work of this
+/// process, so its peak memory is the process's.
+pub fn run_point(mode: Mode, p: &Point, threads: usize, own_process: bool) -> Row {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .expect("a thread pool");
+    let mut row = pool.install(|| {
+        if p.family.simulated() {
+            run_simulated(mode, p)
+        } else {
+            run_smooth(mode, p)
+        }
+    });
+    row.cost.threads = threads.max(1);
+    if own_process {
+        row.cost.peak_memory_bytes = memory().map(|m| m.0);
+    }
+    row
+}
+
+fn run_smooth(mode: Mode, p: &Point) -> Row {
+    let n = (1.0 / p.spacing).round() as usize;
+    let min_seconds = if mode == Mode::Quick { 0.02 } else { 0.1 };
+    // the same particles for every scheme, kernel and h/Δx at a resolution
+    let seed = n as u64;
+    let r = match p.family {
+        Family::Smooth1d => smooth::run::<1>(
+            p.scheme,
+            p.kernel,
+            n,
+            p.h_factor,
+            SMOOTH_JITTER,
+            seed,
+            min_seconds,
+        ),
+        _ => smooth::run::<2>(
+            p.scheme,
+            p.kernel,
+            n,
+            p.h_factor,
+            SMOOTH_JITTER,
+            seed,
+            min_seconds,
+        ),
+    };
+    let e = r.errors;
+    let mut errors = BTreeMap::new();
+    errors.insert("value_interior".into(), e.value_interior);
+    errors.insert("value_boundary".into(), e.value_boundary);
+    errors.insert("grad_interior".into(), e.grad_interior);
+    errors.insert("grad_boundary".into(), e.grad_boundary);
+    if e.interior == 0 {
+        errors.remove("value_interior");
+        errors.remove("grad_interior");
+    }
+    let wall = r.neighbour_seconds + r.approximation_seconds;
+    let passes = r.passes as f64;
+    let mut term_seconds = BTreeMap::new();
+    term_seconds.insert("neighbours".into(), r.neighbour_seconds / passes);
+    term_seconds.insert("approximation".into(), r.approximation_seconds / passes);
+    Row {
+        mode,
+        point: *p,
+        status: "ok".into(),
+        message: None,
+        particles: r.particles,
+        steps: 1,
+        simulated_seconds: 0.0,
+        errors,
+        fallbacks: Some(e.fallbacks),
+        cost: Cost {
+            wall_seconds: wall,
+            seconds_per_step: wall / passes,
+            seconds_per_simulated_second: None,
+            particle_steps_per_second: r.particles as f64 * passes / wall.max(1e-12),
+            peak_memory_bytes: None,
+            // per pass, like the simulations' per-step split
+            term_seconds,
+            threads: 1,
+            repeats: r.passes,
+        },
+    }
+}
+
+fn run_simulated(mode: Mode, p: &Point) -> Row {
+    let scene = scene_of(p.family);
+    let g = grid(p.family, mode);
+    let mut changes = vec![
+        Change::Scheme(p.scheme),
+        Change::Kernel(p.kernel),
+        Change::HFactor(p.h_factor),
+        Change::Spacing(p.spacing),
+    ];
+    if let Some(end) = g.end {
+        changes.push(Change::End(end));
+    }
+    changes.extend(p.variant.changes());
+    let refused = |message: String| Row {
+        mode,
+        point: *p,
+        status: "refused".into(),
+        message: Some(message),
+        particles: 0,
+        steps: 0,
+        simulated_seconds: 0.0,
+        errors: BTreeMap::new(),
+        fallbacks: None,
+        cost: Cost::default(),
+    };
+    let settings = match Settings::new(&scene, &changes) {
+        Ok(s) => s,
+        Err(e) => return refused(e.to_string()),
+    };
+    let opts = SessionOptions {
+        progress: false,
+        every: 1,
+        hold: false,
+    };
+    let t0 = Instant::now();
+    let mut session = Session::new(&scene, settings, opts);
+    let summary = match session.run() {
+        Ok(s) => s,
+        Err(e) => return refused(e.to_string()),
+    };
+    let wall = t0.elapsed().as_secs_f64().max(summary.wall_seconds);
+    let v = &summary.validation;
+    let abs = |k: &str| v.get(k).map(|x| x.abs()).filter(|x| x.is_finite());
+    let mut errors = BTreeMap::new();
+    let mut put = |name: &str, val: Option<f64>| {
+        if let Some(x) = val {
+            errors.insert(name.to_string(), x);
+        }
+    };
+    match p.family {
+        Family::SquareDroplet => {
+            put("curvature", abs("curvature_relative_error"));
+            put("laplace_pressure", abs("pressure_relative_error"));
+        }
+        Family::OscillatingDroplet => {
+            put("period", abs("period_relative_error"));
+            put("decay", abs("decay_relative_error"));
+        }
+        Family::DamBreak => {
+            put("front", abs("front_anchored_max_dz"));
+            put("height", abs("height_max_dh"));
+        }
+        Family::Smooth1d | Family::Smooth2d => unreachable!("a simulated family"),
+    }
+    let diverged = summary.ending == "diverged";
+    if diverged {
+        // a metric of a run that blew up measures the blow-up, not the scheme
+        errors.clear();
+    }
+    let steps = summary.steps.max(1) as f64;
+    Row {
+        mode,
+        point: *p,
+        status: if diverged { "diverged" } else { "ok" }.into(),
+        message: summary.divergence.clone(),
+        particles: summary.particles,
+        steps: summary.steps,
+        simulated_seconds: summary.end_time,
+        errors,
+        fallbacks: None,
+        cost: Cost {
+            wall_seconds: wall,
+            seconds_per_step: wall / steps,
+            seconds_per_simulated_second: (summary.end_time > 0.0).then(|| wall / summary.end_time),
+            particle_steps_per_second: summary.particles as f64 * steps / wall.max(1e-12),
+            peak_memory_bytes: None,
+            term_seconds: summary.term_seconds.clone(),
+            threads: 1,
+            repeats: 1,
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_plan_covers_every_scheme_kernel_level_and_h_and_numbers_its_points() {
+        for mode in [Mode::Quick, Mode::Full] {
+            let p = plan(mode);
+            for (k, pt) in p.iter().enumerate() {
+                assert_eq!(pt.id, k);
+            }
+            for family in Family::ALL {
+                let g = grid(family, mode);
+                assert!(
+                    g.spacings.len() >= 3 && g.h_factors.len() >= 2,
+                    "{family:?}"
+                );
+                let base = p
+                    .iter()
+                    .filter(|q| q.family == family && q.variant == Variant::Base)
+                    .count();
+                assert_eq!(
+                    base,
+                    Scheme::ALL.len() * Kernel::ALL.len() * g.spacings.len() * g.h_factors.len()
+                );
+            }
+            // the optional terms each case builds, and only those
+            let has = |f: Family, v: Variant| p.iter().any(|q| q.family == f && q.variant == v);
+            assert!(has(Family::SquareDroplet, Variant::NoSurfaceTension));
+            assert!(!has(Family::SquareDroplet, Variant::NoArtificialViscosity));
+            assert!(has(Family::DamBreak, Variant::NoArtificialViscosity));
+            assert!(has(Family::DamBreak, Variant::NoDensityDiffusion));
+            assert!(!has(Family::DamBreak, Variant::NoSurfaceTension));
+        }
+    }
+
+    #[test]
+    fn a_point_of_the_smooth_field_runs_and_reports_its_errors_and_cost() {
+        let p = plan(Mode::Quick)
+            .into_iter()
+            .find(|p| p.family == Family::Smooth2d && p.scheme == Scheme::Fpm)
+            .unwrap();
+        let r = run_point(Mode::Quick, &p, 1, false);
+        assert_eq!(r.status, "ok");
+        assert_eq!(r.particles, 16 * 16);
+        assert!(r.cost.seconds_per_step > 0.0 && r.cost.particle_steps_per_second > 0.0);
+        for (k, _) in Family::Smooth2d.metrics() {
+            let e = r.errors[*k];
+            assert!(e.is_finite() && e >= 0.0, "{k}: {e}");
+        }
+        // deterministic: the same errors again
+        assert_eq!(run_point(Mode::Quick, &p, 1, false).errors, r.errors);
+    }
+}
