@@ -135,6 +135,10 @@ struct GuiArgs {
     /// Open on the 1D consistency study.
     #[arg(long)]
     study: bool,
+    /// Open on the trade study's results (out/tradeoff/tradeoff.json, or the quick
+    /// study's).
+    #[arg(long, conflicts_with = "study")]
+    tradeoff: bool,
     /// Also record the run to this rerun file (the panel's switches appear as events).
     #[arg(long, value_name = "OUT.rrd")]
     save: Option<PathBuf>,
@@ -754,6 +758,7 @@ fn run_gui(a: GuiArgs) -> anyhow::Result<()> {
         paused: a.paused,
         record,
         study: a.study,
+        tradeoff: a.tradeoff,
         quit_after: a.quit_after,
         views_per_second: a.views_per_second,
     })?;

@@ -314,3 +314,70 @@ fn a_divergence_stops_the_run_shows_its_message_and_offers_a_reset() {
     });
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn the_trade_study_page_reads_a_study_and_shows_its_front_and_orders() {
+    use sphlab::study::tradeoff::report::Report;
+    use sphlab::study::tradeoff::{Family, Mode, plan, run_point};
+    let dir = std::env::temp_dir().join(format!("sphlab-gui-tradeoff-{}", std::process::id()));
+    let rows: Vec<_> = plan(Mode::Quick)
+        .iter()
+        .filter(|p| {
+            p.family == Family::Smooth1d
+                && p.kernel == sphlab::Kernel::CubicSpline
+                && matches!(p.scheme, sphlab::Scheme::Sph | sphlab::Scheme::Fpm)
+        })
+        .map(|p| run_point(Mode::Quick, p, 1, false))
+        .collect();
+    let report = Report::new(rows);
+    report.write(&dir).unwrap();
+    let path = dir.join("tradeoff.json");
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1500.0, 950.0))
+        .build_eframe(|cc| {
+            App::new(
+                cc.egui_ctx.clone(),
+                Start {
+                    changes: vec![Change::Spacing(0.05)],
+                    paused: true,
+                    tradeoff: true,
+                    ..Default::default()
+                },
+            )
+        });
+    h.state_mut().tradeoff.path = path.to_str().unwrap().into();
+    h.state_mut().tradeoff.report = None;
+    h.run();
+    assert!(
+        h.query_by_label_contains("more accurate than every cheaper")
+            .is_some()
+    );
+    assert!(
+        h.query_by_label_contains("quick study, 24 points")
+            .is_some()
+    );
+    // the cheapest point of the front is listed with its scheme, and fpm's order-2 value
+    // convergence is in the orders table (1.95–1.98 measured, printed to two digits)
+    let front = &report.fronts["smooth_1d/value"];
+    let cost = format!("{:.2e}", front[0].cost);
+    assert!(h.query_all_by_label(&cost).next().is_some(), "{cost}");
+    let fpm_order = report
+        .orders
+        .iter()
+        .find(|o| {
+            o.scheme == sphlab::Scheme::Fpm
+                && o.metric == "value_interior"
+                && o.against == "spacing"
+        })
+        .unwrap()
+        .order;
+    assert!((fpm_order - 2.0).abs() < 0.1, "{fpm_order}");
+    let shown = format!("{fpm_order:.2}");
+    assert!(h.query_all_by_label(&shown).next().is_some(), "{shown}");
+    // a file that is not a study is reported in the page, not a panic
+    std::fs::write(&path, "{}").unwrap();
+    h.state_mut().tradeoff.report = None;
+    h.run();
+    assert!(h.query_by_label_contains("not the tradeoff.json").is_some());
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -1,6 +1,7 @@
 //! The panel's application: the case it runs, the worker, and the frame's layout.
 
 use super::study::StudyUi;
+use super::tradeoff::TradeoffUi;
 use super::view::ViewState;
 use super::worker::{Shared, Waker, Worker};
 use crate::colour::Colouring;
@@ -29,6 +30,8 @@ pub struct Start {
     pub record: Option<Target>,
     /// Open on the 1D study.
     pub study: bool,
+    /// Open on the trade study's results.
+    pub tradeoff: bool,
     /// Close the window after this many seconds and print what was measured (the UI's
     /// frame times, the simulation's steps per second): for scripted runs.
     pub quit_after: Option<f64>,
@@ -53,6 +56,8 @@ pub enum Tab {
     Simulation,
     /// The paper's 1D consistency study.
     Study,
+    /// The speed–accuracy trade study's results.
+    Tradeoff,
 }
 
 /// The panel (see the module docs of [`crate::gui`]).
@@ -89,6 +94,8 @@ pub struct App {
     rate: VecDeque<(Instant, u64, u32)>,
     /// The 1D study page.
     pub study: StudyUi,
+    /// The trade study page.
+    pub tradeoff: TradeoffUi,
     quit_after: Option<f64>,
     started: Instant,
     /// What `quit_after` measures, per UI frame.
@@ -100,7 +107,9 @@ impl App {
     pub fn new(ctx: egui::Context, start: Start) -> App {
         let mut app = App {
             ctx,
-            tab: if start.study {
+            tab: if start.tradeoff {
+                Tab::Tradeoff
+            } else if start.study {
                 Tab::Study
             } else {
                 Tab::Simulation
@@ -122,6 +131,7 @@ impl App {
             frame_ms: VecDeque::new(),
             rate: VecDeque::new(),
             study: StudyUi::default(),
+            tradeoff: TradeoffUi::default(),
             quit_after: start.quit_after,
             started: Instant::now(),
             log: Vec::new(),
@@ -284,6 +294,7 @@ impl App {
         ui.horizontal_wrapped(|ui| {
             ui.selectable_value(&mut self.tab, Tab::Simulation, "Simulation");
             ui.selectable_value(&mut self.tab, Tab::Study, "1D study");
+            ui.selectable_value(&mut self.tab, Tab::Tradeoff, "Trade study");
             ui.separator();
             if self.tab == Tab::Simulation {
                 self.case_picker(ui);
@@ -503,6 +514,13 @@ impl eframe::App for App {
             Tab::Simulation => self.simulation_page(ui),
             Tab::Study => {
                 egui::CentralPanel::default().show(ui, |ui| self.study.show(ui));
+            }
+            Tab::Tradeoff => {
+                egui::CentralPanel::default().show(ui, |ui| self.tradeoff.show(ui));
+                if self.tradeoff.busy() {
+                    // notice the background study's end without an input event
+                    ctx.request_repaint_after(Duration::from_millis(500));
+                }
             }
         }
     }

@@ -14,12 +14,15 @@
 //!   kernel, both stepping in lockstep, side by side with the same colour range and the
 //!   difference of the field;
 //! - the case's time series with their references and the switches marked;
-//! - the paper's 1D study, recomputed as its sliders move.
+//! - the paper's 1D study, recomputed as its sliders move;
+//! - the trade study's Pareto figures, fronts and convergence orders (from a
+//!   `tradeoff.json`, or the quick study run in the background).
 
 mod app;
 mod controls;
 mod plots;
 mod study;
+mod tradeoff;
 mod view;
 pub mod worker;
 

@@ -60,9 +60,11 @@ pub struct SmoothRun {
     pub errors: SmoothErrors,
     /// Passes timed.
     pub passes: u64,
-    /// Seconds of the neighbour searches of those passes.
+    /// Seconds of the neighbour search of the fastest pass (the fastest of repeated
+    /// passes is the one least disturbed by other work on the machine).
     pub neighbour_seconds: f64,
-    /// Seconds of their approximation passes (value and gradient of f at every particle).
+    /// Seconds of the approximation (value and gradient of f at every particle) of the
+    /// fastest pass.
     pub approximation_seconds: f64,
 }
 
@@ -101,7 +103,7 @@ pub fn particles<const D: usize>(n: usize, jitter: f64, seed: u64) -> Vec<SVecto
 
 /// Approximate [`field`] with one scheme and kernel on N cells per side at h = hf·Δx,
 /// and time the neighbour search and the pass, repeated until `min_seconds` of wall time
-/// (at least once).
+/// (at least once); the fastest pass is reported.
 pub fn run<const D: usize>(
     scheme: Scheme,
     kernel: Kernel,
@@ -119,9 +121,10 @@ pub fn run<const D: usize>(
     let radius = vec![kernel.support(h_factor * dx); count];
     let f: Vec<f64> = x.iter().map(|p| field(p).0).collect();
     let a = Approximation::new(scheme, kernel);
-    let (mut passes, mut t_nb, mut t_ap) = (0u64, 0.0, 0.0);
+    let (mut passes, mut total) = (0u64, 0.0);
+    let mut best = (f64::INFINITY, 0.0, 0.0);
     let mut result = None;
-    while passes == 0 || t_nb + t_ap < min_seconds {
+    while passes == 0 || total < min_seconds {
         let t0 = Instant::now();
         let nb = Neighbours::search(&x, &radius);
         let t1 = Instant::now();
@@ -134,8 +137,11 @@ pub fn run<const D: usize>(
         };
         let out = a.approximate_all(&cloud, &f);
         let t2 = Instant::now();
-        t_nb += (t1 - t0).as_secs_f64();
-        t_ap += (t2 - t1).as_secs_f64();
+        let (nb, ap) = ((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64());
+        if nb + ap < best.0 {
+            best = (nb + ap, nb, ap);
+        }
+        total += nb + ap;
         passes += 1;
         result = Some(out);
     }
@@ -168,8 +174,8 @@ pub fn run<const D: usize>(
         particles: count,
         errors: e,
         passes,
-        neighbour_seconds: t_nb,
-        approximation_seconds: t_ap,
+        neighbour_seconds: best.1,
+        approximation_seconds: best.2,
     }
 }
 

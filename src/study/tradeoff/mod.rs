@@ -547,11 +547,11 @@ fn run_smooth(mode: Mode, p: &Point) -> Row {
         errors.remove("value_interior");
         errors.remove("grad_interior");
     }
+    // the fastest of the repeated passes
     let wall = r.neighbour_seconds + r.approximation_seconds;
-    let passes = r.passes as f64;
     let mut term_seconds = BTreeMap::new();
-    term_seconds.insert("neighbours".into(), r.neighbour_seconds / passes);
-    term_seconds.insert("approximation".into(), r.approximation_seconds / passes);
+    term_seconds.insert("neighbours".into(), r.neighbour_seconds);
+    term_seconds.insert("approximation".into(), r.approximation_seconds);
     Row {
         mode,
         point: *p,
@@ -564,11 +564,11 @@ fn run_smooth(mode: Mode, p: &Point) -> Row {
         fallbacks: Some(e.fallbacks),
         cost: Cost {
             wall_seconds: wall,
-            seconds_per_step: wall / passes,
+            seconds_per_step: wall,
             seconds_per_simulated_second: None,
-            particle_steps_per_second: r.particles as f64 * passes / wall.max(1e-12),
+            particle_steps_per_second: r.particles as f64 / wall.max(1e-12),
             peak_memory_bytes: None,
-            // per pass, like the simulations' per-step split
+            // of one pass, like the simulations' per-step split
             term_seconds,
             threads: 1,
             repeats: r.passes,
