@@ -872,3 +872,75 @@ fn a_session_driven_from_another_thread_pauses_steps_switches_and_resets() {
     verify_with_cli(&path);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn the_trade_study_recording_holds_every_point_at_its_logarithms_and_the_report() {
+    use sphlab::study::tradeoff::report::Report;
+    use sphlab::study::tradeoff::{Family, Mode, plan, run_point};
+    let dir = scratch("tradeoff");
+    let rows: Vec<_> = plan(Mode::Quick)
+        .iter()
+        .filter(|p| p.family == Family::Smooth2d && p.kernel == Kernel::CubicSpline && p.level < 2)
+        .map(|p| run_point(Mode::Quick, p, 1, false))
+        .collect();
+    let report = Report::new(rows);
+    let path = dir.join("tradeoff.rrd");
+    sphlab::sink::rerun::save_tradeoff(
+        &report,
+        &Target {
+            save: Some(path.clone()),
+            ..Target::default()
+        },
+    )
+    .unwrap();
+    let chunks = read_chunks(&path).unwrap();
+    let e = entities(&chunks);
+    for want in [
+        "/tradeoff/report",
+        "/tradeoff/smooth_2d/value/sph",
+        "/tradeoff/smooth_2d/value/fpm",
+        "/tradeoff/smooth_2d/grad/front",
+    ] {
+        assert!(e.iter().any(|x| x == want), "{want} not in {e:?}");
+    }
+    // the fpm points sit at (log10 cost, log10 error) of their rows
+    let id = ComponentIdentifier::from("Points2D:positions");
+    let logged: Vec<[f32; 2]> = chunks
+        .iter()
+        .filter(|c| c.entity_path().to_string() == "/tradeoff/smooth_2d/value/fpm")
+        .filter_map(|c| c.components().get_array(id))
+        .flat_map(|a| {
+            (0..a.len())
+                .flat_map(|i| {
+                    let row = a.value(i);
+                    let list = row
+                        .as_any()
+                        .downcast_ref::<rerun::external::arrow::array::FixedSizeListArray>()
+                        .expect("positions are fixed-size lists")
+                        .clone();
+                    let v = list
+                        .values()
+                        .as_any()
+                        .downcast_ref::<rerun::external::arrow::array::Float32Array>()
+                        .expect("f32 positions")
+                        .values()
+                        .to_vec();
+                    v.chunks(2).map(|p| [p[0], p[1]]).collect::<Vec<_>>()
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let want: Vec<[f32; 2]> = report
+        .base(Family::Smooth2d)
+        .filter(|r| r.point.scheme == Scheme::Fpm)
+        .map(|r| {
+            [
+                r.pareto_cost().unwrap().log10() as f32,
+                r.pareto_error("value").unwrap().log10() as f32,
+            ]
+        })
+        .collect();
+    assert_eq!(logged, want);
+    verify_with_cli(&path);
+    std::fs::remove_dir_all(dir).unwrap();
+}
