@@ -17,6 +17,17 @@
 //! in 3D, and W jumps by α e^{−9} at the cut. This is the usual practice (Liu & Liu 2003)
 //! and keeps the kernel equal to the one in the paper inside its support.
 //!
+//! **The cut is decided away from rounding.** Because of the jump, a neighbour exactly at
+//! r = 3h — which lattices produce whenever 3h is a lattice distance, e.g. h = Δx —
+//! would contribute α e^{−9} or nothing depending on the last bit of |x_j − x_i|/h, so a
+//! result would change with the unit of length or the place of the origin. The support is
+//! open (W = 0 for R ≥ 3, as for the splines at R = κ) and a neighbour counts as outside
+//! already for R ≥ [`GAUSSIAN_CUT`] = 3(1 − [`CUT_BAND`]): a dimensionless band of 1e-9
+//! that covers the rounding of R (a few 1e-16 relative, times |x|/h for coordinates far
+//! from the origin: safe up to |x| ~ 10⁶ h) while moving the cut by a negligible amount
+//! (the Gaussian over the band carries ~3e-9 · α e^{−9} of weight). The splines vanish
+//! continuously at R = κ, so rounding there changes W only by O(ε³) and needs no band.
+//!
 //! "The paper" throughout sphlab is the study that compares traditional SPH, DSPH, FPM-SPH
 //! and KGF-SPH with the cubic spline, quintic spline and Gaussian kernels. Its printed 2D
 //! quintic constant has a typo; every constant here is the one quadrature confirms.
@@ -42,6 +53,14 @@ pub enum Kernel {
     /// Wendland C2, support 2h (Wendland 1995; Dehnen & Aly 2012). Not in the paper.
     WendlandC2,
 }
+
+/// Relative width of the band below the Gaussian's cut R = 3 in which a neighbour
+/// already counts as outside the support (see the module docs). Dimensionless: no unit of
+/// length enters the decision.
+pub const CUT_BAND: f64 = 1e-9;
+
+/// Where the truncated Gaussian is cut, in units of h: W = 0 for R ≥ 3(1 − [`CUT_BAND`]).
+pub const GAUSSIAN_CUT: f64 = 3.0 * (1.0 - CUT_BAND);
 
 impl Kernel {
     /// Every kernel, in the order the CLI and the GUI list them.
@@ -136,7 +155,7 @@ impl Kernel {
             }
             Kernel::Gaussian => {
                 let e = (-q * q).exp();
-                let inside = if q < 3.0 { 1.0 } else { 0.0 };
+                let inside = if q < GAUSSIAN_CUT { 1.0 } else { 0.0 };
                 (inside * e, -2.0 * q * e * inside)
             }
             Kernel::WendlandC2 => {

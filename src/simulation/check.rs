@@ -1,6 +1,7 @@
 //! Divergence: the tests after every step, the energy budget, and the message that says
 //! where, when and why.
 
+use super::state::Overstep;
 use super::{Limit, SKIN, Simulation};
 use crate::scene::{Integrator, Scene};
 use nalgebra::Vector2;
@@ -140,22 +141,52 @@ impl Simulation {
         })
     }
 
-    /// With a fixed time step above a stability limit, that is the likely cause.
+    /// With `time.fixed_dt`: before each step, keep the largest ratio of the step to a
+    /// stability limit evaluated at the state the step starts from (the limits at the
+    /// moment of a divergence are those of the blown-up state, far too small to say by
+    /// how much the step was too long).
+    pub(super) fn record_overstep(&mut self, dt: f64) {
+        let worst = self
+            .limits()
+            .into_iter()
+            .map(|(limit, value)| (limit, value, dt / value))
+            .max_by(|a, b| a.2.total_cmp(&b.2));
+        if let Some((limit, value, ratio)) = worst
+            && self.state.fixed_over.is_none_or(|o| ratio > o.ratio)
+        {
+            self.state.fixed_over = Some(Overstep {
+                limit,
+                value,
+                ratio,
+                step: self.state.step,
+            });
+        }
+    }
+
+    /// With `time.fixed_dt`: the stability limit the fixed step exceeded most so far, the
+    /// limit's value (s) and the ratio dt / limit (below 1: within every limit); `None`
+    /// without a fixed step or before the first step.
+    pub fn fixed_step_excess(&self) -> Option<(Limit, f64, f64)> {
+        self.state.fixed_over.map(|o| (o.limit, o.value, o.ratio))
+    }
+
+    /// With a fixed time step above a stability limit, that is the likely cause: which
+    /// limit, by what factor and when (the largest ratio over the run, see
+    /// [`Simulation::record_overstep`]).
     fn fixed_step_cause(&self) -> Option<String> {
         if self.state.last.limit != Limit::Fixed {
             return None;
         }
-        let over: Vec<String> = self
-            .limits()
-            .into_iter()
-            .filter(|(_, lim)| self.state.last.dt > *lim)
-            .map(|(l, lim)| format!("the {l} limit {lim:.3e} s"))
-            .collect();
-        (!over.is_empty()).then(|| {
+        let o = self.state.fixed_over?;
+        (o.ratio > 1.0).then(|| {
             format!(
-                "likely cause: the fixed time step {:.3e} s exceeds {} (time.fixed_dt)",
+                "likely cause: the fixed time step {:.3e} s (time.fixed_dt) is {:.3}× the {} limit {:.3e} s that held before step {} — an unstable step; use at most {:.3e} s or remove time.fixed_dt",
                 self.state.last.dt,
-                over.join(" and ")
+                o.ratio,
+                o.limit,
+                o.value,
+                o.step + 1,
+                o.value
             )
         })
     }

@@ -464,6 +464,9 @@ impl Simulation {
             self.sort_particles();
         }
         let own = self.time_step();
+        if own.limit == Limit::Fixed {
+            self.record_overstep(own.dt);
+        }
         let info = match dt {
             Some(dt) if dt < own.dt => StepInfo {
                 dt,
@@ -634,6 +637,7 @@ fn initial_state(scene: &Scene, settings: &Settings) -> (State, Arc<Vec<Vector2<
         },
         id: (0..n_fluid as u32).collect(),
         since_sort: 0,
+        fixed_over: None,
     };
     (state, Arc::new(layout.walls), layout.layers)
 }

@@ -40,6 +40,22 @@ pub(crate) struct State {
     pub id: Vec<u32>,
     /// Steps since the last spatial sort.
     pub since_sort: u32,
+    /// With `time.fixed_dt`: the largest ratio of the fixed step to a stability limit seen
+    /// so far (the limits evaluated before each step), for the divergence message.
+    pub fixed_over: Option<Overstep>,
+}
+
+/// The step at which a fixed time step was largest against one of the stability limits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Overstep {
+    /// The limit.
+    pub limit: super::Limit,
+    /// Its value before that step, s.
+    pub value: f64,
+    /// dt / value.
+    pub ratio: f64,
+    /// The step (the number of steps taken before it).
+    pub step: u64,
 }
 
 /// What the pair sweep and the surface detection derive per fluid slot.
@@ -114,6 +130,7 @@ pub(crate) fn permute_fluid(
         rates,
         id,
         since_sort: _,
+        fixed_over: _,
     } = state;
     let Particles {
         n_fluid,
