@@ -122,6 +122,8 @@ struct Stats {
     fallbacks: usize,
     /// Particles.
     n: usize,
+    /// Interior particles.
+    inside: usize,
     /// Largest condition number of a correction that was accepted.
     cond: f64,
     /// Values, gradients, errors or conditions that were NaN or infinite.
@@ -170,6 +172,7 @@ fn evaluate<const D: usize>(
         let e = c.max_error();
         s.all = s.all.max(e);
         if p.interior[i] {
+            s.inside += 1;
             s.interior = s.interior.max(e);
         }
         if c.used != scheme {
@@ -188,7 +191,9 @@ fn evaluate<const D: usize>(
 const EXACT: f64 = 1e-10;
 
 fn cell(s: &Stats) -> String {
-    let e = if s.interior == 0.0 {
+    let e = if s.inside == 0 {
+        "—".to_string()
+    } else if s.interior == 0.0 {
         "0".to_string()
     } else {
         format!("{:.1e}", s.interior)
@@ -580,25 +585,31 @@ fn a_lattice_with_neighbours_on_the_gaussian_cut_gives_the_same_result_everywher
     // origin or changing the unit changes the last bits of every distance; before the
     // cut was decided away from rounding (sphlab::kernel) this changed ⟨f⟩ by up to the
     // tail's weight α e^{−9} V ≈ 7e-5 at some particles (measured, see the docs).
+    // The field's values stay with the particles; only their coordinates change.
     let base = line(Distribution::Uniform, 40, 1.0, 1.0, 0.0);
     let f0 = linear(&base.x, 1.0);
+    let mut worst: f64 = 0.0;
     for scheme in Scheme::ALL {
         let reference = approx_all(&base, scheme, Kernel::Gaussian, &f0);
         for (s, shift) in [(1.0, 0.37), (1e-6, 0.0), (1e3, 0.0), (1e3, 11.3)] {
             let p = base.scaled(s, shift);
-            let f = linear(&p.x, s);
-            let got = approx_all(&p, scheme, Kernel::Gaussian, &f);
+            let got = approx_all(&p, scheme, Kernel::Gaussian, &f0);
             for (i, (a, b)) in reference.iter().zip(&got).enumerate() {
-                // f shifts with the origin: compare ⟨f⟩ − f_i
-                let da = a.0 - f0[i];
-                let db = b.0 - f[i];
+                let d = (a.0 - b.0).abs().max((a.1 - b.1).norm());
+                worst = worst.max(d);
+                // rounding of O(1) sums: 1e-12 (measured, printed)
                 assert!(
-                    (da - db).abs() <= 1e-11,
-                    "{scheme} ×{s} +{shift}: particle {i}: {da:e} vs {db:e}"
+                    d <= 1e-12,
+                    "{scheme} ×{s} +{shift}: particle {i}: {:e} vs {:e}",
+                    a.0,
+                    b.0
                 );
             }
         }
     }
+    println!(
+        "\nh = Δx, neighbours on the Gaussian's cut: largest change of ⟨f⟩ or h⟨∇f⟩ with the origin moved or the unit changed: {worst:.1e}"
+    );
 }
 
 /// ⟨f⟩, h⟨∇f⟩, cond and the used scheme at every particle.
@@ -760,7 +771,7 @@ fn out_of_range_settings_are_refused_with_a_message() {
     }
     for dt in ["0.0", "-1e-4", "nan", "inf"] {
         let text = format!(
-            "name = \"t\"\n[[fluid]]\nshape = \"rectangle\"\nmin = [0.0, 0.0]\nmax = [0.1, 0.1]\n[material]\ndensity = 1000.0\n[physics]\ngravity = [0.0, -9.81]\n[time]\nend = 0.1\nfixed_dt = {dt}\n"
+            "name = \"t\"\n[[fluid]]\nshape = \"rectangle\"\nmin = [0.0, 0.0]\nmax = [0.1, 0.1]\n[method]\nspacing = 0.01\n[material]\ndensity = 1000.0\n[physics]\ngravity = [0.0, -9.81]\n[time]\nend = 0.1\nfixed_dt = {dt}\n[output]\nframe_interval = 0.01\n"
         );
         let e = Scene::parse(&text, Source::Builtin("t")).expect_err("bad fixed_dt");
         let msg = e.to_string();
@@ -785,6 +796,7 @@ fn fixed_run(
     f64,
     Result<(u64, f64), sphlab::Divergence>,
     Option<(Limit, f64, f64)>,
+    (f64, f64),
 ) {
     let probe = Simulation::of(scene, changes).unwrap();
     let value = probe
@@ -804,8 +816,8 @@ fn fixed_run(
         }
         outcome = Ok((k + 1, sim.time()));
     }
+    let f = sim.fluid();
     if outcome.is_ok() {
-        let f = sim.fluid();
         assert!(
             f.x.iter()
                 .chain(f.v)
@@ -814,7 +826,21 @@ fn fixed_run(
             "a run that was not stopped must be finite"
         );
     }
-    (value, outcome, sim.fixed_step_excess())
+    // how far from garbage it ended: kinetic energy over the energy budget (the check
+    // stops at 2), largest |ρ/ρ0 − 1|
+    let rho0 = scene.file.material.density;
+    let ke: f64 =
+        f.v.iter()
+            .zip(f.mass)
+            .map(|(v, m)| 0.5 * m * v.norm_squared())
+            .sum();
+    let drho = f
+        .rho
+        .iter()
+        .map(|r| (r / rho0 - 1.0).abs())
+        .fold(0.0, f64::max);
+    let state = (ke / sim.energy_budget(), drho);
+    (value, outcome, sim.fixed_step_excess(), state)
 }
 
 #[test]
@@ -836,12 +862,15 @@ fn fixed_time_steps_at_half_one_and_two_times_each_limit() {
         let smallest = limits.iter().map(|l| l.1).fold(f64::INFINITY, f64::min);
         for (limit, value0) in limits {
             for factor in [0.5, 1.0, 2.0] {
-                let (value, outcome, excess) = fixed_run(scene, changes, limit, factor, 300);
+                let (value, outcome, excess, (ke, drho)) =
+                    fixed_run(scene, changes, limit, factor, 300);
                 assert_eq!(value, value0);
                 let dt = factor * value;
                 let (worst_limit, _, ratio) = excess.expect("a fixed step records its ratio");
                 let text = match &outcome {
-                    Ok((k, t)) => format!("ran {k} steps to t = {t:.3e} s"),
+                    Ok((k, t)) => format!(
+                        "ran {k} steps to t = {t:.3e} s; then E_kin/budget {ke:.3}, max abs(ρ/ρ0 − 1) {drho:.3}"
+                    ),
                     Err(e) => format!(
                         "stopped at step {} ({}: {})",
                         e.step,
@@ -927,6 +956,23 @@ fn twenty_thousand_steps_of_the_oscillating_drop() {
         .iter()
         .map(|s| s.2 / e0 - 1.0)
         .fold(f64::NEG_INFINITY, f64::max);
+    let step_up = series
+        .windows(2)
+        .map(|w| (w[1].2 - w[0].2) / e0)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let vols: Vec<f64> = series
+        .iter()
+        .filter(|s| s.0 >= 2000)
+        .map(|s| s.3 / v0 - 1.0)
+        .collect();
+    let (vmin, vmax) = vols
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    println!(
+        "largest rise of E between samples 250 steps apart: {step_up:.3e} E0; V/V0 − 1 after step 2000 within [{vmin:.4e}, {vmax:.4e}]"
+    );
     let end = series.last().unwrap();
     // the drop settles at the Laplace compression within the first ~1000 steps; after
     // that the volume must hold
@@ -938,8 +984,16 @@ fn twenty_thousand_steps_of_the_oscillating_drop() {
         end.3 / v0 - 1.0,
         -sigma / (r * 1000.0 * scene.sound_speed().powi(2))
     );
-    assert!(growth <= 0.005, "energy grew by {growth}");
+    // Energy (kinetic + σ × the surface polygon's perimeter) must not grow: the viscous
+    // drop can only lose it. The perimeter estimate is noisy — between samples 250 steps
+    // apart E rose by up to 1.4e-3 E0 (measured) while the envelope fell — so the bound on
+    // any excess over E0 is 2e-3 (measured: E never exceeded E0), and the drop must end
+    // below its start (measured −0.59%).
+    assert!(growth <= 2e-3, "energy grew by {growth}");
     assert!(end.2 < e0, "a viscous drop must end with less energy");
+    // The volume breathes with the mode (V/V0 − 1 within [−0.834%, −0.712%] after step
+    // 2000, around the Laplace compression −0.833%), so one sample against another
+    // carries up to ~6e-4 of phase; drift bound 1e-3 (measured −3.3e-4).
     assert!(drift.abs() <= 1e-3, "volume drift {drift}");
     assert!(series.iter().all(|s| s.2.is_finite() && s.3.is_finite()));
 }
