@@ -187,7 +187,7 @@ fn evaluate<const D: usize>(
 
 /// Largest fpm/kgf error where they did not fall back: they solve the moment system, so
 /// a linear field comes back to rounding, κ·ε ≤ 1e6 × 2.2e-16 ≈ 2e-10 at the condition
-/// limit (measured at most 4e-12 over every sweep here).
+/// limit (measured, printed under each table).
 const EXACT: f64 = 1e-10;
 
 fn cell(s: &Stats) -> String {
@@ -245,10 +245,11 @@ fn sweep<const D: usize>(
             println!();
         }
     }
+    let exact = out.iter().map(|r| r.3.exact).fold(0.0, f64::max);
     let total: usize = out.iter().map(|r| r.3.fallbacks).sum();
     let n: usize = out.iter().map(|r| r.3.n).sum();
     println!(
-        "\n{total} fallbacks in {n} particle approximations; largest accepted condition number {max_cond:.2e}"
+        "\n{total} fallbacks in {n} particle approximations; largest accepted condition number {max_cond:.2e}; largest fpm/kgf error where they did not fall back {exact:.1e}"
     );
     out
 }
