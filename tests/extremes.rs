@@ -785,20 +785,19 @@ fn out_of_range_settings_are_refused_with_a_message() {
 // Fixed time steps against the stability limits
 // ---------------------------------------------------------------------------------------
 
-/// Run `steps` steps of `scene` with `changes` at a fixed time step of `factor` × the
-/// value `limit` has at the start. Returns (the limit's value, the outcome).
-fn fixed_run(
-    scene: &Scene,
-    changes: &[Change],
-    limit: Limit,
-    factor: f64,
-    steps: u64,
-) -> (
+/// What [`fixed_run`] returns: the limit's value at t = 0, the outcome (steps and time, or
+/// the divergence), [`Simulation::fixed_step_excess`], and (E_kin/budget, max |ρ/ρ0 − 1|)
+/// at the end.
+type FixedRun = (
     f64,
     Result<(u64, f64), sphlab::Divergence>,
     Option<(Limit, f64, f64)>,
     (f64, f64),
-) {
+);
+
+/// Run `steps` steps of `scene` with `changes` at a fixed time step of `factor` × the
+/// value `limit` has at the start. Returns (the limit's value, the outcome).
+fn fixed_run(scene: &Scene, changes: &[Change], limit: Limit, factor: f64, steps: u64) -> FixedRun {
     let probe = Simulation::of(scene, changes).unwrap();
     let value = probe
         .limits()
