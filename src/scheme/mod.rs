@@ -51,7 +51,7 @@ pub enum Scheme {
     /// Traditional SPH (paper eqs. 3–4).
     #[default]
     Sph,
-    /// Normalised (CSPM-type) SPH, the paper's DSPH.
+    /// Normalised (CSPM-type) SPH, the paper's DSPH (its figures: without the split).
     Dsph,
     /// Finite particle method (Liu, Xie & Liu 2005), paper eqs. 12–15.
     Fpm,
@@ -78,9 +78,11 @@ impl Scheme {
         Scheme::ALL.into_iter().find(|s| s.name() == name)
     }
 
-    /// The split setting the paper uses with this scheme: off for sph, on for the others.
+    /// The split setting that reproduces the paper's figures with this scheme: on for fpm
+    /// and kgf, off for sph and dsph (the paper's DSPH errs at the jump, which only the
+    /// normalisation across it does; see docs/consistency.md).
     pub fn paper_split(self) -> bool {
-        self != Scheme::Sph
+        matches!(self, Scheme::Fpm | Scheme::Kgf)
     }
 
     /// The scheme tried next when this one's correction is ill-posed.
@@ -242,6 +244,23 @@ pub(crate) fn moments<const D: usize, const F: usize>(
     i: usize,
     fields: [&[f64]; F],
 ) -> Moments<F> {
+    moments_shifted(c, kernel, split, tests, matrix, i, fields, |_| 0.0)
+}
+
+/// [`moments`] with every neighbour's field values lowered by `shift(j)` (the same for
+/// all F fields): Liu, Liu & Lam's jump term, see [`dsph::jumps`]. `shift(i)` must be 0.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn moments_shifted<const D: usize, const F: usize>(
+    c: &Cloud<'_, D>,
+    kernel: Kernel,
+    split: bool,
+    tests: Tests,
+    matrix: bool,
+    i: usize,
+    fields: [&[f64]; F],
+    shift: impl Fn(usize) -> f64,
+) -> Moments<F> {
     // Accumulators in fixed-size locals so they stay in registers; packed at the end.
     let mut m00 = 0.0;
     let mut m_row = SVector::<f64, D>::zeros(); // Σ ξ W V
@@ -279,8 +298,9 @@ pub(crate) fn moments<const D: usize, const F: usize>(
             m_col += t;
             m_low += t * xi_j.transpose();
         }
+        let dj = shift(j);
         for k in 0..F {
-            let fj = fields[k][j];
+            let fj = fields[k][j] - dj;
             b0[k] += fj * wv;
             bg[k] += t * fj;
         }
@@ -496,9 +516,55 @@ impl Approximation {
         fields: [&[f64]; F],
     ) -> ([f64; F], [SVector<f64, D>; F], f64, Scheme) {
         let fi: [f64; F] = std::array::from_fn(|k| fields[k][i]);
-        let tests = self.tests();
+        self.solve_falling_back(fi, |tests, matrix| {
+            moments(c, self.kernel, self.split, tests, matrix, i, fields)
+        })
+    }
+
+    /// Value and gradient of `f` at particle `i` with Liu, Liu & Lam's jump term instead
+    /// of the split: the whole support is used, and every neighbour across a declared
+    /// interface enters with its value lowered by the jump there as i sees it
+    /// ([`dsph::jumps`]). With [`Scheme::Dsph`] this is their discontinuous SPH (DSPH);
+    /// the other schemes take the same shifted values. `self.split` is ignored. Without
+    /// interfaces this is [`Approximation::approximate`] without the split.
+    pub fn approximate_jump<const D: usize>(
+        &self,
+        c: &Cloud<'_, D>,
+        i: usize,
+        f: &[f64],
+    ) -> Approx<D> {
+        let jumps = dsph::jumps(c, i, f);
+        let own: Vec<bool> = c.interfaces.iter().map(|p| p.side(&c.x[i])).collect();
+        let shift = |j: usize| -> f64 {
+            c.interfaces
+                .iter()
+                .zip(&own)
+                .zip(&jumps)
+                .filter(|((p, s), _)| p.side(&c.x[j]) != **s)
+                .map(|(_, &d)| d)
+                .sum()
+        };
+        let (vals, grads, cond, used) = self.solve_falling_back([f[i]], |tests, matrix| {
+            moments_shifted(c, self.kernel, false, tests, matrix, i, [f], shift)
+        });
+        Approx {
+            value: vals[0],
+            grad: grads[0],
+            cond,
+            used,
+        }
+    }
+
+    /// Solve the moments `sums(tests, matrix)` with this scheme, falling back as the
+    /// module docs say; `fi` are the fields' own values.
+    #[inline]
+    fn solve_falling_back<const D: usize, const F: usize>(
+        &self,
+        fi: [f64; F],
+        mut sums: impl FnMut(Tests, bool) -> Moments<F>,
+    ) -> ([f64; F], [SVector<f64, D>; F], f64, Scheme) {
         let matrix = self.scheme != Scheme::Sph;
-        let mut mo = moments(c, self.kernel, self.split, tests, matrix, i, fields);
+        let mut mo = sums(self.tests(), matrix);
         let mut scheme = self.scheme;
         let solved = loop {
             if let Some(s) = solve_with::<D, F>(scheme, &mo, &fi, self.cond_limit) {
@@ -507,7 +573,7 @@ impl Approximation {
             let next = scheme.fallback().expect("sph never fails");
             if scheme == Scheme::Kgf {
                 // dsph and sph need the ∇W test functions
-                mo = moments(c, self.kernel, self.split, Tests::Gradient, true, i, fields);
+                mo = sums(Tests::Gradient, true);
             }
             scheme = next;
         };

@@ -109,10 +109,12 @@ impl Region {
     }
 }
 
-/// Which split settings to run.
+/// How the supports treat the discontinuity: which split settings to run, and Liu, Liu &
+/// Lam's jump term instead of a split.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Default)]
 pub enum SplitChoice {
-    /// sph without the split, dsph/fpm/kgf with it (the paper's methods).
+    /// sph and dsph without the split, fpm/kgf with it: what reproduces the paper's
+    /// figures (see docs/consistency.md for why dsph is without it).
     #[default]
     Paper,
     /// Every scheme with the split.
@@ -121,15 +123,25 @@ pub enum SplitChoice {
     Off,
     /// Every scheme both ways.
     Both,
+    /// Every scheme on its whole support with Liu, Liu & Lam's jump term (with dsph: their
+    /// discontinuous SPH); labelled `+jump`.
+    Jump,
+    /// Every scheme without the split, with it, and with the jump term.
+    All,
 }
 
+/// One treatment of the discontinuity: (split, jump term).
+type Treatment = (bool, bool);
+
 impl SplitChoice {
-    fn settings(self, scheme: Scheme) -> Vec<bool> {
+    fn settings(self, scheme: Scheme) -> Vec<Treatment> {
         match self {
-            SplitChoice::Paper => vec![scheme.paper_split()],
-            SplitChoice::On => vec![true],
-            SplitChoice::Off => vec![false],
-            SplitChoice::Both => vec![false, true],
+            SplitChoice::Paper => vec![(scheme.paper_split(), false)],
+            SplitChoice::On => vec![(true, false)],
+            SplitChoice::Off => vec![(false, false)],
+            SplitChoice::Both => vec![(false, false), (true, false)],
+            SplitChoice::Jump => vec![(false, true)],
+            SplitChoice::All => vec![(false, false), (true, false), (false, true)],
         }
     }
 }
@@ -334,8 +346,10 @@ pub struct Case {
     pub kernel: Kernel,
     /// Scheme.
     pub scheme: Scheme,
-    /// Split on or off.
+    /// Split on or off (off when `jump`).
     pub split: bool,
+    /// Liu, Liu & Lam's jump term on the whole support instead of a split.
+    pub jump: bool,
     /// Every particle.
     pub samples: Vec<Sample>,
 }
@@ -363,13 +377,26 @@ impl Case {
             .count()
     }
 
-    /// A short label, e.g. `fpm` or `sph+split`.
+    /// A short label, e.g. `fpm`, `sph+split`, `fpm-nosplit` or `dsph+jump` (Liu, Liu &
+    /// Lam's DSPH); the bare name is the paper's setting.
     pub fn label(&self) -> String {
+        if self.jump {
+            return format!("{}+jump", self.scheme);
+        }
         let paper = self.split == self.scheme.paper_split();
         match (paper, self.split) {
             (true, _) => self.scheme.name().to_string(),
             (false, true) => format!("{}+split", self.scheme),
             (false, false) => format!("{}-nosplit", self.scheme),
+        }
+    }
+
+    /// The CSV's `split` column: `true`, `false`, or `jump` for the jump term.
+    pub fn split_name(&self) -> &'static str {
+        match (self.jump, self.split) {
+            (true, _) => "jump",
+            (false, true) => "true",
+            (false, false) => "false",
         }
     }
 }
@@ -413,11 +440,15 @@ pub fn run(config: &ConsistencyConfig) -> Result<ConsistencyReport, ConfigError>
                         .map(|i| classify(xs[i], radius[i], length, xd))
                         .collect();
                     for &scheme in &config.schemes {
-                        for split in config.split.settings(scheme) {
+                        for (split, jump) in config.split.settings(scheme) {
                             let a = Approximation::new(scheme, kernel).with_split(split);
                             let samples = (0..xs.len())
                                 .map(|i| {
-                                    let r = a.approximate(&cloud, i, &f);
+                                    let r = if jump {
+                                        a.approximate_jump(&cloud, i, &f)
+                                    } else {
+                                        a.approximate(&cloud, i, &f)
+                                    };
                                     let (fe, de) = function.eval(xs[i], xd);
                                     Sample {
                                         x: xs[i],
@@ -437,6 +468,7 @@ pub fn run(config: &ConsistencyConfig) -> Result<ConsistencyReport, ConfigError>
                                 kernel,
                                 scheme,
                                 split,
+                                jump,
                                 samples,
                             });
                         }
@@ -534,19 +566,19 @@ impl ConsistencyReport {
     /// One line per scheme (and split setting): the worst error over every case.
     pub fn findings(&self) -> String {
         let mut out = String::from("\nWorst over all cases (max |f error|, max |f′ error|):\n");
-        let mut labels: Vec<(Scheme, bool)> = Vec::new();
+        let mut labels: Vec<(Scheme, bool, bool)> = Vec::new();
         for c in &self.cases {
-            if !labels.contains(&(c.scheme, c.split)) {
-                labels.push((c.scheme, c.split));
+            if !labels.contains(&(c.scheme, c.split, c.jump)) {
+                labels.push((c.scheme, c.split, c.jump));
             }
         }
-        for (s, split) in labels {
+        for (s, split, jump) in labels {
             let mut worst: [Option<(f64, f64)>; 2] = [None; 2];
             let mut label = String::new();
             for c in self
                 .cases
                 .iter()
-                .filter(|c| c.scheme == s && c.split == split)
+                .filter(|c| c.scheme == s && c.split == split && c.jump == jump)
             {
                 label = c.label();
                 let (ef, ed) = c.max_errors(None).unwrap_or((0.0, 0.0));
@@ -577,7 +609,8 @@ impl ConsistencyReport {
     }
 
     /// Write one row per particle per case with exactly the columns
-    /// `function,distribution,h_factor,kernel,scheme,split,x,f_exact,f_approx,df_exact,df_approx`.
+    /// `function,distribution,h_factor,kernel,scheme,split,x,f_exact,f_approx,df_exact,df_approx`
+    /// (`split` is `true`, `false`, or `jump` for Liu, Liu & Lam's jump term).
     pub fn write_csv(&self, w: &mut impl Write) -> std::io::Result<()> {
         writeln!(
             w,
@@ -593,7 +626,7 @@ impl ConsistencyReport {
                     c.h_factor,
                     c.kernel.name(),
                     c.scheme.name(),
-                    c.split,
+                    c.split_name(),
                     s.x,
                     s.f_exact,
                     s.f_approx,
