@@ -22,7 +22,9 @@ fn the_default_study_covers_every_case_of_the_paper() {
     assert_eq!(r.cases.len(), 128);
     for c in &r.cases {
         assert_eq!(c.samples.len(), 10);
-        assert_eq!(c.split, c.scheme != Scheme::Sph);
+        // the split only for fpm and kgf: the paper's DSPH figures are without it
+        assert_eq!(c.split, matches!(c.scheme, Scheme::Fpm | Scheme::Kgf));
+        assert!(!c.jump);
     }
 }
 
@@ -99,24 +101,218 @@ fn sph_errs_at_boundaries_and_at_the_discontinuity() {
     }
 }
 
+/// Every dsph case of the study run with `split`, cubic spline to Wendland C2.
+fn dsph(split: SplitChoice) -> consistency::ConsistencyReport {
+    let cfg = ConsistencyConfig {
+        split,
+        schemes: vec![Scheme::Dsph],
+        ..Default::default()
+    };
+    consistency::run(&cfg).unwrap()
+}
+
+/// For each particle of a case: whether its support (κh_i) reaches the jump at 0.5.
+fn reaches_jump(c: &consistency::Case) -> Vec<bool> {
+    let (x, widths, _) = ConsistencyConfig::default().particles_of(c.distribution);
+    x.iter()
+        .zip(&widths)
+        .map(|(x, w)| (x - 0.5).abs() < c.kernel.support(c.h_factor * w))
+        .collect()
+}
+
+/// max |f error|, |f′ error| over the particles whose supports reach an end but not the jump.
+fn boundary_only(c: &consistency::Case) -> (f64, f64) {
+    let far = reaches_jump(c);
+    let mut e = (0.0f64, 0.0f64);
+    for (s, reach) in c.samples.iter().zip(far) {
+        if s.region == Region::Boundary && !reach {
+            e = (
+                e.0.max((s.f_approx - s.f_exact).abs()),
+                e.1.max((s.df_approx - s.df_exact).abs()),
+            );
+        }
+    }
+    e
+}
+
+fn label(c: &consistency::Case) -> String {
+    format!(
+        "{} {} {} h={}",
+        c.kernel,
+        c.function.name(),
+        c.distribution.name(),
+        c.h_factor
+    )
+}
+
 #[test]
-fn dsph_is_exact_for_c0_but_not_for_the_value_of_c1_at_the_boundary() {
-    for c in paper().cases.iter().filter(|c| c.scheme == Scheme::Dsph) {
-        let label = format!("{} {} h={}", c.kernel, c.distribution.name(), c.h_factor);
-        let (ef, ed) = c.max_errors(None).unwrap();
+fn dsph_as_in_the_paper_repairs_the_boundary_but_errs_at_the_jump() {
+    // The paper's DSPH: boundary repaired, errors at the discontinuity for C0 and C1,
+    // "especially the derivative", different for each h. That is the normalisation
+    // without the split (docs/consistency.md), the study's default for dsph.
+    let r = paper();
+    let cases: Vec<_> = r
+        .cases
+        .iter()
+        .filter(|c| c.scheme == Scheme::Dsph)
+        .collect();
+    assert_eq!(cases.len(), 32);
+    for c in &cases {
+        let l = label(c);
+        assert!(!c.split && c.label() == "dsph", "{l}");
+        // (a boundary particle whose support also reaches the jump sees both)
+        let (bf, bd) = boundary_only(c);
+        let (jf, jd) = c.max_errors(Some(Region::Discontinuity)).unwrap();
         match c.function {
-            Function::C0 => assert!(ef <= EXACT && ed <= EXACT, "{label}: C0 {ef} {ed}"),
+            // Σ f W V / Σ W V of a constant is the constant: exact at the ends
+            Function::C0 => assert!(bf <= EXACT && bd <= EXACT, "{l}: boundary {bf} {bd}"),
             Function::C1 => {
-                let (bf, bd) = c.max_errors(Some(Region::Boundary)).unwrap();
-                // a one-sided support shifts the normalised value by ~Σ(x_j − x_i)W V:
-                // a fraction of h, i.e. ≥ 0.01 here, far above rounding
-                assert!(bf > 0.01, "{label}: C1 boundary value error only {bf}");
-                // in 1D the CSPM gradient is a weighted mean of difference quotients:
-                // exact for a linear function on each side of the split
-                assert!(
-                    bd <= EXACT && ed <= EXACT,
-                    "{label}: C1 derivative {bd} {ed}"
-                );
+                // the 1D gradient normalisation is exact for a linear f on a one-sided
+                // support; the value is off by f′ Σ(x_j − x_i)W V / Σ W V, a fraction of
+                // h: measured 0.018–0.097 over the 16 C1 cases
+                assert!(bd <= EXACT, "{l}: boundary f′ {bd}");
+                assert!((0.015..0.11).contains(&bf), "{l}: boundary f {bf}");
+            }
+        }
+        // the jump smeared over the support. Measured over the 16 cases of each function:
+        // C0 |f| 0.167–0.275, |f′| 4.03–5.00; C1 |f| 0.085–0.152, |f′| 2.25–2.75 (the
+        // bounds below sit under the smallest)
+        let (f_lo, d_lo) = match c.function {
+            Function::C0 => (0.15, 3.5),
+            Function::C1 => (0.07, 2.0),
+        };
+        assert!(jf > f_lo && jd > d_lo, "{l}: at the jump f {jf}, f′ {jd}");
+        // "especially the derivative": its error is 14.6–30.7× the value's (measured)
+        assert!(jd > 12.0 * jf, "{l}: f {jf}, f′ {jd}");
+    }
+    // different for each h: the same particles, other errors, spread over more of them
+    for a in cases.iter().filter(|c| c.h_factor == 1.0) {
+        let b = cases
+            .iter()
+            .find(|b| {
+                b.h_factor == 1.2
+                    && b.kernel == a.kernel
+                    && b.function == a.function
+                    && b.distribution == a.distribution
+            })
+            .unwrap();
+        let diff = a
+            .samples
+            .iter()
+            .zip(&b.samples)
+            .map(|(p, q)| ((p.df_approx - p.df_exact) - (q.df_approx - q.df_exact)).abs())
+            .fold(0.0, f64::max);
+        // measured 0.187–0.646 over the 16 pairs
+        assert!(
+            diff > 0.15,
+            "{}: f′ errors at h = 1.0 and 1.2 differ by {diff}",
+            label(a)
+        );
+        let wrong = |c: &consistency::Case| {
+            c.samples
+                .iter()
+                .filter(|s| (s.df_approx - s.df_exact).abs() > EXACT)
+                .count()
+        };
+        // measured: 2 → 4 particles (cubic, uniform) to 5 → 7 (gaussian, non-uniform)
+        assert!(
+            wrong(b) > wrong(a),
+            "{}: {} vs {}",
+            label(a),
+            wrong(a),
+            wrong(b)
+        );
+    }
+}
+
+#[test]
+fn dsph_beside_the_jump_by_hand() {
+    // Uniform particles, h = Δx = 0.1, cubic spline (support 2h): the particle at 0.45
+    // sees 0.35 and 0.55 at q = 1 (W(1)/W(0) = 1/4, ∂W equal and opposite), 0.25 and
+    // 0.65 at q = 2 (W = ∂W = 0). So, with g = ∂W at 0.55:
+    //   C0 across: ⟨f⟩ = (1 + 1/4 + 2/4)/(3/2) = 7/6, ⟨f′⟩ = (2 − 1) g/(0.2 g) = 5
+    //   C1 across: ⟨f⟩ = (0.45 + 0.35/4 + 1.1/4)/(3/2) = 0.541 666…, ⟨f′⟩ = 0.75/0.2 = 3.75
+    //   C1 with Liu's jump J = f(0.55) − f(0.45) = 0.65: 0.55 enters as 1.1 − 0.65 = 0.45
+    //   = f_i, so ⟨f⟩ = 0.65/1.5 = 0.433 333… and ⟨f′⟩ = 0.1/0.2 = 0.5
+    //   with the split: ⟨f⟩ = (0.45 + 0.35/4)/(5/4) = 0.43, ⟨f′⟩ = 1
+    let cfg = ConsistencyConfig {
+        split: SplitChoice::All,
+        schemes: vec![Scheme::Dsph],
+        kernels: vec![Kernel::CubicSpline],
+        distributions: vec![Distribution::Uniform],
+        h_factors: vec![1.0],
+        ..Default::default()
+    };
+    let r = consistency::run(&cfg).unwrap();
+    let at = |f: Function, lab: &str| {
+        let c = r
+            .cases
+            .iter()
+            .find(|c| c.function == f && c.label() == lab)
+            .unwrap_or_else(|| panic!("{lab}"));
+        let s = c.samples[4];
+        assert!((s.x - 0.45).abs() < 1e-15);
+        (s.f_approx, s.df_approx)
+    };
+    let close = |got: (f64, f64), want: (f64, f64)| {
+        // a handful of roundings of O(1) sums
+        assert!(
+            (got.0 - want.0).abs() < 1e-13 && (got.1 - want.1).abs() < 1e-12,
+            "{got:?} vs {want:?}"
+        );
+    };
+    close(at(Function::C0, "dsph"), (7.0 / 6.0, 5.0));
+    close(at(Function::C1, "dsph"), (0.8125 / 1.5, 3.75));
+    close(at(Function::C1, "dsph+jump"), (0.65 / 1.5, 0.5));
+    close(at(Function::C0, "dsph+jump"), (1.0, 0.0));
+    close(at(Function::C1, "dsph+split"), (0.5375 / 1.25, 1.0));
+}
+
+#[test]
+fn the_other_formulations_are_exact_for_c0_at_the_jump() {
+    // dsph with the split (the paper's eq. 9) and Liu, Liu & Lam's DSPH (jump term from
+    // particles across): both exact for C0 everywhere, so neither is the paper's DSPH
+    for c in dsph(SplitChoice::On)
+        .cases
+        .iter()
+        .chain(&dsph(SplitChoice::Jump).cases)
+    {
+        let l = format!("{} {}", c.label(), label(c));
+        let (ef, ed) = c.max_errors(None).unwrap();
+        let (jf, jd) = c.max_errors(Some(Region::Discontinuity)).unwrap();
+        match (c.function, c.jump) {
+            (Function::C0, _) => assert!(ef <= EXACT && ed <= EXACT, "{l}: {ef} {ed}"),
+            // the split: C1's derivative exact, its value one-sided at the jump as at
+            // an end (measured 0.040–0.121)
+            (Function::C1, false) => {
+                assert!(ed <= EXACT, "{l}: f′ {ed}");
+                assert!(jf < 0.13, "{l}: f at the jump {jf}");
+            }
+            // the jump term: only zeroth order, C1's derivative errs at the jump by
+            // 0.888–1.000 (measured; the slope jump J′ = 1 is what it drops), the value by
+            // 0.033–0.121
+            (Function::C1, true) => {
+                assert!(jd > 0.8 && jd < 1.1, "{l}: f′ at the jump {jd}");
+                assert!(jf < 0.13, "{l}: f at the jump {jf}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_jump_term_changes_nothing_away_from_the_jump() {
+    // a support that does not reach the discontinuity has no neighbour across it: the
+    // jump term is then the plain normalisation, bit for bit
+    let across = dsph(SplitChoice::Off);
+    let jump = dsph(SplitChoice::Jump);
+    for (a, b) in across.cases.iter().zip(&jump.cases) {
+        assert_eq!(
+            (a.function, a.kernel, a.h_factor),
+            (b.function, b.kernel, b.h_factor)
+        );
+        for ((p, q), reach) in a.samples.iter().zip(&b.samples).zip(reaches_jump(a)) {
+            if !reach {
+                assert_eq!((p.f_approx, p.df_approx), (q.f_approx, q.df_approx));
             }
         }
     }
