@@ -124,7 +124,9 @@ struct ConsistencyArgs {
     /// Position of the jump, strictly inside (0, 1).
     #[arg(long, value_name = "X", default_value_t = 0.5, value_parser = parse_discontinuity)]
     discontinuity: f64,
-    /// Support split at the jump: paper (off for sph, on for the rest), on, off or both.
+    /// How supports treat the jump: paper (split off for sph and dsph, on for fpm and kgf:
+    /// what the paper's figures show), on, off, both (off and on), jump (Liu, Liu & Lam's
+    /// jump term on the whole support, labelled +jump) or all (off, on and jump).
     #[arg(long, value_enum, default_value_t = SplitChoice::Paper)]
     split: SplitChoice,
     /// Schemes, comma-separated (sph, dsph, fpm, kgf) or all.
