@@ -597,10 +597,13 @@ impl Report {
                 .iter()
                 .map(|(m, _)| {
                     let e = |row: &Row| {
-                        row.errors
-                            .get(*m)
-                            .map(|v| fmt_e(*v))
-                            .unwrap_or_else(|| row.status.clone())
+                        row.errors.get(*m).map(|v| fmt_e(*v)).unwrap_or_else(|| {
+                            if row.status == "ok" {
+                                "not measurable".into()
+                            } else {
+                                row.status.clone()
+                            }
+                        })
                     };
                     format!("{m} {} → {}", e(base), e(r))
                 })
