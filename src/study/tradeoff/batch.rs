@@ -243,10 +243,14 @@ pub fn run_children(
         } else {
             String::new()
         };
+        let share = (w / total_weight.max(1e-300)).clamp(0.0, 1.0);
+        let filled = (share * 24.0).round() as usize;
         let line = format!(
-            "tradeoff: {d}/{} points ({:.0}% of the work), {} elapsed{eta}",
+            "tradeoff [{}{}] {d}/{} points ({:.0}% of the work), {} elapsed{eta}",
+            "#".repeat(filled),
+            ".".repeat(24 - filled),
             order.len(),
-            100.0 * w / total_weight.max(1e-300),
+            100.0 * share,
             fmt_duration(elapsed)
         );
         if terminal {
