@@ -163,12 +163,17 @@ impl Report {
                 let hs: BTreeSet<u64> = mine.iter().map(|r| r.point.h_factor.to_bits()).collect();
                 let levels: BTreeSet<usize> = mine.iter().map(|r| r.point.level).collect();
                 for (metric, _) in family.metrics() {
-                    let fit = |pts: Vec<(f64, f64)>| {
+                    // an order against Δx from fewer than three resolutions (the others
+                    // diverged) is not an order: two points always lie on a line
+                    let fit = |pts: Vec<(f64, f64)>, least: usize| {
                         let pts: Vec<(f64, f64)> = pts
                             .into_iter()
                             .filter(|p| p.1 > 0.0 && p.1.is_finite())
                             .map(|(x, y)| (x.ln(), y.ln()))
                             .collect();
+                        if pts.len() < least {
+                            return None;
+                        }
                         slope(&pts).map(|s| (s, pts.len()))
                     };
                     for &hb in &hs {
@@ -177,7 +182,7 @@ impl Report {
                             .filter(|r| r.point.h_factor.to_bits() == hb)
                             .filter_map(|r| Some((r.point.spacing, *r.errors.get(*metric)?)))
                             .collect();
-                        if let Some((order, points)) = fit(pts) {
+                        if let Some((order, points)) = fit(pts, 3) {
                             out.push(Order {
                                 family,
                                 scheme,
@@ -198,7 +203,7 @@ impl Report {
                             .iter()
                             .filter_map(|r| Some((r.point.h_factor, *r.errors.get(*metric)?)))
                             .collect();
-                        if let (Some((order, points)), Some(r0)) = (fit(pts), at.first()) {
+                        if let (Some((order, points)), Some(r0)) = (fit(pts, 2), at.first()) {
                             out.push(Order {
                                 family,
                                 scheme,
@@ -435,7 +440,8 @@ impl Report {
             s,
             "## Convergence orders\n\nSlope of ln(error) against ln(Δx) at fixed h/Δx (an \
              order p means error ∝ Δx^p; ~0: a floor that does not fall with Δx; < 0: \
-             growing), over every level where the error was measured.\n"
+             growing), over every level where the error was measured (at least three; — where fewer runs \
+             completed).\n"
         );
         for family in Family::ALL {
             let orders: Vec<&Order> = self
