@@ -140,6 +140,8 @@ impl StudyUi {
                     SplitChoice::On,
                     SplitChoice::Off,
                     SplitChoice::Both,
+                    SplitChoice::Jump,
+                    SplitChoice::All,
                 ] {
                     ui.selectable_value(&mut self.split, s, format!("{s:?}").to_lowercase());
                 }
