@@ -33,6 +33,16 @@ pub const SCHEME_COLOURS: [[u8; 3]; 8] = [
     [0x99, 0x99, 0x99],
 ];
 
+/// A scheme's own colour (its place in [`crate::scheme::Scheme::ALL`]), the same in every
+/// figure that colours by scheme.
+pub fn scheme_colour(scheme: crate::scheme::Scheme) -> [u8; 3] {
+    let k = crate::scheme::Scheme::ALL
+        .iter()
+        .position(|s| *s == scheme)
+        .unwrap_or(0);
+    SCHEME_COLOURS[k % SCHEME_COLOURS.len()]
+}
+
 /// log10 of where a logarithmic field's automatic colour range starts (round-off).
 pub const LOG_FLOOR: f64 = -16.0;
 

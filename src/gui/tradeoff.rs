@@ -3,7 +3,7 @@
 //! as a table and the case's convergence orders beside it. It reads the `tradeoff.json`
 //! a `sphlab tradeoff` run wrote, or runs the quick study itself in the background.
 
-use crate::colour::SCHEME_COLOURS;
+use crate::colour::scheme_colour;
 use crate::scheme::Scheme;
 use crate::study::tradeoff::report::Report;
 use crate::study::tradeoff::{Family, Row};
@@ -67,8 +67,7 @@ pub fn load(path: &str) -> Result<Report, String> {
 }
 
 fn colour(scheme: Scheme) -> Color32 {
-    let k = Scheme::ALL.iter().position(|s| *s == scheme).unwrap_or(0);
-    let c = SCHEME_COLOURS[k % SCHEME_COLOURS.len()];
+    let c = scheme_colour(scheme);
     Color32::from_rgb(c[0], c[1], c[2])
 }
 
@@ -267,29 +266,12 @@ impl TradeoffUi {
                 ui.strong(*m);
             }
             ui.end_row();
-            let mut keys: Vec<(Scheme, crate::kernel::Kernel, u64)> = Vec::new();
-            for o in report
-                .orders
-                .iter()
-                .filter(|o| o.family == self.family && o.against == "spacing")
-            {
-                let k = (o.scheme, o.kernel, o.fixed.to_bits());
-                if !keys.contains(&k) {
-                    keys.push(k);
-                }
-            }
-            for k in keys {
-                ui.colored_label(colour(k.0), k.0.name());
-                ui.label(k.1.name());
-                ui.label(f64::from_bits(k.2).to_string());
-                for m in &metrics {
-                    let o = report.orders.iter().find(|o| {
-                        o.family == self.family
-                            && o.against == "spacing"
-                            && (o.scheme, o.kernel, o.fixed.to_bits()) == k
-                            && o.metric == *m
-                    });
-                    ui.label(o.map(|o| format!("{:.2}", o.order)).unwrap_or("—".into()));
+            for r in report.order_rows(self.family) {
+                ui.colored_label(colour(r.scheme), r.scheme.name());
+                ui.label(r.kernel.name());
+                ui.label(r.h_factor.to_string());
+                for o in r.orders {
+                    ui.label(o.map(|o| format!("{o:.2}")).unwrap_or("—".into()));
                 }
                 ui.end_row();
             }

@@ -3,7 +3,7 @@
 //! front as a line, and the markdown report as a document.
 
 use super::{RerunError, Target, close, open, send_blueprint};
-use crate::colour::{GREY, SCHEME_COLOURS};
+use crate::colour::{GREY, scheme_colour};
 use crate::scheme::Scheme;
 use crate::study::tradeoff::Family;
 use crate::study::tradeoff::report::Report;
@@ -45,7 +45,7 @@ pub fn record_tradeoff(rec: &RecordingStream, report: &Report) -> Result<(), Rer
             rec.log_static(parent.as_str(), &Transform3D::from_scale([1.0, -1.0, 1.0]))
                 .map_err(err)?;
             let mut all = Vec::new();
-            for (k, scheme) in Scheme::ALL.iter().enumerate() {
+            for scheme in Scheme::ALL.iter() {
                 let pts: Vec<([f32; 2], String)> = rows
                     .iter()
                     .filter(|r| r.point.scheme == *scheme)
@@ -73,7 +73,7 @@ pub fn record_tradeoff(rec: &RecordingStream, report: &Report) -> Result<(), Rer
                     format!("{parent}/{}", scheme.name()),
                     &Points2D::new(pts.iter().map(|p| p.0))
                         .with_radii([dot])
-                        .with_colors([rgb(SCHEME_COLOURS[k])])
+                        .with_colors([rgb(scheme_colour(*scheme))])
                         .with_labels(pts.iter().map(|p| p.1.clone()))
                         .with_show_labels(false),
                 )

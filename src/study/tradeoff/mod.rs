@@ -478,17 +478,14 @@ impl Row {
     }
 }
 
-/// The peak and current resident memory of this process, bytes (Linux).
-pub fn memory() -> Option<(u64, u64)> {
+/// The peak resident memory of this process, bytes (Linux: `VmHWM`).
+pub fn peak_memory() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let read = |key: &str| {
-        s.lines()
-            .find(|l| l.starts_with(key))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|v| v.parse::<u64>().ok())
-            .map(|kb| kb * 1024)
-    };
-    Some((read("VmHWM:")?, read("VmRSS:")?))
+    s.lines()
+        .find(|l| l.starts_with("VmHWM:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse::<u64>().ok())
+        .map(|kb| kb * 1024)
 }
 
 /// Run one point on `threads` threads. `own_process`: the point is the only work of this
@@ -507,7 +504,7 @@ pub fn run_point(mode: Mode, p: &Point, threads: usize, own_process: bool) -> Ro
     });
     row.cost.threads = threads.max(1);
     if own_process {
-        row.cost.peak_memory_bytes = memory().map(|m| m.0);
+        row.cost.peak_memory_bytes = peak_memory();
     }
     row
 }

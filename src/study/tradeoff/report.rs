@@ -32,6 +32,19 @@ pub struct Order {
     pub points: usize,
 }
 
+/// One row of a case's table of orders ([`Report::order_rows`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrderRow {
+    /// Scheme.
+    pub scheme: Scheme,
+    /// Kernel.
+    pub kernel: crate::kernel::Kernel,
+    /// The fixed h/Δx.
+    pub h_factor: f64,
+    /// The order of each of [`Family::metrics`], in that order.
+    pub orders: Vec<Option<f64>>,
+}
+
 /// One point of a Pareto front: no other point of its case is both cheaper and more
 /// accurate.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -220,6 +233,41 @@ impl Report {
             }
         }
         out
+    }
+
+    /// The orders against Δx of a case as a table: one row per (scheme, kernel, h/Δx) in
+    /// the study's order, with the order of each of the case's metrics (None: fewer than
+    /// three resolutions completed).
+    pub fn order_rows(&self, family: Family) -> Vec<OrderRow> {
+        let mut rows: Vec<OrderRow> = Vec::new();
+        for o in self
+            .orders
+            .iter()
+            .filter(|o| o.family == family && o.against == "spacing")
+        {
+            let k = family
+                .metrics()
+                .iter()
+                .position(|m| m.0 == o.metric)
+                .expect("an order of one of the case's metrics");
+            let row = match rows.iter_mut().find(|r| {
+                (r.scheme, r.kernel, r.h_factor.to_bits())
+                    == (o.scheme, o.kernel, o.fixed.to_bits())
+            }) {
+                Some(r) => r,
+                None => {
+                    rows.push(OrderRow {
+                        scheme: o.scheme,
+                        kernel: o.kernel,
+                        h_factor: o.fixed,
+                        orders: vec![None; family.metrics().len()],
+                    });
+                    rows.last_mut().expect("just pushed")
+                }
+            };
+            row.orders[k] = Some(o.order);
+        }
+        rows
     }
 
     /// The metric columns present in the rows, in the cases' order.
@@ -444,12 +492,8 @@ impl Report {
              completed).\n"
         );
         for family in Family::ALL {
-            let orders: Vec<&Order> = self
-                .orders
-                .iter()
-                .filter(|o| o.family == family && o.against == "spacing")
-                .collect();
-            if orders.is_empty() {
+            let rows = self.order_rows(family);
+            if rows.is_empty() {
                 continue;
             }
             let metrics: Vec<&str> = family.metrics().iter().map(|m| m.0).collect();
@@ -462,24 +506,13 @@ impl Report {
                 s.push_str("---|");
             }
             s.push('\n');
-            let mut keys: Vec<(Scheme, crate::kernel::Kernel, u64)> = Vec::new();
-            for o in &orders {
-                let k = (o.scheme, o.kernel, o.fixed.to_bits());
-                if !keys.contains(&k) {
-                    keys.push(k);
-                }
-            }
-            for k in keys {
-                let _ = write!(s, "| {} | {} | {} |", k.0, k.1, f64::from_bits(k.2));
-                for m in &metrics {
-                    let o = orders
-                        .iter()
-                        .find(|o| (o.scheme, o.kernel, o.fixed.to_bits()) == k && o.metric == *m);
+            for r in rows {
+                let _ = write!(s, "| {} | {} | {} |", r.scheme, r.kernel, r.h_factor);
+                for o in r.orders {
                     let _ = write!(
                         s,
                         " {} |",
-                        o.map(|o| format!("{:.2}", o.order))
-                            .unwrap_or_else(|| "—".into())
+                        o.map(|o| format!("{o:.2}")).unwrap_or_else(|| "—".into())
                     );
                 }
                 s.push('\n');
