@@ -110,13 +110,16 @@ pub fn record_tradeoff(rec: &RecordingStream, report: &Report) -> Result<(), Rer
                 let (x0, x1, y0, y1) = (lo(0), hi(0), lo(1), hi(1));
                 let mut ticks = Vec::new();
                 let mut labels = Vec::new();
-                let mut d = x0;
+                // the corner carries both labels (two labels at one point overlap)
+                ticks.push([x0, y0]);
+                labels.push(format!("cost 1e{x0}, error 1e{y0}"));
+                let mut d = x0 + 1.0;
                 while d <= x1 {
                     ticks.push([d, y0]);
                     labels.push(format!("cost 1e{d}"));
                     d += 1.0;
                 }
-                let mut d = y0;
+                let mut d = y0 + 1.0;
                 while d <= y1 {
                     ticks.push([x0, d]);
                     labels.push(format!("error 1e{d}"));
