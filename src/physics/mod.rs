@@ -9,6 +9,7 @@ pub mod continuity;
 pub mod eos;
 pub mod free_surface;
 pub mod gravity;
+pub mod pair_table;
 pub mod pairs;
 pub mod pressure;
 pub mod spray;

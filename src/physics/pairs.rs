@@ -25,8 +25,8 @@
 //! are skipped before any kernel arithmetic: their ∇W is 0, so every term's sum is the
 //! same as over the full lists.
 
+use super::pair_table::{PairTable, Part};
 use super::{Fields, continuity, free_surface, pressure, viscosity};
-use crate::kernel::Kernel;
 use crate::scheme::{PairMoments, Tests};
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -153,7 +153,7 @@ pub fn pairs_from<const KERNEL_VALUE: bool>(
 /// the machines this is built for have 2 cores, and more ranges cost more in zeroing
 /// and adding the arrays than they gain (measured, sph dam break to 0.5 s: 4 ranges
 /// 7.1–7.5 s in the sweep, 2 ranges 5.8–6.6 s, the gathering pass 7.7 s).
-const RANGES: usize = 2;
+pub(crate) const RANGES: usize = 2;
 
 /// Which pairwise terms a sweep evaluates.
 #[derive(Clone, Copy, Debug, Default)]
@@ -194,8 +194,8 @@ pub struct Out<'a> {
     pub moments: &'a mut [PairMoments],
 }
 
-/// List entries compacted at a time by [`Sweep::fused_batch`].
-const BATCH: usize = 64;
+/// List entries compacted at a time by [`Sweep::fused_batch`] and the pair table.
+pub(crate) const BATCH: usize = 64;
 
 /// The coefficients of [`Sweep::fused_batch`] (absent terms are zeros).
 #[derive(Clone, Copy, Debug)]
@@ -223,6 +223,7 @@ struct Soa {
     diff_j: [f64; BATCH],
     wx: [f64; BATCH],
     wy: [f64; BATCH],
+    gw_r: [f64; BATCH],
 }
 
 impl Default for Soa {
@@ -244,6 +245,7 @@ impl Default for Soa {
             diff_j: [0.0; BATCH],
             wx: [0.0; BATCH],
             wy: [0.0; BATCH],
+            gw_r: [0.0; BATCH],
         }
     }
 }
@@ -275,42 +277,21 @@ impl PerI {
 }
 
 impl Soa {
-    /// (1) of a batched pass: compact the fluid pairs (i, j > i) of one block of i's list
-    /// within the support (`s2` its square) into the arrays without a branch, then gather
-    /// the other quantities for those pairs only; wall pairs within the support go to
-    /// `wall(j, particle j, x_ij, r²)` at once. Returns how many pairs were compacted.
+    /// (1) of a batched pass: gather what the pairs of one block of i's table entries
+    /// (fluid neighbours j > i within the support, with their W′(r)/r) need into the
+    /// arrays. Returns the number of pairs.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn fill<'p>(
-        &mut self,
-        block: &[u32],
-        i: usize,
-        nf: usize,
-        packed: &'p [Particle],
-        s2: f64,
-        mut wall: impl FnMut(usize, &'p Particle, Vector2<f64>, f64),
-    ) -> usize {
-        let me = &packed[i];
-        let mut n = 0;
-        for &j in block {
-            let ju = j as usize;
-            let pj = &packed[ju];
-            let xij = me.x - pj.x;
-            let r2 = xij.norm_squared();
-            if ju >= nf {
-                if r2 < s2 && r2 > 0.0 {
-                    wall(ju, pj, xij, r2);
-                }
-                continue;
-            }
-            self.j[n] = j;
-            self.dx[n] = xij.x;
-            self.dy[n] = xij.y;
-            self.r2[n] = r2;
-            n += usize::from(ju > i && r2 < s2 && r2 > 0.0);
-        }
+    fn gather(&mut self, js: &[u32], gw_r: &[f64], me: &Particle, packed: &[Particle]) -> usize {
+        let n = js.len();
         for k in 0..n {
-            let pj = &packed[self.j[k] as usize];
+            let j = js[k];
+            let pj = &packed[j as usize];
+            let xij = me.x - pj.x;
+            self.j[k] = j;
+            self.dx[k] = xij.x;
+            self.dy[k] = xij.y;
+            self.r2[k] = xij.norm_squared();
+            self.gw_r[k] = gw_r[k];
             self.dvx[k] = me.v.x - pj.v.x;
             self.dvy[k] = me.v.y - pj.v.y;
             self.rho[k] = pj.rho;
@@ -341,8 +322,6 @@ impl Soa {
 struct SoaCorrected {
     /// W_ij.
     w: [f64; BATCH],
-    /// W′(r)/r.
-    gw_r: [f64; BATCH],
     /// The moments' test scalar s (t = s ξ).
     test: [f64; BATCH],
     /// (p_i/ρ_i² + p_j/ρ_j²) W′(r)/r: the symmetric pressure along x_ij.
@@ -353,7 +332,6 @@ impl Default for SoaCorrected {
     fn default() -> Self {
         SoaCorrected {
             w: [0.0; BATCH],
-            gw_r: [0.0; BATCH],
             test: [0.0; BATCH],
             sym: [0.0; BATCH],
         }
@@ -485,9 +463,17 @@ impl Sweep {
     /// contiguous range of particles; the arrays are added at the end. Wall neighbours
     /// are visited from the fluid side only (walls have no rates). A pass with one term
     /// (the split mode) gathers per particle instead: it is the reference the fused
-    /// pass is tested against. Returns which of these variants ran: `gather`,
-    /// `per_pair`, `per_pair_corrected`, `batched`, `batched_corrected`.
-    pub fn run(&self, f: &Fields<'_>, packed: &[Particle], out: &mut Out<'_>) -> &'static str {
+    /// pass is tested against. The batched variants read the pairs and their kernel
+    /// values from `table`, building it first unless it is fresh (see
+    /// [`PairTable`]). Returns which of these variants ran: `gather`, `per_pair`,
+    /// `per_pair_corrected`, `batched`, `batched_corrected`.
+    pub fn run(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        table: &mut PairTable,
+        out: &mut Out<'_>,
+    ) -> &'static str {
         let terms = usize::from(self.continuity.is_some())
             + usize::from(self.pressure || self.moments.is_some())
             + usize::from(self.viscosity.is_some())
@@ -497,42 +483,55 @@ impl Sweep {
             return "gather";
         }
         if let Some(b) = self.batch_corrected() {
-            match f.kernel {
-                Kernel::CubicSpline => self
-                    .fused_batch_corrected(f, packed, out, b, |q| Kernel::CubicSpline.shape(q, 2)),
-                Kernel::QuinticSpline => self.fused_batch_corrected(f, packed, out, b, |q| {
-                    Kernel::QuinticSpline.shape(q, 2)
-                }),
-                Kernel::Gaussian => {
-                    self.fused_batch_corrected(f, packed, out, b, |q| Kernel::Gaussian.shape(q, 2))
-                }
-                Kernel::WendlandC2 => self
-                    .fused_batch_corrected(f, packed, out, b, |q| Kernel::WendlandC2.shape(q, 2)),
-            }
+            table.ensure(f, packed, true);
+            self.fused_batch_corrected(f, packed, table, out, b);
             "batched_corrected"
         } else if self.moments.is_some() {
             self.fused::<true>(f, packed, out);
             "per_pair_corrected"
         } else if let Some(b) = self.batch() {
-            match f.kernel {
-                Kernel::CubicSpline => {
-                    self.fused_batch(f, packed, out, b, |q| Kernel::CubicSpline.shape(q, 2).1)
-                }
-                Kernel::QuinticSpline => {
-                    self.fused_batch(f, packed, out, b, |q| Kernel::QuinticSpline.shape(q, 2).1)
-                }
-                Kernel::Gaussian => {
-                    self.fused_batch(f, packed, out, b, |q| Kernel::Gaussian.shape(q, 2).1)
-                }
-                Kernel::WendlandC2 => {
-                    self.fused_batch(f, packed, out, b, |q| Kernel::WendlandC2.shape(q, 2).1)
-                }
-            }
+            table.ensure(f, packed, false);
+            self.fused_batch(f, packed, table, out, b);
             "batched"
         } else {
             self.fused::<false>(f, packed, out);
             "per_pair"
         }
+    }
+
+    /// The continuity equation alone (with δ-SPH: `c`) into `drho`, batched like
+    /// [`Sweep::fused_batch`] and reading the pairs from `table` (built first unless
+    /// fresh): the Verlet integrator's continuity pass, whose table the force sweep at
+    /// the same positions then reuses. The same sums in the same order as the fused
+    /// sweeps' continuity. Returns the variant's name, `batched_continuity`.
+    pub fn continuity(
+        c: continuity::Params,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        table: &mut PairTable,
+        drho: &mut [f64],
+    ) -> &'static str {
+        table.ensure(f, packed, false);
+        let nf = f.n_fluid;
+        let parts: Vec<Vec<continuity::Rate>> = table
+            .parts()
+            .par_iter()
+            .map(|part| {
+                crate::wide!(
+                    continuity_range_avx2(&c, f, packed, part),
+                    continuity_range(&c, f, packed, part)
+                )
+            })
+            .collect();
+        let mut parts = parts.into_iter();
+        let mut res = parts.next().unwrap_or_default();
+        for p in parts {
+            res.iter_mut().zip(p).for_each(|(x, y)| *x += y);
+        }
+        for (i, r) in res.into_iter().enumerate().take(nf) {
+            drho[i] = r.value(&c, packed[i].rho, f.h[i]);
+        }
+        "batched_continuity"
     }
 
     /// The coefficients of [`Sweep::fused_batch`], if this sweep is one it evaluates:
@@ -573,32 +572,34 @@ impl Sweep {
     }
 
     /// The fused pass for the sweep [`Sweep::batch`] describes, in three loops per particle
-    /// and block of its list: (1) the fluid pairs above i within the support are compacted
-    /// into arrays, one per quantity, without a branch; (2) every pair's terms are computed
-    /// from those arrays, a loop of straight-line arithmetic the compiler turns into
-    /// vector instructions (several pairs per instruction); (3) i's sums are added up in
-    /// pair order and j's increments scattered. Wall pairs take the per-pair terms of
-    /// [`Sweep::fused`]. The formulas are the terms' own — continuity with δ-SPH
-    /// (see [`continuity`]), the symmetric pressure ([`pressure::Symmetric`]), the
-    /// Monaghan–Cleary and artificial viscosity ([`viscosity::Pairwise`]) — with absent
-    /// terms as zero coefficients; `tests/engine.rs` checks this pass against the split
-    /// passes, which use the terms' code.
+    /// and block of its table entries: (1) the quantities of its fluid pairs above i
+    /// within the support (with their W′(r)/r from the table) gathered into arrays, one
+    /// per quantity; (2) every pair's terms computed from those arrays, a loop of
+    /// straight-line arithmetic the compiler turns into vector instructions (several
+    /// pairs per instruction); (3) i's sums added up in pair order and j's increments
+    /// scattered. Wall pairs take the per-pair terms of [`Sweep::fused`]. The formulas
+    /// are the terms' own — continuity with δ-SPH (see [`continuity`]), the symmetric
+    /// pressure ([`pressure::Symmetric`]), the Monaghan–Cleary and artificial viscosity
+    /// ([`viscosity::Pairwise`]) — with absent terms as zero coefficients;
+    /// `tests/engine.rs` checks this pass against the split passes, which use the terms'
+    /// code.
     fn fused_batch(
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
+        table: &PairTable,
         out: &mut Out<'_>,
         b: Batch,
-        dshape: impl Fn(f64) -> f64 + Sync,
     ) {
-        let nf = f.n_fluid;
-        let chunk = nf.div_ceil(RANGES).max(1);
         let cont = b.cont;
-        let parts: Vec<Vec<Lean>> = (0..nf.div_ceil(chunk))
-            .into_par_iter()
-            .map(|t| {
-                let range = t * chunk..((t + 1) * chunk).min(nf);
-                self.batch_range(f, packed, &b, &dshape, range)
+        let parts: Vec<Vec<Lean>> = table
+            .parts()
+            .par_iter()
+            .map(|part| {
+                crate::wide!(
+                    self.batch_range_avx2(f, packed, &b, part),
+                    self.batch_range(f, packed, &b, part)
+                )
             })
             .collect();
         let mut parts = parts.into_iter();
@@ -615,6 +616,33 @@ impl Sweep {
         }
     }
 
+    /// [`Sweep::batch_range`] compiled for AVX2 (see [`crate::simd`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn batch_range_avx2(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        b: &Batch,
+        part: &Part,
+    ) -> Vec<Lean> {
+        self.batch_range(f, packed, b, part)
+    }
+
+    /// [`Sweep::batch_range_corrected`] compiled for AVX2 (see [`crate::simd`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn batch_range_corrected_avx2(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        b: &Batch,
+        gradient_tests: bool,
+        part: &Part,
+    ) -> (Vec<Acc>, Vec<Corrected>) {
+        self.batch_range_corrected(f, packed, b, gradient_tests, part)
+    }
+
     /// [`Sweep::fused_batch`]'s work for one range of particles, into an array of all
     /// fluid particles.
     #[inline(always)]
@@ -623,46 +651,32 @@ impl Sweep {
         f: &Fields<'_>,
         packed: &[Particle],
         b: &Batch,
-        dshape: &impl Fn(f64) -> f64,
-        range: std::ops::Range<usize>,
+        part: &Part,
     ) -> Vec<Lean> {
         let nf = f.n_fluid;
         let mut acc = vec![Lean::default(); nf];
         let mut s = Soa::default();
-        for i in range {
+        for k in 0..part.len() {
+            let i = part.first + k;
             let me = &packed[i];
             let h = f.h[i];
-            let inv_h = 1.0 / h;
-            let sup = f.kernel.support(h);
-            let s2 = sup * sup;
-            let c = f.kernel.sigma(1.0, 2) * inv_h * inv_h * inv_h;
             let pi = pressure::Symmetric::new(me);
             let per_i = PerI::new(b, me, h);
             let cont = &b.cont;
             let mut ai = Lean::default();
-            for block in f.neighbours.above(i).chunks(BATCH) {
-                // (1) compact; walls per pair, as in `fused`
-                let n = s.fill(block, i, nf, packed, s2, |j, pj, xij, r2| {
-                    let inv_r = 1.0 / r2.sqrt();
-                    let gw_r = c * dshape(r2 * inv_r * inv_h) * inv_r;
-                    let p = Pair {
-                        j,
-                        pj,
-                        xij,
-                        r2,
-                        w: 0.0,
-                        gw: xij * gw_r,
-                        gw_r,
-                        fluid: false,
-                    };
-                    ai.rate.add(cont, me, &p);
-                    ai.force -= pi.pair(&p);
-                });
+            // walls per pair, as in `fused`
+            for (j, gw_r) in wall_pairs(part, k) {
+                let p = wall_pair(me, packed, j, gw_r);
+                ai.rate.add(cont, me, &p);
+                ai.force -= pi.pair(&p);
+            }
+            let fl = part.fluid(k);
+            for (js, gws) in fl.j.chunks(BATCH).zip(fl.gw_r.chunks(BATCH)) {
+                // (1) gather
+                let n = s.gather(js, gws, me, packed);
                 // (2) the terms, pair by pair, straight-line
                 for k in 0..n {
-                    let r2 = s.r2[k];
-                    let inv_r = 1.0 / r2.sqrt();
-                    let gw_r = c * dshape(r2 * inv_r * inv_h) * inv_r;
+                    let gw_r = s.gw_r[k];
                     // viscosity and pressure along ∇W
                     let along =
                         s.continuity_and_viscosity(k, gw_r, me, &per_i) - pi.factor_of(s.prho2[k]);
@@ -689,29 +703,30 @@ impl Sweep {
     }
 
     /// The fused pass of a corrected scheme ([`Sweep::batch_corrected`]), laid out like
-    /// [`Sweep::fused_batch`]: per block of a list, (1) the fluid pairs above i within
-    /// the support compacted without a branch, (2) each pair's kernel value and
-    /// gradient, continuity with δ-SPH, the viscosity and the symmetric pressure's
-    /// factor in a straight-line loop, (3) i's sums in pair order and j's scattered:
-    /// detection, the symmetric pressure into `p_sym` and the pressure's moments
-    /// ([`PairMoments::pair_both`]). Wall pairs take [`Sweep::fused`]'s per-pair terms.
-    /// Checked against [`Sweep::fused`] in this module's tests.
+    /// [`Sweep::fused_batch`]: per block of a particle's table entries, (1) its fluid
+    /// pairs' quantities gathered, (2) continuity with δ-SPH, the viscosity and the
+    /// symmetric pressure's factor in a straight-line loop, (3) i's sums in pair order
+    /// and j's scattered: detection, the symmetric pressure into `p_sym` and the
+    /// pressure's moments ([`PairMoments::pair_both`]). Wall pairs take
+    /// [`Sweep::fused`]'s per-pair terms. Checked against [`Sweep::fused`] in this
+    /// module's tests.
     fn fused_batch_corrected(
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
+        table: &PairTable,
         out: &mut Out<'_>,
         b: Batch,
-        shape: impl Fn(f64) -> (f64, f64) + Sync,
     ) {
-        let nf = f.n_fluid;
-        let chunk = nf.div_ceil(RANGES).max(1);
         let gradient_tests = self.moments == Some(Tests::Gradient);
-        let parts: Vec<(Vec<Acc>, Vec<Corrected>)> = (0..nf.div_ceil(chunk))
-            .into_par_iter()
-            .map(|t| {
-                let range = t * chunk..((t + 1) * chunk).min(nf);
-                self.batch_range_corrected(f, packed, &b, &shape, gradient_tests, range)
+        let parts: Vec<(Vec<Acc>, Vec<Corrected>)> = table
+            .parts()
+            .par_iter()
+            .map(|part| {
+                crate::wide!(
+                    self.batch_range_corrected_avx2(f, packed, &b, gradient_tests, part),
+                    self.batch_range_corrected(f, packed, &b, gradient_tests, part)
+                )
             })
             .collect();
         let (res, mom) = merge(parts);
@@ -727,68 +742,56 @@ impl Sweep {
         f: &Fields<'_>,
         packed: &[Particle],
         b: &Batch,
-        shape: &impl Fn(f64) -> (f64, f64),
         gradient_tests: bool,
-        range: std::ops::Range<usize>,
+        part: &Part,
     ) -> (Vec<Acc>, Vec<Corrected>) {
         let nf = f.n_fluid;
         let mut acc = vec![Acc::default(); nf];
         let mut mom = vec![Corrected::default(); nf];
         let mut s = Soa::default();
         let mut e = SoaCorrected::default();
-        for i in range {
+        for k in 0..part.len() {
+            let i = part.first + k;
             let me = &packed[i];
             let h = f.h[i];
             let inv_h = 1.0 / h;
-            let sup = f.kernel.support(h);
-            let s2 = sup * sup;
-            let sigma = f.kernel.sigma(1.0, 2) * inv_h * inv_h;
-            let c = sigma * inv_h;
             let pi = pressure::Symmetric::new(me);
             let per_i = PerI::new(b, me, h);
             let cont = &b.cont;
             let p_own = me.p_rho2 * me.rho * me.rho;
             let mut ai = Acc::default();
             let mut mi = Corrected::default();
-            for block in f.neighbours.above(i).chunks(BATCH) {
-                // (1) compact; walls per pair, as in `fused`
-                let n = s.fill(block, i, nf, packed, s2, |j, pj, xij, r2| {
-                    let inv_r = 1.0 / r2.sqrt();
-                    let gw_r = c * shape(r2 * inv_r * inv_h).1 * inv_r;
-                    let p = Pair {
-                        j,
-                        pj,
-                        xij,
-                        r2,
-                        w: 0.0,
-                        gw: xij * gw_r,
-                        gw_r,
-                        fluid: false,
-                    };
-                    ai.rate.add(cont, me, &p);
-                    mi.p_sym -= pi.pair(&p);
-                    ai.detect.add(&p);
-                    ai.by_wall = true;
-                });
+            // walls per pair, as in `fused`
+            for (j, gw_r) in wall_pairs(part, k) {
+                let p = wall_pair(me, packed, j, gw_r);
+                ai.rate.add(cont, me, &p);
+                mi.p_sym -= pi.pair(&p);
+                ai.detect.add(&p);
+                ai.by_wall = true;
+            }
+            let fl = part.fluid(k);
+            for ((js, gws), ws) in
+                fl.j.chunks(BATCH)
+                    .zip(fl.gw_r.chunks(BATCH))
+                    .zip(fl.w.chunks(BATCH))
+            {
+                // (1) gather
+                let n = s.gather(js, gws, me, packed);
                 // (2) straight-line per pair
                 for k in 0..n {
-                    let r2 = s.r2[k];
-                    let inv_r = 1.0 / r2.sqrt();
-                    let (wf, df) = shape(r2 * inv_r * inv_h);
-                    let gw_r = c * df * inv_r;
-                    let w = sigma * wf;
+                    let gw_r = s.gw_r[k];
+                    let w = ws[k];
                     let wv = s.continuity_and_viscosity(k, gw_r, me, &per_i) * gw_r;
                     s.wx[k] = wv * s.dx[k];
                     s.wy[k] = wv * s.dy[k];
                     e.w[k] = w;
-                    e.gw_r[k] = gw_r;
                     e.test[k] = if gradient_tests { -h * h * gw_r } else { w };
                     e.sym[k] = pi.factor_of(s.prho2[k]) * gw_r;
                 }
                 // (3) i's sums in order, j's increments
                 for k in 0..n {
                     let j = s.j[k] as usize;
-                    let (dx, dy, gw_r) = (s.dx[k], s.dy[k], e.gw_r[k]);
+                    let (dx, dy, gw_r) = (s.dx[k], s.dy[k], s.gw_r[k]);
                     let (vol_j, mass_j) = (s.vol[k], s.mass[k]);
                     let force = Vector2::new(s.wx[k], s.wy[k]);
                     let gw = Vector2::new(dx, dy) * gw_r;
@@ -1026,6 +1029,93 @@ fn merge(parts: Vec<(Vec<Acc>, Vec<Corrected>)>) -> (Vec<Acc>, Vec<Corrected>) {
     (res, mom)
 }
 
+/// Particle `part.first + k`'s wall pairs from the table: (index, W′(r)/r).
+#[inline(always)]
+fn wall_pairs(part: &Part, k: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+    let (js, gws) = part.walls(k);
+    js.iter().zip(gws).map(|(&j, &g)| (j as usize, g))
+}
+
+/// The [`Pair`] of fluid particle `me` and wall particle `j` with W′(r)/r `gw_r`.
+#[inline(always)]
+fn wall_pair<'p>(me: &Particle, packed: &'p [Particle], j: usize, gw_r: f64) -> Pair<'p> {
+    let pj = &packed[j];
+    let xij = me.x - pj.x;
+    Pair {
+        j,
+        pj,
+        xij,
+        r2: xij.norm_squared(),
+        w: 0.0,
+        gw: xij * gw_r,
+        gw_r,
+        fluid: false,
+    }
+}
+
+/// [`continuity_range`] compiled for AVX2 (see [`crate::simd`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn continuity_range_avx2(
+    c: &continuity::Params,
+    f: &Fields<'_>,
+    packed: &[Particle],
+    part: &Part,
+) -> Vec<continuity::Rate> {
+    continuity_range(c, f, packed, part)
+}
+
+/// [`Sweep::continuity`]'s work for one range of particles (its table part), into an
+/// array of all fluid particles: the per-pair formula [`continuity::fluid_pair`] for the
+/// fluid pairs (both particles), [`continuity::Rate::add`] for the walls.
+#[inline(always)]
+fn continuity_range(
+    c: &continuity::Params,
+    f: &Fields<'_>,
+    packed: &[Particle],
+    part: &Part,
+) -> Vec<continuity::Rate> {
+    let nf = f.n_fluid;
+    let mut acc = vec![continuity::Rate::default(); nf];
+    let delta = c.delta_on();
+    let hy = c.hydrostatic;
+    let (mut jj, mut di, mut fi, mut dj, mut fj) = (
+        [0u32; BATCH],
+        [0.0f64; BATCH],
+        [0.0f64; BATCH],
+        [0.0f64; BATCH],
+        [0.0f64; BATCH],
+    );
+    for k in 0..part.len() {
+        let i = part.first + k;
+        let me = &packed[i];
+        let mut ai = continuity::Rate::default();
+        for (j, gw_r) in wall_pairs(part, k) {
+            ai.add(c, me, &wall_pair(me, packed, j, gw_r));
+        }
+        let fl = part.fluid(k);
+        for (js, gws) in fl.j.chunks(BATCH).zip(fl.gw_r.chunks(BATCH)) {
+            let n = js.len();
+            for q in 0..n {
+                let pj = &packed[js[q] as usize];
+                let xij = me.x - pj.x;
+                let vij = me.v - pj.v;
+                let vx = vij.x * xij.x + vij.y * xij.y;
+                let drho = (pj.rho - me.rho) + hy.x * xij.x + hy.y * xij.y;
+                jj[q] = js[q];
+                (di[q], fi[q], dj[q], fj[q]) =
+                    continuity::fluid_pair(delta, vx, gws[q], drho, me.volume, pj.volume);
+            }
+            for q in 0..n {
+                ai += continuity::Rate::from_sums(di[q], fi[q]);
+                acc[jj[q] as usize] += continuity::Rate::from_sums(dj[q], fj[q]);
+            }
+        }
+        acc[i] += ai;
+    }
+    acc
+}
+
 /// The corrected schemes' sums into the output.
 fn write_moments(mom: &[Corrected], out: &mut Out<'_>) {
     for (i, c) in mom.iter().enumerate() {
@@ -1037,6 +1127,7 @@ fn write_moments(mom: &[Corrected], out: &mut Out<'_>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kernel::Kernel;
     use crate::neighbours::Neighbours;
     use crate::physics::Particles;
     use crate::rng::SplitMix64;
@@ -1132,7 +1223,7 @@ mod tests {
                         moments: &mut [],
                     };
                     if batched {
-                        sweep.run(&f, &packed, &mut out);
+                        sweep.run(&f, &packed, &mut PairTable::default(), &mut out);
                     } else {
                         sweep.fused::<false>(&f, &packed, &mut out);
                     }
@@ -1223,7 +1314,7 @@ mod tests {
                             moments: &mut mo,
                         };
                         if batched {
-                            sweep.run(&f, &packed, &mut out);
+                            sweep.run(&f, &packed, &mut PairTable::default(), &mut out);
                         } else {
                             sweep.fused::<true>(&f, &packed, &mut out);
                         }

@@ -1,7 +1,7 @@
 //! Evaluating the rates at the current state: neighbour lists, the equation of state, the
 //! walls, the pair sweep and the terms after it.
 
-use super::state::{Rates, Surface};
+use super::state::Surface;
 use super::{Observer, SKIN, Simulation};
 use crate::neighbours::Neighbours;
 use crate::physics::{
@@ -22,6 +22,9 @@ impl Simulation {
     /// Pass-by-pass contributions need the split passes: `observe` is only given with
     /// split terms on (see [`Simulation::term_accelerations`]).
     fn evaluate_with(&mut self, mut observe: Option<&mut Observer<'_>>) {
+        if !std::mem::take(&mut self.ws.table_kept) {
+            self.ws.table.invalidate();
+        }
         self.refresh_neighbours();
         self.eos_and_volumes();
         if self.model.walls {
@@ -214,7 +217,10 @@ impl Simulation {
         };
         for (name, pass) in sweep.passes() {
             let before = observe.as_ref().map(|_| out.acc.to_vec());
-            let variant = self.times.time(name, || pass.run(&f, &ws.packed, &mut out));
+            let table = &mut ws.table;
+            let variant = self
+                .times
+                .time(name, || pass.run(&f, &ws.packed, table, &mut out));
             *self.sweeps.entry(variant).or_default() += 1;
             // continuity and detection passes produce rates and flags only
             let accelerates = pass.pressure || pass.viscosity.is_some();
@@ -324,18 +330,13 @@ impl Simulation {
 
     /// The density rate alone at the current state (positions, velocities, densities;
     /// the walls as last updated) into the rates: the continuity pass of
-    /// [`crate::scene::Integrator::Verlet`], whose velocities are the half-step ones.
+    /// [`crate::scene::Integrator::Verlet`], whose velocities are the half-step ones. It
+    /// builds the pair table of these positions (timed with it), which the force sweep
+    /// that follows at the same positions reuses.
     pub(super) fn density_rate(&mut self) {
         let nf = self.state.d.n_fluid;
+        self.ws.table.invalidate();
         self.refresh_neighbours();
-        // with the symmetric pressure, whose accelerations are dropped: the batched sph
-        // sweep costs less than a pass of continuity alone visiting pairs one by one
-        // (measured, sph dam break at Δx = 0.01 m and CFL 0.8: 3.1 s against 4.3 s)
-        let sweep = Sweep {
-            continuity: Some(self.continuity_params()),
-            pressure: true,
-            ..Default::default()
-        };
         {
             let d = &mut self.state.d;
             let (rho, volume, mass) = (&d.rho, &mut d.volume, &d.mass);
@@ -343,26 +344,20 @@ impl Simulation {
                 volume[i] = mass[i] / rho[i];
             }
         }
+        let c = self.continuity_params();
         let ws = &mut self.ws;
         let f = self.state.d.fields(self.settings.kernel, &ws.nb);
         let packed = &mut ws.packed;
         self.times.time("pack", || pairs::pack(&f, packed));
-        let mut acc = vec![Vector2::zeros(); nf];
-        let (mut gc, mut dr, mut bw, mut ps, mut mo) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let Rates { drho, .. } = &mut self.state.rates;
-        let mut out = pairs::Out {
-            drho,
-            acc: &mut acc,
-            grad_c: &mut gc,
-            div_r: &mut dr,
-            by_wall: &mut bw,
-            p_sym: &mut ps,
-            moments: &mut mo,
-        };
+        // the corrected schemes' force sweep needs W as well
+        let values = self.settings.scheme != Scheme::Sph;
+        let (table, packed) = (&mut ws.table, &ws.packed);
+        let drho = &mut self.state.rates.drho;
         let variant = self.times.time("continuity_half_step", || {
-            sweep.run(&f, &ws.packed, &mut out)
+            table.ensure(&f, packed, values);
+            Sweep::continuity(c, &f, packed, table, drho)
         });
+        ws.table_kept = true;
         *self.sweeps.entry(variant).or_default() += 1;
         // spray and particles that left keep their rates (what the last evaluation gave
         // them: g and 0), their density rate 0

@@ -9,7 +9,7 @@ use super::StepInfo;
 use super::tank::Tank;
 use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
-use crate::physics::{Particles, pairs, spray, surface_tension};
+use crate::physics::{Particles, pair_table, pairs, spray, surface_tension};
 use crate::scheme::PairMoments;
 use nalgebra::Vector2;
 
@@ -90,6 +90,12 @@ pub(crate) struct Workspace {
     pub fallbacks: usize,
     /// The particles packed for the pair sweep.
     pub packed: Vec<pairs::Particle>,
+    /// The pairs within the support at the current positions, with their kernel values
+    /// (see [`pair_table`]): built by the first batched pass at a set of positions.
+    pub table: pair_table::PairTable,
+    /// The table was built at the current positions by the Verlet continuity pass, for
+    /// the force sweep that follows it; any other evaluation builds its own.
+    pub table_kept: bool,
     /// The fused sweep's symmetric pressure acceleration (corrected schemes).
     pub p_sym: Vec<Vector2<f64>>,
     /// The fused sweep's pressure moments (corrected schemes).
@@ -167,7 +173,12 @@ pub(crate) fn permute_fluid(
         v_half: _,
         rho_half: _,
         st_tables: _,
+        table,
+        table_kept,
     } = ws;
+    // the table holds slots: built again by the next batched pass
+    table.invalidate();
+    *table_kept = false;
     let Surface {
         grad_c,
         div_r,
