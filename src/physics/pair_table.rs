@@ -13,7 +13,7 @@
 //! bit for bit.
 
 use super::Fields;
-use super::pairs::{BATCH, Particle, RANGES};
+use super::pairs::{BATCH, RANGES};
 use crate::kernel::Kernel;
 use rayon::prelude::*;
 
@@ -87,25 +87,17 @@ impl Part {
 
     /// Fill with the pairs of particles `range`.
     #[inline(always)]
-    fn build(
-        &mut self,
-        f: &Fields<'_>,
-        packed: &[Particle],
-        range: std::ops::Range<usize>,
-        values: bool,
-    ) {
+    fn build(&mut self, f: &Fields<'_>, range: std::ops::Range<usize>, values: bool) {
         match f.kernel {
-            Kernel::CubicSpline => self.build_with(f, packed, range, values, |q| {
-                Kernel::CubicSpline.shape(q, 2)
-            }),
-            Kernel::QuinticSpline => self.build_with(f, packed, range, values, |q| {
-                Kernel::QuinticSpline.shape(q, 2)
-            }),
-            Kernel::Gaussian => {
-                self.build_with(f, packed, range, values, |q| Kernel::Gaussian.shape(q, 2))
+            Kernel::CubicSpline => {
+                self.build_with(f, range, values, |q| Kernel::CubicSpline.shape(q, 2))
             }
+            Kernel::QuinticSpline => {
+                self.build_with(f, range, values, |q| Kernel::QuinticSpline.shape(q, 2))
+            }
+            Kernel::Gaussian => self.build_with(f, range, values, |q| Kernel::Gaussian.shape(q, 2)),
             Kernel::WendlandC2 => {
-                self.build_with(f, packed, range, values, |q| Kernel::WendlandC2.shape(q, 2))
+                self.build_with(f, range, values, |q| Kernel::WendlandC2.shape(q, 2))
             }
         }
     }
@@ -113,14 +105,8 @@ impl Part {
     /// [`Part::build`] compiled for AVX2 (see [`crate::simd`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn build_avx2(
-        &mut self,
-        f: &Fields<'_>,
-        packed: &[Particle],
-        range: std::ops::Range<usize>,
-        values: bool,
-    ) {
-        self.build(f, packed, range, values)
+    fn build_avx2(&mut self, f: &Fields<'_>, range: std::ops::Range<usize>, values: bool) {
+        self.build(f, range, values)
     }
 
     /// [`Part::build`] with the kernel's shape f(q), f′(q) known at compile time. Per
@@ -131,7 +117,6 @@ impl Part {
     fn build_with(
         &mut self,
         f: &Fields<'_>,
-        packed: &[Particle],
         range: std::ops::Range<usize>,
         values: bool,
         shape: impl Fn(f64) -> (f64, f64),
@@ -157,12 +142,13 @@ impl Part {
             // W = σ f(q), ∂W/∂r = σ f′(q)/h with σ = σ₂(1)/h² for the 2D kernels
             let sigma = f.kernel.sigma(1.0, 2) * inv_h * inv_h;
             let c = sigma * inv_h;
-            let xi = packed[i].x;
+            // positions from their own array (16 bytes a particle, not the packed 64)
+            let xi = f.x[i];
             for block in f.neighbours.above(i).chunks(BATCH) {
                 let mut n = 0;
                 for &j in block {
                     let ju = j as usize;
-                    let xij = xi - packed[ju].x;
+                    let xij = xi - f.x[ju];
                     let r2 = xij.norm_squared();
                     if ju >= nf {
                         if r2 < s2 && r2 > 0.0 {
@@ -211,9 +197,9 @@ pub struct PairTable {
 
 impl PairTable {
     /// The table of the current positions, built with kernel values W if `values`.
-    pub fn of(f: &Fields<'_>, packed: &[Particle], values: bool) -> PairTable {
+    pub fn of(f: &Fields<'_>, values: bool) -> PairTable {
         let mut t = PairTable::default();
-        t.build(f, packed, values);
+        t.build(f, values);
         t
     }
 
@@ -224,14 +210,14 @@ impl PairTable {
 
     /// Build it for the current positions unless it is fresh and holds what is needed
     /// (`values`: W too).
-    pub fn ensure(&mut self, f: &Fields<'_>, packed: &[Particle], values: bool) {
+    pub fn ensure(&mut self, f: &Fields<'_>, values: bool) {
         if !(self.fresh && self.n_fluid == f.n_fluid && (self.values || !values)) {
-            self.build(f, packed, values);
+            self.build(f, values);
         }
     }
 
     /// Build it for the current positions (in parallel, one task per range).
-    pub fn build(&mut self, f: &Fields<'_>, packed: &[Particle], values: bool) {
+    pub fn build(&mut self, f: &Fields<'_>, values: bool) {
         let nf = f.n_fluid;
         let chunk = nf.div_ceil(RANGES).max(1);
         let ranges = nf.div_ceil(chunk);
@@ -239,8 +225,8 @@ impl PairTable {
         self.parts.par_iter_mut().enumerate().for_each(|(t, part)| {
             let range = t * chunk..((t + 1) * chunk).min(nf);
             crate::wide!(
-                part.build_avx2(f, packed, range.clone(), values),
-                part.build(f, packed, range, values)
+                part.build_avx2(f, range.clone(), values),
+                part.build(f, range, values)
             )
         });
         self.n_fluid = nf;

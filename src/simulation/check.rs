@@ -5,6 +5,7 @@ use super::state::Overstep;
 use super::{Limit, SKIN, Simulation};
 use crate::scene::{Integrator, Scene};
 use nalgebra::Vector2;
+use rayon::prelude::*;
 
 /// Largest accepted |ρ/ρ0 − 1| before a run is declared diverged.
 pub const DENSITY_LIMIT: f64 = 0.2;
@@ -68,7 +69,11 @@ impl Simulation {
             }
         };
         let nf = self.state.d.n_fluid;
-        if !(0..nf).any(|i| fails(i).is_some()) {
+        if !(0..nf)
+            .into_par_iter()
+            .with_min_len(super::PARTICLES_PER_TASK)
+            .any(|i| fails(i).is_some())
+        {
             return self.check_energy();
         }
         // the offender with the smallest particle id (slots are in sorted order)

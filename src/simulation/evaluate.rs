@@ -2,7 +2,7 @@
 //! walls, the pair sweep and the terms after it.
 
 use super::state::Surface;
-use super::{Observer, SKIN, Simulation};
+use super::{Observer, PARTICLES_PER_TASK, SKIN, Simulation};
 use crate::neighbours::Neighbours;
 use crate::physics::{
     continuity, free_surface, gravity, pairs, pairs::Sweep, pressure, spray, surface_tension,
@@ -10,6 +10,7 @@ use crate::physics::{
 };
 use crate::scheme::{PairMoments, Scheme};
 use nalgebra::Vector2;
+use rayon::prelude::*;
 
 impl Simulation {
     /// Evaluate accelerations and density rates at the current state.
@@ -75,17 +76,25 @@ impl Simulation {
         let ws = &mut self.ws;
         let x = &self.state.d.x;
         let moved = ws.built_at.len() != nf || {
-            let (mut d1, mut d2) = (0.0f64, 0.0f64);
-            for (x, x0) in x[..nf].iter().zip(&ws.built_at) {
-                let d = (x - x0).norm_squared();
-                if d > d2 {
-                    if d > d1 {
-                        (d1, d2) = (d, d1);
-                    } else {
-                        d2 = d;
-                    }
+            // the two largest squared displacements, per task and then merged (exact)
+            let top2 = |(a1, a2): (f64, f64), d: f64| {
+                if d > a1 {
+                    (d, a1)
+                } else if d > a2 {
+                    (a1, d)
+                } else {
+                    (a1, a2)
                 }
-            }
+            };
+            let (d1, d2) = x[..nf]
+                .par_iter()
+                .zip(&ws.built_at)
+                .with_min_len(PARTICLES_PER_TASK)
+                .fold(
+                    || (0.0f64, 0.0f64),
+                    |t, (x, x0)| top2(t, (x - x0).norm_squared()),
+                )
+                .reduce(|| (0.0, 0.0), |a, b| top2(top2(a, b.0), b.1));
             d1.sqrt() + d2.sqrt() > skin
         };
         let support = kernel.support(h);
@@ -125,12 +134,19 @@ impl Simulation {
         let d = &mut self.state.d;
         let (rho, p, volume, mass) = (&d.rho, &mut d.p, &mut d.volume, &d.mass);
         self.times.time("eos", || {
-            // serial: for a few thousand particles waking the thread pool costs more
-            // than the loop (measured)
-            for i in 0..nf {
-                p[i] = eos.pressure(rho[i]);
-                volume[i] = mass[i] / rho[i];
-            }
+            let c = PARTICLES_PER_TASK;
+            (
+                (p[..nf].par_chunks_mut(c), volume[..nf].par_chunks_mut(c)),
+                (rho.par_chunks(c), mass.par_chunks(c)),
+            )
+                .into_par_iter()
+                .for_each(move |((p, volume), (rho, mass))| {
+                    // zipped, not indexed: no bounds checks, so the loop vectorises
+                    for (((p, v), rho), m) in p.iter_mut().zip(volume).zip(rho).zip(mass) {
+                        *p = eos.pressure(*rho);
+                        *v = m / rho;
+                    }
+                });
         });
     }
 
@@ -339,10 +355,18 @@ impl Simulation {
         self.refresh_neighbours();
         {
             let d = &mut self.state.d;
-            let (rho, volume, mass) = (&d.rho, &mut d.volume, &d.mass);
-            for i in 0..nf {
-                volume[i] = mass[i] / rho[i];
-            }
+            let c = PARTICLES_PER_TASK;
+            (
+                d.volume[..nf].par_chunks_mut(c),
+                d.rho.par_chunks(c),
+                d.mass.par_chunks(c),
+            )
+                .into_par_iter()
+                .for_each(|(volume, rho, mass)| {
+                    for ((v, rho), m) in volume.iter_mut().zip(rho).zip(mass) {
+                        *v = m / rho;
+                    }
+                });
         }
         let c = self.continuity_params();
         let ws = &mut self.ws;
@@ -354,7 +378,7 @@ impl Simulation {
         let (table, packed) = (&mut ws.table, &ws.packed);
         let drho = &mut self.state.rates.drho;
         let variant = self.times.time("continuity_half_step", || {
-            table.ensure(&f, packed, values);
+            table.ensure(&f, values);
             Sweep::continuity(c, &f, packed, table, drho)
         });
         ws.table_kept = true;

@@ -1,6 +1,7 @@
 //! Time integration: the stability limits and the two integrators.
 
-use super::{Limit, Simulation, StepInfo};
+use super::{Limit, PARTICLES_PER_TASK as C, Simulation, StepInfo};
+use rayon::prelude::*;
 
 impl Simulation {
     /// The time step the limits allow now, and which limit set it.
@@ -31,17 +32,20 @@ impl Simulation {
         let t = &self.scene.file.time;
         let h = self.settings.h();
         let nf = self.state.d.n_fluid;
+        // maxima: exact whatever the order
         let vmax = self.state.d.v[..nf]
-            .iter()
+            .par_iter()
+            .with_min_len(C)
             .map(|v| v.norm())
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         let amax = self
             .state
             .rates
             .acc
-            .iter()
+            .par_iter()
+            .with_min_len(C)
             .map(|a| a.norm())
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         let rho0 = self.model.eos.rho0;
         let mut l = vec![(
             Limit::Acoustic,
@@ -97,19 +101,43 @@ impl Simulation {
         let nf = self.state.d.n_fluid;
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &mut self.ws);
         self.times.time("integration", || {
-            for i in 0..nf {
-                ws.v_half[i] = d.v[i] + r.acc[i] * (0.5 * dt);
-                d.x[i] += ws.v_half[i] * dt;
-                d.v[i] = ws.v_half[i];
-            }
+            let (x, v, vh) = (&mut d.x[..nf], &mut d.v[..nf], &mut ws.v_half[..nf]);
+            (
+                x.par_chunks_mut(C),
+                v.par_chunks_mut(C),
+                vh.par_chunks_mut(C),
+                r.acc.par_chunks(C),
+            )
+                .into_par_iter()
+                .for_each(move |(x, v, vh, a)| {
+                    for (((x, v), vh), a) in x.iter_mut().zip(v).zip(vh).zip(a) {
+                        *vh = *v + a * (0.5 * dt);
+                        *x += *vh * dt;
+                        *v = *vh;
+                    }
+                });
         });
         self.density_rate();
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
         self.times.time("integration", || {
-            for i in 0..nf {
-                d.rho[i] += r.drho[i] * dt;
-                d.v[i] = ws.v_half[i] + r.acc[i] * (0.5 * dt);
-            }
+            let (rho, v) = (&mut d.rho[..nf], &mut d.v[..nf]);
+            (
+                (rho.par_chunks_mut(C), v.par_chunks_mut(C)),
+                (
+                    r.drho.par_chunks(C),
+                    ws.v_half.par_chunks(C),
+                    r.acc.par_chunks(C),
+                ),
+            )
+                .into_par_iter()
+                .for_each(move |((rho, v), (drho, vh, a))| {
+                    for ((((rho, v), drho), vh), a) in
+                        rho.iter_mut().zip(v).zip(drho).zip(vh).zip(a)
+                    {
+                        *rho += drho * dt;
+                        *v = vh + a * (0.5 * dt);
+                    }
+                });
         });
         self.evaluate();
         self.second_kick(dt, false);
@@ -122,13 +150,27 @@ impl Simulation {
         let eos = self.model.eos;
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
         self.times.time("integration", || {
-            for i in 0..nf {
-                d.v[i] = ws.v_half[i] + r.acc[i] * (0.5 * dt);
-                if trapezoidal_density {
+            if trapezoidal_density {
+                for i in 0..nf {
                     d.rho[i] = ws.rho_half[i] + r.drho[i] * (0.5 * dt);
                 }
-                d.p[i] = eos.pressure(d.rho[i]);
             }
+            let (v, p) = (&mut d.v[..nf], &mut d.p[..nf]);
+            (
+                (v.par_chunks_mut(C), p.par_chunks_mut(C)),
+                (
+                    d.rho.par_chunks(C),
+                    ws.v_half.par_chunks(C),
+                    r.acc.par_chunks(C),
+                ),
+            )
+                .into_par_iter()
+                .for_each(move |((v, p), (rho, vh, a))| {
+                    for ((((v, p), rho), vh), a) in v.iter_mut().zip(p).zip(rho).zip(vh).zip(a) {
+                        *v = vh + a * (0.5 * dt);
+                        *p = eos.pressure(*rho);
+                    }
+                });
         });
     }
 }

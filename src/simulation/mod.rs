@@ -59,6 +59,13 @@ const _: () = assert!(SKIN >= free_surface::BAND_REACH);
 /// Steps between two spatial sorts of the fluid particles.
 pub const SORT_INTERVAL: u32 = 100;
 
+/// The fewest particles a thread takes of a per-particle loop (integration, equation of
+/// state, packing, the checks): below twice this a loop runs on one thread, since waking
+/// the pool costs more than a few thousand particles' arithmetic; above it the loop is
+/// split over the threads (results are the same either way: each particle's update is
+/// its own, and the reductions are maxima).
+pub const PARTICLES_PER_TASK: usize = 8192;
+
 /// Which stability limit set the time step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -459,6 +466,14 @@ impl Simulation {
     /// reported under the limit that sets this simulation's own step, or
     /// [`Limit::Lockstep`] when `dt` is smaller.
     pub fn step_with(&mut self, dt: Option<f64>) -> Result<StepInfo, Divergence> {
+        // the whole step on a thread of the pool: its parallel loops then start from a
+        // worker (no hand-over from an outside thread for each of them), and a loop too
+        // short to split runs in place
+        rayon::scope(|_| self.step_in_pool(dt))
+    }
+
+    /// [`Simulation::step_with`]'s work.
+    fn step_in_pool(&mut self, dt: Option<f64>) -> Result<StepInfo, Divergence> {
         self.state.since_sort += 1;
         if self.state.since_sort >= SORT_INTERVAL {
             self.sort_particles();
