@@ -3,9 +3,9 @@
 //! The batched pair passes are loops of straight-line arithmetic that the compiler
 //! vectorises: for the baseline x86-64 target two f64 lanes (SSE2), with AVX2 four. Each
 //! such pass has a twin compiled with AVX2 enabled (`#[target_feature]` on a function
-//! into which the pass, `#[inline(always)]`, is inlined), and [`wide!`](crate::wide)
-//! calls the twin when the CPU has AVX2 (checked at run time by the standard library,
-//! which caches the answer) and the pass as built otherwise. Only the instruction width
+//! into which the pass, `#[inline(always)]`, is inlined), and the caller calls the twin
+//! when the CPU has AVX2 ([`avx2`]: checked at run time by the standard library, which
+//! caches the answer) and the pass as built otherwise. Only the instruction width
 //! changes: every operation is the same IEEE operation on the same operands in the same
 //! order (sums are not reassociated, no fused multiply-add is enabled), so the results
 //! are identical bit for bit (the pair module's tests compare the passes against the
@@ -22,27 +22,4 @@ pub fn avx2() -> bool {
     {
         false
     }
-}
-
-/// `wide!(twin(args), plain(args))`: the AVX2 twin if the CPU has AVX2, else the plain
-/// pass (see [`crate::simd`]). The twin must be a `#[target_feature(enable = "avx2")]`
-/// function that only calls the plain pass.
-#[macro_export]
-macro_rules! wide {
-    ($twin:expr, $plain:expr) => {{
-        #[cfg(target_arch = "x86_64")]
-        {
-            if $crate::simd::avx2() {
-                // SAFETY: the twin's only requirement is a CPU with AVX2, which the line
-                // above has just checked; it runs the plain pass compiled for it.
-                unsafe { $twin }
-            } else {
-                $plain
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            $plain
-        }
-    }};
 }

@@ -224,10 +224,13 @@ impl PairTable {
         self.parts.resize_with(ranges, Part::default);
         self.parts.par_iter_mut().enumerate().for_each(|(t, part)| {
             let range = t * chunk..((t + 1) * chunk).min(nf);
-            crate::wide!(
-                part.build_avx2(f, range.clone(), values),
-                part.build(f, range, values)
-            )
+            #[cfg(target_arch = "x86_64")]
+            if crate::simd::avx2() {
+                // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
+                // line above (see crate::simd)
+                return unsafe { part.build_avx2(f, range.clone(), values) };
+            }
+            part.build(f, range, values)
         });
         self.n_fluid = nf;
         self.values = values;

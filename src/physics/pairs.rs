@@ -525,10 +525,13 @@ impl Sweep {
             .parts()
             .par_iter()
             .map(|part| {
-                crate::wide!(
-                    continuity_range_avx2(&c, f, packed, part),
-                    continuity_range(&c, f, packed, part)
-                )
+                #[cfg(target_arch = "x86_64")]
+                if crate::simd::avx2() {
+                    // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
+                    // line above (see crate::simd)
+                    return unsafe { continuity_range_avx2(&c, f, packed, part) };
+                }
+                continuity_range(&c, f, packed, part)
             })
             .collect();
         let mut parts = parts.into_iter();
@@ -604,10 +607,13 @@ impl Sweep {
             .parts()
             .par_iter()
             .map(|part| {
-                crate::wide!(
-                    self.batch_range_avx2(f, packed, &b, part),
-                    self.batch_range(f, packed, &b, part)
-                )
+                #[cfg(target_arch = "x86_64")]
+                if crate::simd::avx2() {
+                    // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
+                    // line above (see crate::simd)
+                    return unsafe { self.batch_range_avx2(f, packed, &b, part) };
+                }
+                self.batch_range(f, packed, &b, part)
             })
             .collect();
         let mut parts = parts.into_iter();
@@ -731,10 +737,15 @@ impl Sweep {
             .parts()
             .par_iter()
             .map(|part| {
-                crate::wide!(
-                    self.batch_range_corrected_avx2(f, packed, &b, gradient_tests, part),
-                    self.batch_range_corrected(f, packed, &b, gradient_tests, part)
-                )
+                #[cfg(target_arch = "x86_64")]
+                if crate::simd::avx2() {
+                    // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
+                    // line above (see crate::simd)
+                    return unsafe {
+                        self.batch_range_corrected_avx2(f, packed, &b, gradient_tests, part)
+                    };
+                }
+                self.batch_range_corrected(f, packed, &b, gradient_tests, part)
             })
             .collect();
         let (res, mom) = merge(parts);
@@ -786,9 +797,8 @@ impl Sweep {
                 // (1) gather
                 let n = s.gather(js, gws, me, packed);
                 // (2) straight-line per pair
-                for k in 0..n {
+                for (k, &w) in ws.iter().enumerate().take(n) {
                     let gw_r = s.gw_r[k];
-                    let w = ws[k];
                     let wv = s.continuity_and_viscosity(k, gw_r, me, &per_i) * gw_r;
                     s.wx[k] = wv * s.dx[k];
                     s.wy[k] = wv * s.dy[k];
