@@ -362,6 +362,14 @@ struct Lean {
     force: Vector2<f64>,
 }
 
+impl std::ops::AddAssign for Lean {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Lean) {
+        self.rate += o.rate;
+        self.force += o.force;
+    }
+}
+
 #[derive(Clone, Copy, Default)]
 struct Acc {
     rate: continuity::Rate,
@@ -534,11 +542,7 @@ impl Sweep {
                 continuity_range(&c, f, packed, part)
             })
             .collect();
-        let mut parts = parts.into_iter();
-        let mut res = parts.next().unwrap_or_default();
-        for p in parts {
-            res.iter_mut().zip(p).for_each(|(x, y)| *x += y);
-        }
+        let res = add_in_order(parts, table);
         for (i, r) in res.into_iter().enumerate().take(nf) {
             drho[i] = r.value(&c, packed[i].rho, f.h[i]);
         }
@@ -616,14 +620,7 @@ impl Sweep {
                 self.batch_range(f, packed, &b, part)
             })
             .collect();
-        let mut parts = parts.into_iter();
-        let mut res = parts.next().unwrap_or_default();
-        for p in parts {
-            for (x, y) in res.iter_mut().zip(p) {
-                x.rate += y.rate;
-                x.force += y.force;
-            }
-        }
+        let res = add_in_order(parts, table);
         for (i, a) in res.into_iter().enumerate() {
             out.drho[i] = a.rate.value(&cont, packed[i].rho, f.h[i]);
             out.acc[i] += a.force;
@@ -668,7 +665,7 @@ impl Sweep {
         part: &Part,
     ) -> Vec<Lean> {
         let nf = f.n_fluid;
-        let mut acc = vec![Lean::default(); nf];
+        let mut acc = vec![Lean::default(); nf - part.first];
         let mut s = Soa::default();
         for k in 0..part.len() {
             let i = part.first + k;
@@ -704,12 +701,12 @@ impl Sweep {
                     let (wx, wy) = (s.wx[k], s.wy[k]);
                     ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
                     ai.force += Vector2::new(wx, wy) * s.mass[k];
-                    let aj = &mut acc[j];
+                    let aj = &mut acc[j - part.first];
                     aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
                     aj.force -= Vector2::new(wx, wy) * me.mass;
                 }
             }
-            let a = &mut acc[i];
+            let a = &mut acc[k];
             a.rate += ai.rate;
             a.force += ai.force;
         }
@@ -748,9 +745,11 @@ impl Sweep {
                 self.batch_range_corrected(f, packed, &b, gradient_tests, part)
             })
             .collect();
-        let (res, mom) = merge(parts);
+        let (acc, mom): (Vec<_>, Vec<_>) = parts.into_iter().unzip();
+        let mom = add_in_order(mom, table);
         write_moments(&mom, out);
-        self.write(f, packed, res, out);
+        drop(mom);
+        self.write(f, packed, add_in_order(acc, table), out);
     }
 
     /// [`Sweep::fused_batch_corrected`]'s work for one range of particles, into arrays of
@@ -765,8 +764,8 @@ impl Sweep {
         part: &Part,
     ) -> (Vec<Acc>, Vec<Corrected>) {
         let nf = f.n_fluid;
-        let mut acc = vec![Acc::default(); nf];
-        let mut mom = vec![Corrected::default(); nf];
+        let mut acc = vec![Acc::default(); nf - part.first];
+        let mut mom = vec![Corrected::default(); nf - part.first];
         let mut s = Soa::default();
         let mut e = SoaCorrected::default();
         for k in 0..part.len() {
@@ -820,11 +819,11 @@ impl Sweep {
                     let (di, dj) = free_surface::Sums::of_pair(gw, dd, me.volume, vol_j);
                     ai.detect += di;
                     mi.p_sym -= sp * mass_j;
-                    let aj = &mut acc[j];
+                    let aj = &mut acc[j - part.first];
                     aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
                     aj.force -= force * me.mass;
                     aj.detect += dj;
-                    let mj = &mut mom[j];
+                    let mj = &mut mom[j - part.first];
                     mj.p_sym += sp * me.mass;
                     mi.m.pair_both(
                         &mut mj.m,
@@ -838,8 +837,8 @@ impl Sweep {
                     );
                 }
             }
-            acc[i] += ai;
-            mom[i] += mi;
+            acc[k] += ai;
+            mom[k] += mi;
         }
         (acc, mom)
     }
@@ -1047,6 +1046,21 @@ fn merge(parts: Vec<(Vec<Acc>, Vec<Corrected>)>) -> (Vec<Acc>, Vec<Corrected>) {
     (res, mom)
 }
 
+/// The sums of a batched pass's ranges, each an array from its range's first particle to
+/// the last fluid particle (a range scatters only to j > i), added in range order (so the
+/// result does not depend on the number of threads): an array of all fluid particles.
+fn add_in_order<T: Copy + std::ops::AddAssign>(parts: Vec<Vec<T>>, table: &PairTable) -> Vec<T> {
+    let mut parts = parts.into_iter().zip(table.parts());
+    let mut res = parts.next().map(|(p, _)| p).unwrap_or_default();
+    for (p, part) in parts {
+        res[part.first..]
+            .iter_mut()
+            .zip(p)
+            .for_each(|(x, y)| *x += y);
+    }
+    res
+}
+
 /// Particle `part.first + k`'s wall pairs from the table: (index, W′(r)/r).
 #[inline(always)]
 fn wall_pairs(part: &Part, k: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
@@ -1094,7 +1108,7 @@ fn continuity_range(
     part: &Part,
 ) -> Vec<continuity::Rate> {
     let nf = f.n_fluid;
-    let mut acc = vec![continuity::Rate::default(); nf];
+    let mut acc = vec![continuity::Rate::default(); nf - part.first];
     let delta = c.delta_on();
     let hy = c.hydrostatic;
     let (mut jj, mut di, mut fi, mut dj, mut fj) = (
@@ -1126,10 +1140,10 @@ fn continuity_range(
             }
             for q in 0..n {
                 ai += continuity::Rate::from_sums(di[q], fi[q]);
-                acc[jj[q] as usize] += continuity::Rate::from_sums(dj[q], fj[q]);
+                acc[jj[q] as usize - part.first] += continuity::Rate::from_sums(dj[q], fj[q]);
             }
         }
-        acc[i] += ai;
+        acc[k] += ai;
     }
     acc
 }

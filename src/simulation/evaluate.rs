@@ -99,6 +99,9 @@ impl Simulation {
         };
         let support = kernel.support(h);
         if moved || ws.built_for != Some((kernel, h)) {
+            // the old lists go before the new ones are built (at 200,000 particles two
+            // sets of lists would be the run's peak memory)
+            ws.nb = Neighbours::default();
             let radius = vec![support + skin; x.len()];
             // wall particles need only their fluid neighbours (the wall condition sums
             // over the fluid; walls never interact with walls); with each fluid

@@ -242,8 +242,7 @@ impl RerunSink {
 
     fn log_particles(&self, f: &Frame) -> Result<(), SinkError> {
         let c = self.colouring;
-        let values = f.field(c.by).map(<[f64]>::to_vec).unwrap_or_default();
-        let (colours, ends) = c.colours(&values);
+        let (colours, ends) = c.colours(f.field(c.by).unwrap_or_default());
         let points = Points2D::new(f.position.iter().map(|p| [p.x as f32, p.y as f32]))
             .with_radii([self.radius])
             .with_colors(colours.into_iter().map(rgb));
@@ -253,7 +252,9 @@ impl RerunSink {
                 Scale::Flag => Arc::new(BooleanArray::from(
                     v.iter().map(|&x| x != 0.0).collect::<Vec<_>>(),
                 )),
-                _ => Arc::new(Float64Array::from(v.clone())),
+                // straight into Arrow's buffer: no copy of the field on the way (at
+                // 200,000 particles each copy is 1.6 MB more at the frame's peak)
+                _ => Arc::new(Float64Array::from_iter_values(v.iter().copied())),
             };
             extras = extras.with_component_from_data(field.name(), array);
         }
