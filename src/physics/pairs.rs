@@ -1284,6 +1284,101 @@ mod tests {
     }
 
     #[test]
+    fn batched_continuity_agrees_with_the_gathering_pass() {
+        // The Verlet integrator's continuity pass (each pair once, read from the pair
+        // table) against the gathering pass of continuity alone (each particle over its
+        // own list, the term's own code), every kernel, with and without δ-SPH, with walls
+        // and skin pairs. Rounding only (1e-12 of the largest rate): a missing pair, a
+        // wrong sign or a wall counted twice differs by its size.
+        for kernel in Kernel::ALL {
+            let (d, nb) = cloud(1.3, kernel);
+            let f = d.fields(kernel, &nb);
+            let mut packed = Vec::new();
+            pack(&f, &mut packed);
+            let nf = f.n_fluid;
+            for delta in [Some(0.1), None] {
+                let c = continuity::Params::new(delta, 10.0, 1000.0, Vector2::new(0.0, -9.81));
+                let mut table = PairTable::default();
+                let mut batched = vec![0.0; nf];
+                Sweep::continuity(c, &f, &packed, &mut table, &mut batched);
+                let (mut gathered, mut acc) = (vec![0.0; nf], vec![Vector2::zeros(); nf]);
+                let mut out = Out {
+                    drho: &mut gathered,
+                    acc: &mut acc,
+                    grad_c: &mut [],
+                    div_r: &mut [],
+                    by_wall: &mut [],
+                    p_sym: &mut [],
+                    moments: &mut [],
+                };
+                let alone = Sweep {
+                    continuity: Some(c),
+                    ..Default::default()
+                };
+                assert_eq!(alone.run(&f, &packed, &mut table, &mut out), "gather");
+                let scale = gathered.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                assert!(scale > 0.0);
+                for i in 0..nf {
+                    assert!(
+                        (batched[i] - gathered[i]).abs() <= 1e-12 * scale,
+                        "{kernel} {delta:?}: dρ/dt {} vs {}",
+                        batched[i],
+                        gathered[i]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn wide_twins_give_the_same_bits() {
+        // The AVX2 twins of the batched passes (crate::simd) must give the plain passes'
+        // results bit for bit: a fused multiply-add or a reassociated sum would differ in
+        // the last bits. Skipped (passes) on a CPU without AVX2.
+        if !crate::simd::avx2() {
+            return;
+        }
+        for kernel in Kernel::ALL {
+            let (d, nb) = cloud(1.3, kernel);
+            let f = d.fields(kernel, &nb);
+            let mut packed = Vec::new();
+            pack(&f, &mut packed);
+            let plain = PairTable::of(&f, true);
+            let c = continuity::Params::new(Some(0.1), 10.0, 1000.0, Vector2::new(0.0, -9.81));
+            let b = Batch {
+                cont: c,
+                mu: 1e-3,
+                alpha_c0: 0.2,
+            };
+            let sweep = Sweep {
+                continuity: Some(c),
+                pressure: true,
+                ..Default::default()
+            };
+            for part in plain.parts() {
+                // SAFETY: the CPU has AVX2 (checked at the top of the test)
+                let (w1, w2) = unsafe {
+                    (
+                        continuity_range_avx2(&c, &f, &packed, part),
+                        sweep.batch_range_avx2(&f, &packed, &b, part),
+                    )
+                };
+                assert!(
+                    w1 == continuity_range(&c, &f, &packed, part),
+                    "{kernel}: continuity"
+                );
+                let p2 = sweep.batch_range(&f, &packed, &b, part);
+                assert!(
+                    w2.iter().zip(&p2).all(|(a, b)| a.rate == b.rate
+                        && a.force.x.to_bits() == b.force.x.to_bits()
+                        && a.force.y.to_bits() == b.force.y.to_bits()),
+                    "{kernel}: sph sweep"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn batched_and_per_pair_corrected_passes_agree() {
         // The corrected schemes' batched pass against the per-pair fused pass with the
         // moments: every kernel, both test-function families (∇W for dsph/fpm, ξW for
