@@ -543,9 +543,19 @@ impl Sweep {
             })
             .collect();
         let res = add_in_order(parts, table);
-        for (i, r) in res.into_iter().enumerate().take(nf) {
-            drho[i] = r.value(&c, packed[i].rho, f.h[i]);
-        }
+        let k = crate::simulation::PARTICLES_PER_TASK;
+        (
+            drho[..nf].par_chunks_mut(k),
+            res.par_chunks(k),
+            packed.par_chunks(k),
+            f.h.par_chunks(k),
+        )
+            .into_par_iter()
+            .for_each(move |(drho, res, packed, h)| {
+                for (((d, r), p), &h) in drho.iter_mut().zip(res).zip(packed).zip(h) {
+                    *d = r.value(&c, p.rho, h);
+                }
+            });
         "batched_continuity"
     }
 
@@ -621,10 +631,23 @@ impl Sweep {
             })
             .collect();
         let res = add_in_order(parts, table);
-        for (i, a) in res.into_iter().enumerate() {
-            out.drho[i] = a.rate.value(&cont, packed[i].rho, f.h[i]);
-            out.acc[i] += a.force;
-        }
+        let k = crate::simulation::PARTICLES_PER_TASK;
+        let nf = res.len();
+        (
+            (
+                out.drho[..nf].par_chunks_mut(k),
+                out.acc[..nf].par_chunks_mut(k),
+            ),
+            (res.par_chunks(k), packed.par_chunks(k), f.h.par_chunks(k)),
+        )
+            .into_par_iter()
+            .for_each(move |((drho, acc), (res, packed, h))| {
+                let rest = res.iter().zip(packed).zip(h);
+                for ((d, a), ((r, p), &h)) in drho.iter_mut().zip(acc).zip(rest) {
+                    *d = r.rate.value(&cont, p.rho, h);
+                    *a += r.force;
+                }
+            });
     }
 
     /// [`Sweep::batch_range`] compiled for AVX2 (see [`crate::simd`]).
@@ -1049,14 +1072,18 @@ fn merge(parts: Vec<(Vec<Acc>, Vec<Corrected>)>) -> (Vec<Acc>, Vec<Corrected>) {
 /// The sums of a batched pass's ranges, each an array from its range's first particle to
 /// the last fluid particle (a range scatters only to j > i), added in range order (so the
 /// result does not depend on the number of threads): an array of all fluid particles.
-fn add_in_order<T: Copy + std::ops::AddAssign>(parts: Vec<Vec<T>>, table: &PairTable) -> Vec<T> {
+fn add_in_order<T: Copy + Send + Sync + std::ops::AddAssign>(
+    parts: Vec<Vec<T>>,
+    table: &PairTable,
+) -> Vec<T> {
     let mut parts = parts.into_iter().zip(table.parts());
     let mut res = parts.next().map(|(p, _)| p).unwrap_or_default();
+    let c = crate::simulation::PARTICLES_PER_TASK;
     for (p, part) in parts {
         res[part.first..]
-            .iter_mut()
-            .zip(p)
-            .for_each(|(x, y)| *x += y);
+            .par_chunks_mut(c)
+            .zip(p.par_chunks(c))
+            .for_each(|(r, p)| r.iter_mut().zip(p).for_each(|(x, &y)| *x += y));
     }
     res
 }
