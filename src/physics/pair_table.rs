@@ -13,7 +13,7 @@
 //! bit for bit.
 
 use super::Fields;
-use super::pairs::{BATCH, RANGES};
+use super::pairs::{BATCH, RANGES, Scale};
 use crate::kernel::Kernel;
 use rayon::prelude::*;
 
@@ -135,13 +135,12 @@ impl Part {
         let (mut cj, mut cr2) = ([0u32; BATCH], [0.0f64; BATCH]);
         let (mut cg, mut cw) = ([0.0f64; BATCH], [0.0f64; BATCH]);
         for i in range {
-            let h = f.h[i];
-            let inv_h = 1.0 / h;
-            let sup = f.kernel.support(h);
-            let s2 = sup * sup;
-            // W = σ f(q), ∂W/∂r = σ f′(q)/h with σ = σ₂(1)/h² for the 2D kernels
-            let sigma = f.kernel.sigma(1.0, 2) * inv_h * inv_h;
-            let c = sigma * inv_h;
+            let Scale {
+                inv_h,
+                s2,
+                sigma,
+                c,
+            } = Scale::of(f.kernel, f.h[i]);
             // positions from their own array (16 bytes a particle, not the packed 64)
             let xi = f.x[i];
             for block in f.neighbours.above(i).chunks(BATCH) {

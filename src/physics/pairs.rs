@@ -27,6 +27,7 @@
 
 use super::pair_table::{PairTable, Part};
 use super::{Fields, continuity, free_surface, pressure, viscosity};
+use crate::kernel::Kernel;
 use crate::scheme::{PairMoments, Tests};
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -97,6 +98,35 @@ pub struct Pair<'a> {
     pub fluid: bool,
 }
 
+/// A 2D kernel's scale at one smoothing length h.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Scale {
+    /// 1/h.
+    pub inv_h: f64,
+    /// The support's square.
+    pub s2: f64,
+    /// σ = σ₂(1)/h²: W = σ f(q).
+    pub sigma: f64,
+    /// σ/h: ∂W/∂r = (σ/h) f′(q).
+    pub c: f64,
+}
+
+impl Scale {
+    /// The scale of `kernel` at `h`.
+    #[inline(always)]
+    pub fn of(kernel: Kernel, h: f64) -> Scale {
+        let inv_h = 1.0 / h;
+        let s = kernel.support(h);
+        let sigma = kernel.sigma(1.0, 2) * inv_h * inv_h;
+        Scale {
+            inv_h,
+            s2: s * s,
+            sigma,
+            c: sigma * inv_h,
+        }
+    }
+}
+
 /// Call `body` for every neighbour j of particle i within the kernel support. The
 /// engine's smoothing length is uniform, so the kernel's scale is that of particle i.
 #[inline(always)]
@@ -115,13 +145,12 @@ pub fn pairs_from<const KERNEL_VALUE: bool>(
     from: usize,
     mut body: impl FnMut(&Pair),
 ) {
-    let h = f.h[i];
-    let inv_h = 1.0 / h;
-    let s = f.kernel.support(h);
-    let s2 = s * s;
-    // W = σ f(q), ∂W/∂r = σ f′(q)/h with σ = σ₂(1)/h² for the 2D kernels
-    let sigma = f.kernel.sigma(1.0, 2) * inv_h * inv_h;
-    let c = sigma * inv_h;
+    let Scale {
+        inv_h,
+        s2,
+        sigma,
+        c,
+    } = Scale::of(f.kernel, f.h[i]);
     let xi = packed[i].x;
     // from i + 1 on: the lists' upper part holds exactly the j > i
     let list = if from == i + 1 {
@@ -1186,7 +1215,6 @@ fn write_moments(mom: &[Corrected], out: &mut Out<'_>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kernel::Kernel;
     use crate::neighbours::Neighbours;
     use crate::physics::Particles;
     use crate::rng::SplitMix64;
