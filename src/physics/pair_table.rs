@@ -240,11 +240,4 @@ impl PairTable {
     pub fn parts(&self) -> &[Part] {
         &self.parts
     }
-
-    /// Pairs held (fluid, wall).
-    pub fn pairs(&self) -> (usize, usize) {
-        self.parts
-            .iter()
-            .fold((0, 0), |(a, b), p| (a + p.j.len(), b + p.wall_j.len()))
-    }
 }

@@ -546,17 +546,19 @@ impl Sweep {
 
     /// The continuity equation alone (with δ-SPH: `c`) into `drho`, batched like
     /// [`Sweep::fused_batch`] and reading the pairs from `table` (built first unless
-    /// fresh): the Verlet integrator's continuity pass, whose table the force sweep at
-    /// the same positions then reuses. The same sums in the same order as the fused
-    /// sweeps' continuity. Returns the variant's name, `batched_continuity`.
+    /// fresh, with kernel values W if `values`): the Verlet integrator's continuity pass,
+    /// whose table the force sweep at the same positions then reuses (a corrected
+    /// scheme's sweep needs W). The same sums in the same order as the fused sweeps'
+    /// continuity. Returns the variant's name, `batched_continuity`.
     pub fn continuity(
         c: continuity::Params,
         f: &Fields<'_>,
         packed: &[Particle],
         table: &mut PairTable,
+        values: bool,
         drho: &mut [f64],
     ) -> &'static str {
-        table.ensure(f, false);
+        table.ensure(f, values);
         let nf = f.n_fluid;
         let parts: Vec<Vec<continuity::Rate>> = table
             .parts()
@@ -1343,8 +1345,9 @@ mod tests {
         // The Verlet integrator's continuity pass (each pair once, read from the pair
         // table) against the gathering pass of continuity alone (each particle over its
         // own list, the term's own code), every kernel, with and without δ-SPH, with walls
-        // and skin pairs. Rounding only (1e-12 of the largest rate): a missing pair, a
-        // wrong sign or a wall counted twice differs by its size.
+        // and skin pairs. Rounding only: measured at most 5.7e-16 of the largest rate (the
+        // sums' order differs), so 1e-14; a missing pair, a wrong sign or a wall counted
+        // twice differs by its size (dropping the wall pairs fails it).
         for kernel in Kernel::ALL {
             let (d, nb) = cloud(1.3, kernel);
             let f = d.fields(kernel, &nb);
@@ -1355,7 +1358,7 @@ mod tests {
                 let c = continuity::Params::new(delta, 10.0, 1000.0, Vector2::new(0.0, -9.81));
                 let mut table = PairTable::default();
                 let mut batched = vec![0.0; nf];
-                Sweep::continuity(c, &f, &packed, &mut table, &mut batched);
+                Sweep::continuity(c, &f, &packed, &mut table, false, &mut batched);
                 let (mut gathered, mut acc) = (vec![0.0; nf], vec![Vector2::zeros(); nf]);
                 let mut out = Out {
                     drho: &mut gathered,
@@ -1375,7 +1378,7 @@ mod tests {
                 assert!(scale > 0.0);
                 for i in 0..nf {
                     assert!(
-                        (batched[i] - gathered[i]).abs() <= 1e-12 * scale,
+                        (batched[i] - gathered[i]).abs() <= 1e-14 * scale,
                         "{kernel} {delta:?}: dρ/dt {} vs {}",
                         batched[i],
                         gathered[i]

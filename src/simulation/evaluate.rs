@@ -381,8 +381,7 @@ impl Simulation {
         let (table, packed) = (&mut ws.table, &ws.packed);
         let drho = &mut self.state.rates.drho;
         let variant = self.times.time("continuity_half_step", || {
-            table.ensure(&f, values);
-            Sweep::continuity(c, &f, packed, table, drho)
+            Sweep::continuity(c, &f, packed, table, values, drho)
         });
         ws.table_kept = true;
         *self.sweeps.entry(variant).or_default() += 1;
