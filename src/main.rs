@@ -767,7 +767,26 @@ fn run_gui(a: GuiArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Keep glibc's mmap threshold at its default, 128 KiB: blocks above it get their own
+/// mapping and go back to the system when freed. Left alone, glibc raises the threshold
+/// (up to 32 MiB) each time such a block is freed, after which the engine's large arrays
+/// (the neighbour lists at each rebuild, the recording's frames) come from the heap
+/// arenas, whose freed space the process keeps. Measured on the dam break at 195,625
+/// fluid particles (fpm, recording to 0.004 s): peak resident memory 243–253 MB left
+/// alone, 205 MB fixed, run time the same within the noise (9.3–10.5 s against
+/// 10.7–11.4 s).
+fn fix_mmap_threshold() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt takes two integers and only sets a parameter of the allocator (under
+    // its own lock); no memory is passed or handed back, and setting it at any time is
+    // allowed (glibc's manual), here before any other thread exists
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024);
+    }
+}
+
 fn main() -> ExitCode {
+    fix_mmap_threshold();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Consistency(a) => run_consistency(a)

@@ -3,8 +3,10 @@
 //! Gather form with variable smoothing length: the neighbours of particle i are all j
 //! (i itself included) with |x_i − x_j| < r_i, where r_i is i's own search radius
 //! (κ h_i for the kernel in use). The grid's cell edge is half the largest radius, so
-//! every neighbour of i lies in the 5^d cells around i's cell. Lists are stored compressed
-//! (CSR): one offsets array and one index array. Each list holds its entries j ≤ i
+//! every neighbour of i lies in the 5^d cells around i's cell. Lists are stored compressed,
+//! back to back in one index array per block of [`CHUNK`] particles (the blocks the
+//! parallel search fills: kept as they are, the search never holds the lists twice). Each
+//! list holds its entries j ≤ i
 //! first, then j > i, each part ordered by cell and then by index, so a search is
 //! deterministic whatever the number of threads.
 //!
@@ -19,15 +21,23 @@ const ROW: usize = 32;
 /// Particles per parallel work item of the search.
 const CHUNK: usize = 256;
 
-/// Neighbour lists of every particle, in CSR form. Each list holds its entries j ≤ i
-/// first and j > i after them ([`Neighbours::above`]: a pass that visits each pair once,
-/// from its lower index, reads only that part).
+/// Neighbour lists of every particle, compressed per block of [`CHUNK`] particles. Each
+/// list holds its entries j ≤ i first and j > i after them ([`Neighbours::above`]: a pass
+/// that visits each pair once, from its lower index, reads only that part).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Neighbours {
-    offsets: Vec<usize>,
-    indices: Vec<u32>,
-    /// Where each list's entries j > i start (an index into `indices`).
-    above: Vec<usize>,
+    /// Per block of [`CHUNK`] particles: their lists back to back.
+    chunks: Vec<Vec<u32>>,
+    /// Per particle, within its block's array: where its list starts, where its
+    /// entries j > i start, where it ends.
+    spans: Vec<[u32; 3]>,
+}
+
+/// A list's span in its block's array: its start, the start of its entries j > i (`low`
+/// entries after the start), its end.
+fn span(start: usize, low: usize, end: usize) -> [u32; 3] {
+    let at = |k: usize| u32::try_from(k).expect("a block of lists holds < 2^32 entries");
+    [at(start), at(start + low), at(end)]
 }
 
 /// Reorder `list` (particle i's) so the entries j ≤ i come first, each part in its
@@ -56,18 +66,20 @@ impl Neighbours {
     /// The neighbours of particle `i` (including `i`), as indices.
     #[inline]
     pub fn of(&self, i: usize) -> &[u32] {
-        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+        let [a, _, b] = self.spans[i];
+        &self.chunks[i / CHUNK][a as usize..b as usize]
     }
 
     /// The neighbours j > i of particle `i` (the tail of [`Neighbours::of`]).
     #[inline]
     pub fn above(&self, i: usize) -> &[u32] {
-        &self.indices[self.above[i]..self.offsets[i + 1]]
+        let [_, a, b] = self.spans[i];
+        &self.chunks[i / CHUNK][a as usize..b as usize]
     }
 
     /// Number of particles.
     pub fn len(&self) -> usize {
-        self.offsets.len().saturating_sub(1)
+        self.spans.len()
     }
 
     /// True when there are no particles.
@@ -77,28 +89,25 @@ impl Neighbours {
 
     /// Total number of (i, j) pairs over all lists.
     pub fn pairs(&self) -> usize {
-        self.indices.len()
+        self.chunks.iter().map(Vec::len).sum()
     }
 
     /// Build the lists from explicit per-particle lists (each sorted or not).
     pub fn from_lists(lists: Vec<Vec<u32>>) -> Self {
-        let mut offsets = Vec::with_capacity(lists.len() + 1);
-        offsets.push(0);
-        let mut indices = Vec::new();
-        let mut above = Vec::with_capacity(lists.len());
+        let mut chunks: Vec<Vec<u32>> = Vec::new();
+        let mut spans = Vec::with_capacity(lists.len());
         let mut scratch = Vec::new();
         for (i, l) in lists.into_iter().enumerate() {
-            let start = indices.len();
-            indices.extend_from_slice(&l);
-            let low = split_at_self(&mut indices[start..], i, &mut scratch);
-            above.push(start + low);
-            offsets.push(indices.len());
+            if i % CHUNK == 0 {
+                chunks.push(Vec::new());
+            }
+            let block = chunks.last_mut().expect("a block was pushed");
+            let start = block.len();
+            block.extend_from_slice(&l);
+            let low = split_at_self(&mut block[start..], i, &mut scratch);
+            spans.push(span(start, low, block.len()));
         }
-        Neighbours {
-            offsets,
-            indices,
-            above,
-        }
+        Neighbours { chunks, spans }
     }
 
     /// The O(n²) reference search with the same predicate as [`Neighbours::search`].
@@ -149,8 +158,8 @@ impl Neighbours {
         let grid = CellGrid::new(x, radius);
         let n = x.len();
         let inner2 = inner * inner;
-        // per chunk: each list's (length, entries j ≤ i, inner counts), and the entries
-        type Chunk = (Vec<(usize, usize, u32)>, Vec<u32>);
+        // per block: each list's span and inner count, and the entries
+        type Chunk = (Vec<([u32; 3], u32)>, Vec<u32>);
         let chunks: Vec<Chunk> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -170,30 +179,26 @@ impl Neighbours {
                         inner -= 1;
                     }
                     let low = split_at_self(&mut idx[before..], i, &mut scratch);
-                    counts.push((idx.len() - before, low, inner));
+                    counts.push((span(before, low, idx.len()), inner));
                 }
+                // the block's array is kept as the lists' storage: no slack
+                idx.shrink_to_fit();
                 (counts, idx)
             })
             .collect();
-        let mut offsets = Vec::with_capacity(n + 1);
-        let mut above = Vec::with_capacity(n);
-        offsets.push(0);
-        let total: usize = chunks.iter().map(|c| c.1.len()).sum();
-        let mut indices = Vec::with_capacity(total);
+        let mut spans = Vec::with_capacity(n);
         let mut inner = Vec::with_capacity(n);
+        let mut blocks = Vec::with_capacity(chunks.len());
         for (counts, idx) in chunks {
-            for (c, low, k) in counts {
-                let last = *offsets.last().unwrap_or(&0);
-                above.push(last + low);
-                offsets.push(last + c);
+            for (s, k) in counts {
+                spans.push(s);
                 inner.push(k);
             }
-            indices.extend_from_slice(&idx);
+            blocks.push(idx);
         }
         let nb = Neighbours {
-            offsets,
-            indices,
-            above,
+            chunks: blocks,
+            spans,
         };
         (nb, inner)
     }

@@ -13,7 +13,7 @@
 //! bit for bit.
 
 use super::Fields;
-use super::pairs::{BATCH, RANGES, Scale};
+use super::pairs::{BATCH, RANGES, Scale, Sums};
 use crate::kernel::Kernel;
 use rayon::prelude::*;
 
@@ -22,6 +22,11 @@ use rayon::prelude::*;
 pub struct Part {
     /// The first particle of the range.
     pub first: usize,
+    /// One past the largest particle index the range's pairs touch (its own particles
+    /// and its fluid neighbours j > i): a batched pass's sums for the range cover
+    /// `first..reach`. With the particles in cell order that is the range and a fringe
+    /// of about one row of cells, not every particle above it.
+    pub reach: usize,
     /// Start of particle `first + k`'s fluid pairs in `j`/`gw_r`/`w` (one more entry than
     /// particles).
     fluid_start: Vec<u32>,
@@ -123,6 +128,7 @@ impl Part {
     ) {
         let nf = f.n_fluid;
         self.first = range.start;
+        self.reach = range.end;
         for v in [&mut self.fluid_start, &mut self.wall_start] {
             v.clear();
             v.push(0);
@@ -168,6 +174,9 @@ impl Part {
                     cg[k] = c * df * inv_r;
                     cw[k] = sigma * wf;
                 }
+                if let Some(&j) = cj[..n].iter().max() {
+                    self.reach = self.reach.max(j as usize + 1);
+                }
                 self.j.extend_from_slice(&cj[..n]);
                 self.gw_r.extend_from_slice(&cg[..n]);
                 if values {
@@ -186,6 +195,9 @@ impl Part {
 #[derive(Clone, Debug, Default)]
 pub struct PairTable {
     parts: Vec<Part>,
+    /// The batched passes' per-range sum arrays, kept from step to step so that a step
+    /// allocates (and faults in) none of them anew.
+    sums: Sums,
     /// Fluid particles the table was built for.
     n_fluid: usize,
     /// Holds W beside W′(r)/r.
@@ -239,5 +251,10 @@ impl PairTable {
     /// The ranges, in particle order.
     pub fn parts(&self) -> &[Part] {
         &self.parts
+    }
+
+    /// The ranges and the sum arrays the batched passes fill for them.
+    pub(crate) fn parts_and_sums(&mut self) -> (&[Part], &mut Sums) {
+        (&self.parts, &mut self.sums)
     }
 }

@@ -377,7 +377,7 @@ impl Default for SoaCorrected {
 
 /// A corrected scheme's extra sums per particle (see [`Sweep::moments`]): kept apart
 /// from [`Acc`] so that sph's sweep moves no more memory than it needs.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy, Debug, Default)]
 struct Corrected {
     p_sym: Vector2<f64>,
     m: PairMoments,
@@ -385,7 +385,7 @@ struct Corrected {
 
 /// What the batched pass sums per particle: half of [`Acc`]'s 64 bytes, so its arrays
 /// (zeroed, scattered into and added every step) move half the memory.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy, Debug, Default)]
 struct Lean {
     rate: continuity::Rate,
     force: Vector2<f64>,
@@ -399,7 +399,7 @@ impl std::ops::AddAssign for Lean {
     }
 }
 
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy, Debug, Default)]
 struct Acc {
     rate: continuity::Rate,
     force: Vector2<f64>,
@@ -423,6 +423,78 @@ impl std::ops::AddAssign for Corrected {
         self.p_sym += o.p_sym;
         self.m += o.m;
     }
+}
+
+/// The batched passes' per-range sum arrays (kept in the [`PairTable`] from step to
+/// step): one array per range and kind of sum, each covering its range's
+/// [`Part::first`]`..`[`Part::reach`] (a range scatters only to its own particles and
+/// their neighbours j > i).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Sums {
+    lean: Vec<Vec<Lean>>,
+    acc: Vec<Vec<Acc>>,
+    mom: Vec<Vec<Corrected>>,
+    rate: Vec<Vec<continuity::Rate>>,
+}
+
+/// Where one range's moment sums go (see [`Sweep::fused_batch_corrected`]): its own
+/// particles' (`first..end`) into the output, the others' it reaches into its fringe
+/// (particles `end..reach`).
+struct MomentSink<'a> {
+    p_sym: &'a mut [Vector2<f64>],
+    m: &'a mut [PairMoments],
+    fringe: &'a mut Vec<Corrected>,
+    first: usize,
+    end: usize,
+}
+
+impl MomentSink<'_> {
+    /// All sums zeroed, the fringe sized to reach `part.reach`.
+    fn zero(&mut self, part: &Part) {
+        self.p_sym.fill(Vector2::zeros());
+        self.m.fill(PairMoments::default());
+        self.fringe.clear();
+        self.fringe
+            .resize(part.reach.max(self.end) - self.end, Corrected::default());
+    }
+
+    /// Particle j's sums (j ≥ `first`).
+    #[inline(always)]
+    fn at(&mut self, j: usize) -> (&mut Vector2<f64>, &mut PairMoments) {
+        if j < self.end {
+            let k = j - self.first;
+            (&mut self.p_sym[k], &mut self.m[k])
+        } else {
+            let c = &mut self.fringe[j - self.end];
+            (&mut c.p_sym, &mut c.m)
+        }
+    }
+}
+
+/// One array per range in `v` (kept arrays are reused).
+fn per_range<T>(v: &mut Vec<Vec<T>>, parts: &[Part]) {
+    v.resize_with(parts.len(), Vec::new);
+}
+
+/// `a` zeroed to cover `part`'s particles `first..reach`.
+#[inline(always)]
+fn zeroed<T: Clone + Default>(a: &mut Vec<T>, part: &Part) {
+    a.clear();
+    a.resize(part.reach - part.first, T::default());
+}
+
+/// Particle i's sums: the ranges' arrays that cover it, added in range order (so the
+/// result does not depend on the number of threads). The arrays start at +0.0 and are
+/// only added to, so they hold no −0.0 and adding them to +0.0 changes no bit.
+#[inline(always)]
+fn total<T: Copy + Default + std::ops::AddAssign>(parts: &[Part], sums: &[Vec<T>], i: usize) -> T {
+    let mut t = T::default();
+    for (p, s) in parts.iter().zip(sums) {
+        if let Some(v) = i.checked_sub(p.first).and_then(|k| s.get(k)) {
+            t += *v;
+        }
+    }
+    t
 }
 
 impl Sweep {
@@ -560,31 +632,32 @@ impl Sweep {
     ) -> &'static str {
         table.ensure(f, values);
         let nf = f.n_fluid;
-        let parts: Vec<Vec<continuity::Rate>> = table
-            .parts()
+        let (parts, sums) = table.parts_and_sums();
+        per_range(&mut sums.rate, parts);
+        parts
             .par_iter()
-            .map(|part| {
+            .zip(sums.rate.par_iter_mut())
+            .for_each(|(part, acc)| {
                 #[cfg(target_arch = "x86_64")]
                 if crate::simd::avx2() {
                     // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
                     // line above (see crate::simd)
-                    return unsafe { continuity_range_avx2(&c, f, packed, part) };
+                    return unsafe { continuity_range_avx2(&c, packed, part, acc) };
                 }
-                continuity_range(&c, f, packed, part)
-            })
-            .collect();
-        let res = add_in_order(parts, table);
+                continuity_range(&c, packed, part, acc)
+            });
+        let sums = &sums.rate[..];
         let k = crate::simulation::PARTICLES_PER_TASK;
         (
             drho[..nf].par_chunks_mut(k),
-            res.par_chunks(k),
             packed.par_chunks(k),
             f.h.par_chunks(k),
         )
             .into_par_iter()
-            .for_each(move |(drho, res, packed, h)| {
-                for (((d, r), p), &h) in drho.iter_mut().zip(res).zip(packed).zip(h) {
-                    *d = r.value(&c, p.rho, h);
+            .enumerate()
+            .for_each(move |(t, (drho, packed, h))| {
+                for (q, ((d, p), &h)) in drho.iter_mut().zip(packed).zip(h).enumerate() {
+                    *d = total(parts, sums, t * k + q).value(&c, p.rho, h);
                 }
             });
         "batched_continuity"
@@ -643,38 +716,41 @@ impl Sweep {
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
-        table: &PairTable,
+        table: &mut PairTable,
         out: &mut Out<'_>,
         b: Batch,
     ) {
         let cont = b.cont;
-        let parts: Vec<Vec<Lean>> = table
-            .parts()
+        let nf = f.n_fluid;
+        let (parts, sums) = table.parts_and_sums();
+        per_range(&mut sums.lean, parts);
+        parts
             .par_iter()
-            .map(|part| {
+            .zip(sums.lean.par_iter_mut())
+            .for_each(|(part, acc)| {
                 #[cfg(target_arch = "x86_64")]
                 if crate::simd::avx2() {
                     // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
                     // line above (see crate::simd)
-                    return unsafe { self.batch_range_avx2(f, packed, &b, part) };
+                    return unsafe { self.batch_range_avx2(f, packed, &b, part, acc) };
                 }
-                self.batch_range(f, packed, &b, part)
-            })
-            .collect();
-        let res = add_in_order(parts, table);
+                self.batch_range(f, packed, &b, part, acc)
+            });
+        let sums = &sums.lean[..];
         let k = crate::simulation::PARTICLES_PER_TASK;
-        let nf = res.len();
         (
             (
                 out.drho[..nf].par_chunks_mut(k),
                 out.acc[..nf].par_chunks_mut(k),
             ),
-            (res.par_chunks(k), packed.par_chunks(k), f.h.par_chunks(k)),
+            (packed.par_chunks(k), f.h.par_chunks(k)),
         )
             .into_par_iter()
-            .for_each(move |((drho, acc), (res, packed, h))| {
-                let rest = res.iter().zip(packed).zip(h);
-                for ((d, a), ((r, p), &h)) in drho.iter_mut().zip(acc).zip(rest) {
+            .enumerate()
+            .for_each(move |(t, ((drho, acc), (packed, h)))| {
+                let rest = packed.iter().zip(h);
+                for (q, ((d, a), (p, &h))) in drho.iter_mut().zip(acc).zip(rest).enumerate() {
+                    let r = total(parts, sums, t * k + q);
                     *d = r.rate.value(&cont, p.rho, h);
                     *a += r.force;
                 }
@@ -690,13 +766,15 @@ impl Sweep {
         packed: &[Particle],
         b: &Batch,
         part: &Part,
-    ) -> Vec<Lean> {
-        self.batch_range(f, packed, b, part)
+        acc: &mut Vec<Lean>,
+    ) {
+        self.batch_range(f, packed, b, part, acc)
     }
 
     /// [`Sweep::batch_range_corrected`] compiled for AVX2 (see [`crate::simd`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
     fn batch_range_corrected_avx2(
         &self,
         f: &Fields<'_>,
@@ -704,12 +782,14 @@ impl Sweep {
         b: &Batch,
         gradient_tests: bool,
         part: &Part,
-    ) -> (Vec<Acc>, Vec<Corrected>) {
-        self.batch_range_corrected(f, packed, b, gradient_tests, part)
+        acc: &mut Vec<Acc>,
+        mom: &mut MomentSink<'_>,
+    ) {
+        self.batch_range_corrected(f, packed, b, gradient_tests, part, acc, mom)
     }
 
-    /// [`Sweep::fused_batch`]'s work for one range of particles, into an array of all
-    /// fluid particles.
+    /// [`Sweep::fused_batch`]'s work for one range of particles, into `acc` (zeroed
+    /// here to cover the range's `first..reach`).
     #[inline(always)]
     fn batch_range(
         &self,
@@ -717,9 +797,9 @@ impl Sweep {
         packed: &[Particle],
         b: &Batch,
         part: &Part,
-    ) -> Vec<Lean> {
-        let nf = f.n_fluid;
-        let mut acc = vec![Lean::default(); nf - part.first];
+        acc: &mut Vec<Lean>,
+    ) {
+        zeroed(acc, part);
         let mut s = Soa::default();
         for k in 0..part.len() {
             let i = part.first + k;
@@ -764,7 +844,6 @@ impl Sweep {
             a.rate += ai.rate;
             a.force += ai.force;
         }
-        acc
     }
 
     /// The fused pass of a corrected scheme ([`Sweep::batch_corrected`]), laid out like
@@ -779,36 +858,80 @@ impl Sweep {
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
-        table: &PairTable,
+        table: &mut PairTable,
         out: &mut Out<'_>,
         b: Batch,
     ) {
         let gradient_tests = self.moments == Some(Tests::Gradient);
-        let parts: Vec<(Vec<Acc>, Vec<Corrected>)> = table
-            .parts()
+        let nf = f.n_fluid;
+        let (parts, sums) = table.parts_and_sums();
+        per_range(&mut sums.acc, parts);
+        per_range(&mut sums.mom, parts);
+        // the moments of a range's own particles go straight into the output (no array
+        // of all particles beside it), those of the particles beyond it into its fringe
+        let mut sinks = Vec::with_capacity(parts.len());
+        let (mut p_sym, mut m) = (&mut out.p_sym[..nf], &mut out.moments[..nf]);
+        for (part, fringe) in parts.iter().zip(sums.mom.iter_mut()) {
+            let (p_own, p_rest) = std::mem::take(&mut p_sym).split_at_mut(part.len());
+            let (m_own, m_rest) = std::mem::take(&mut m).split_at_mut(part.len());
+            (p_sym, m) = (p_rest, m_rest);
+            sinks.push(MomentSink {
+                p_sym: p_own,
+                m: m_own,
+                fringe,
+                first: part.first,
+                end: part.first + part.len(),
+            });
+        }
+        parts
             .par_iter()
-            .map(|part| {
+            .zip(sums.acc.par_iter_mut().zip(sinks.into_par_iter()))
+            .for_each(|(part, (acc, mut mom))| {
                 #[cfg(target_arch = "x86_64")]
                 if crate::simd::avx2() {
                     // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
                     // line above (see crate::simd)
                     return unsafe {
-                        self.batch_range_corrected_avx2(f, packed, &b, gradient_tests, part)
+                        self.batch_range_corrected_avx2(
+                            f,
+                            packed,
+                            &b,
+                            gradient_tests,
+                            part,
+                            acc,
+                            &mut mom,
+                        )
                     };
                 }
-                self.batch_range_corrected(f, packed, &b, gradient_tests, part)
-            })
-            .collect();
-        let (acc, mom): (Vec<_>, Vec<_>) = parts.into_iter().unzip();
-        let mom = add_in_order(mom, table);
-        write_moments(&mom, out);
-        drop(mom);
-        self.write(f, packed, add_in_order(acc, table), out);
+                self.batch_range_corrected(f, packed, &b, gradient_tests, part, acc, &mut mom)
+            });
+        // the fringes added to the particles they reach: with two ranges each such sum is
+        // the one range's own sum and the other's fringe, the same two numbers the arrays
+        // of all particles added (in the other order, which for two terms is exact)
+        for (part, fringe) in parts.iter().zip(&sums.mom) {
+            let end = part.first + part.len();
+            let k = crate::simulation::PARTICLES_PER_TASK;
+            (
+                out.p_sym[end..end + fringe.len()].par_chunks_mut(k),
+                out.moments[end..end + fringe.len()].par_chunks_mut(k),
+                fringe.par_chunks(k),
+            )
+                .into_par_iter()
+                .for_each(|(p, m, c)| {
+                    for ((p, m), c) in p.iter_mut().zip(m).zip(c) {
+                        *p += c.p_sym;
+                        *m += c.m;
+                    }
+                });
+        }
+        let acc = &sums.acc[..];
+        self.write(f, packed, |i| total(parts, acc, i), out);
     }
 
-    /// [`Sweep::fused_batch_corrected`]'s work for one range of particles, into arrays of
-    /// all fluid particles.
+    /// [`Sweep::fused_batch_corrected`]'s work for one range of particles, into `acc`
+    /// (zeroed here to cover the range's `first..reach`) and `mom` (zeroed here).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn batch_range_corrected(
         &self,
         f: &Fields<'_>,
@@ -816,10 +939,11 @@ impl Sweep {
         b: &Batch,
         gradient_tests: bool,
         part: &Part,
-    ) -> (Vec<Acc>, Vec<Corrected>) {
-        let nf = f.n_fluid;
-        let mut acc = vec![Acc::default(); nf - part.first];
-        let mut mom = vec![Corrected::default(); nf - part.first];
+        acc: &mut Vec<Acc>,
+        mom: &mut MomentSink<'_>,
+    ) {
+        zeroed(acc, part);
+        mom.zero(part);
         let mut s = Soa::default();
         let mut e = SoaCorrected::default();
         for k in 0..part.len() {
@@ -877,10 +1001,10 @@ impl Sweep {
                     aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
                     aj.force -= force * me.mass;
                     aj.detect += dj;
-                    let mj = &mut mom[j - part.first];
-                    mj.p_sym += sp * me.mass;
+                    let (pj, mj) = mom.at(j);
+                    *pj += sp * me.mass;
                     mi.m.pair_both(
-                        &mut mj.m,
+                        mj,
                         Vector2::new(-dx * inv_h, -dy * inv_h),
                         e.w[k],
                         e.test[k],
@@ -892,9 +1016,10 @@ impl Sweep {
                 }
             }
             acc[k] += ai;
-            mom[k] += mi;
+            let (p, m) = mom.at(i);
+            *p += mi.p_sym;
+            *m += mi.m;
         }
-        (acc, mom)
     }
 
     /// The fused pass, with or without the corrected pressure's sums (`MOMENTS`, known at
@@ -915,9 +1040,9 @@ impl Sweep {
             .collect();
         let (res, mom) = merge(parts);
         if MOMENTS {
-            write_moments(&mom, out);
+            write_moments(nf, |i| mom[i], out);
         }
-        self.write(f, packed, res, out);
+        self.write(f, packed, |i| res[i], out);
     }
 
     /// [`Sweep::fused`]'s work for one range of particles, into arrays of all fluid
@@ -1068,13 +1193,21 @@ impl Sweep {
                 a
             })
             .collect();
-        self.write(f, packed, res, out);
+        self.write(f, packed, |i| res[i], out);
     }
 
-    fn write(&self, f: &Fields<'_>, packed: &[Particle], res: Vec<Acc>, out: &mut Out<'_>) {
-        for (i, a) in res.into_iter().enumerate() {
+    /// Each fluid particle's sums `res(i)` into the outputs of this sweep's terms.
+    fn write(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        res: impl Fn(usize) -> Acc,
+        out: &mut Out<'_>,
+    ) {
+        for (i, (p, &h)) in packed.iter().zip(f.h).enumerate().take(f.n_fluid) {
+            let a = res(i);
             if let Some(c) = &self.continuity {
-                out.drho[i] = a.rate.value(c, packed[i].rho, f.h[i]);
+                out.drho[i] = a.rate.value(c, p.rho, h);
             }
             if self.pressure || self.viscosity.is_some() {
                 out.acc[i] += a.force;
@@ -1098,25 +1231,6 @@ fn merge(parts: Vec<(Vec<Acc>, Vec<Corrected>)>) -> (Vec<Acc>, Vec<Corrected>) {
         mom.iter_mut().zip(m).for_each(|(x, y)| *x += y);
     }
     (res, mom)
-}
-
-/// The sums of a batched pass's ranges, each an array from its range's first particle to
-/// the last fluid particle (a range scatters only to j > i), added in range order (so the
-/// result does not depend on the number of threads): an array of all fluid particles.
-fn add_in_order<T: Copy + Send + Sync + std::ops::AddAssign>(
-    parts: Vec<Vec<T>>,
-    table: &PairTable,
-) -> Vec<T> {
-    let mut parts = parts.into_iter().zip(table.parts());
-    let mut res = parts.next().map(|(p, _)| p).unwrap_or_default();
-    let c = crate::simulation::PARTICLES_PER_TASK;
-    for (p, part) in parts {
-        res[part.first..]
-            .par_chunks_mut(c)
-            .zip(p.par_chunks(c))
-            .for_each(|(r, p)| r.iter_mut().zip(p).for_each(|(x, &y)| *x += y));
-    }
-    res
 }
 
 /// Particle `part.first + k`'s wall pairs from the table: (index, W′(r)/r).
@@ -1148,25 +1262,24 @@ fn wall_pair<'p>(me: &Particle, packed: &'p [Particle], j: usize, gw_r: f64) -> 
 #[target_feature(enable = "avx2")]
 fn continuity_range_avx2(
     c: &continuity::Params,
-    f: &Fields<'_>,
     packed: &[Particle],
     part: &Part,
-) -> Vec<continuity::Rate> {
-    continuity_range(c, f, packed, part)
+    acc: &mut Vec<continuity::Rate>,
+) {
+    continuity_range(c, packed, part, acc)
 }
 
-/// [`Sweep::continuity`]'s work for one range of particles (its table part), into an
-/// array of all fluid particles: the per-pair formula [`continuity::fluid_pair`] for the
+/// [`Sweep::continuity`]'s work for one range of particles (its table part), into `acc`
+/// (zeroed here to cover the range's `first..reach`): the per-pair formula [`continuity::fluid_pair`] for the
 /// fluid pairs (both particles), [`continuity::Rate::add`] for the walls.
 #[inline(always)]
 fn continuity_range(
     c: &continuity::Params,
-    f: &Fields<'_>,
     packed: &[Particle],
     part: &Part,
-) -> Vec<continuity::Rate> {
-    let nf = f.n_fluid;
-    let mut acc = vec![continuity::Rate::default(); nf - part.first];
+    acc: &mut Vec<continuity::Rate>,
+) {
+    zeroed(acc, part);
     let delta = c.delta_on();
     let hy = c.hydrostatic;
     let (mut jj, mut di, mut fi, mut dj, mut fj) = (
@@ -1203,12 +1316,12 @@ fn continuity_range(
         }
         acc[k] += ai;
     }
-    acc
 }
 
-/// The corrected schemes' sums into the output.
-fn write_moments(mom: &[Corrected], out: &mut Out<'_>) {
-    for (i, c) in mom.iter().enumerate() {
+/// The corrected schemes' sums `mom(i)` of the `nf` fluid particles into the output.
+fn write_moments(nf: usize, mom: impl Fn(usize) -> Corrected, out: &mut Out<'_>) {
+    for i in 0..nf {
+        let c = mom(i);
         out.p_sym[i] = c.p_sym;
         out.moments[i] = c.m;
     }
@@ -1414,18 +1527,15 @@ mod tests {
                 ..Default::default()
             };
             for part in plain.parts() {
+                let (mut w1, mut w2, mut p1, mut p2) = (vec![], vec![], vec![], vec![]);
                 // SAFETY: the CPU has AVX2 (checked at the top of the test)
-                let (w1, w2) = unsafe {
-                    (
-                        continuity_range_avx2(&c, &f, &packed, part),
-                        sweep.batch_range_avx2(&f, &packed, &b, part),
-                    )
-                };
-                assert!(
-                    w1 == continuity_range(&c, &f, &packed, part),
-                    "{kernel}: continuity"
-                );
-                let p2 = sweep.batch_range(&f, &packed, &b, part);
+                unsafe {
+                    continuity_range_avx2(&c, &packed, part, &mut w1);
+                    sweep.batch_range_avx2(&f, &packed, &b, part, &mut w2);
+                }
+                continuity_range(&c, &packed, part, &mut p1);
+                assert!(w1 == p1, "{kernel}: continuity");
+                sweep.batch_range(&f, &packed, &b, part, &mut p2);
                 assert!(
                     w2.iter().zip(&p2).all(|(a, b)| a.rate == b.rate
                         && a.force.x.to_bits() == b.force.x.to_bits()
