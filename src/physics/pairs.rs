@@ -428,7 +428,8 @@ impl std::ops::AddAssign for Corrected {
 /// The batched passes' per-range sum arrays (kept in the [`PairTable`] from step to
 /// step): one array per range and kind of sum, each covering its range's
 /// [`Part::first`]`..`[`Part::reach`] (a range scatters only to its own particles and
-/// their neighbours j > i).
+/// their neighbours j > i); the moments' only the fringe beyond the range (see
+/// [`MomentSink`]).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Sums {
     lean: Vec<Vec<Lean>>,
