@@ -11,7 +11,7 @@
 //! neighbours — a corrected scheme would return exactly 0 and 2.
 
 use super::Fields;
-use super::pairs::{Pair, for_pairs, pack};
+use super::pairs::{Pair, for_pairs, packed_of};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
@@ -79,8 +79,7 @@ pub fn detect(
     div_r: &mut [f64],
     surface: &mut [bool],
 ) {
-    let mut packed = Vec::new();
-    pack(f, &mut packed);
+    let packed = packed_of(f);
     let res: Vec<Sums> = (0..f.n_fluid)
         .into_par_iter()
         .map(|i| {

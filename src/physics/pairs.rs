@@ -76,6 +76,13 @@ pub fn pack(f: &Fields<'_>, out: &mut Vec<Particle>) {
     });
 }
 
+/// The particles of a state, packed (see [`pack`]).
+pub fn packed_of(f: &Fields<'_>) -> Vec<Particle> {
+    let mut out = Vec::new();
+    pack(f, &mut out);
+    out
+}
+
 /// One neighbour pair (i, j) within the kernel support, i ≠ j, r > 0.
 #[derive(Clone, Copy, Debug)]
 pub struct Pair<'a> {
@@ -456,7 +463,7 @@ impl MomentSink<'_> {
         self.m.fill(PairMoments::default());
         self.fringe.clear();
         self.fringe
-            .resize(part.reach.max(self.end) - self.end, Corrected::default());
+            .resize(part.reach - self.end, Corrected::default());
     }
 
     /// Particle j's sums (j ≥ `first`).
@@ -1041,7 +1048,7 @@ impl Sweep {
             .collect();
         let (res, mom) = merge(parts);
         if MOMENTS {
-            write_moments(nf, |i| mom[i], out);
+            write_moments(&mom, out);
         }
         self.write(f, packed, |i| res[i], out);
     }
@@ -1319,10 +1326,9 @@ fn continuity_range(
     }
 }
 
-/// The corrected schemes' sums `mom(i)` of the `nf` fluid particles into the output.
-fn write_moments(nf: usize, mom: impl Fn(usize) -> Corrected, out: &mut Out<'_>) {
-    for i in 0..nf {
-        let c = mom(i);
+/// The corrected schemes' sums into the output.
+fn write_moments(mom: &[Corrected], out: &mut Out<'_>) {
+    for (i, c) in mom.iter().enumerate() {
         out.p_sym[i] = c.p_sym;
         out.moments[i] = c.m;
     }
@@ -1386,8 +1392,7 @@ mod tests {
         for kernel in Kernel::ALL {
             let (d, nb) = cloud(1.3, kernel);
             let f = d.fields(kernel, &nb);
-            let mut packed = Vec::new();
-            pack(&f, &mut packed);
+            let packed = packed_of(&f);
             let nf = f.n_fluid;
             for (delta, mu, alpha) in [
                 (Some(0.1), Some(1e-3), Some(0.02)),
@@ -1465,8 +1470,7 @@ mod tests {
         for kernel in Kernel::ALL {
             let (d, nb) = cloud(1.3, kernel);
             let f = d.fields(kernel, &nb);
-            let mut packed = Vec::new();
-            pack(&f, &mut packed);
+            let packed = packed_of(&f);
             let nf = f.n_fluid;
             for delta in [Some(0.1), None] {
                 let c = continuity::Params::new(delta, 10.0, 1000.0, Vector2::new(0.0, -9.81));
@@ -1513,8 +1517,7 @@ mod tests {
         for kernel in Kernel::ALL {
             let (d, nb) = cloud(1.3, kernel);
             let f = d.fields(kernel, &nb);
-            let mut packed = Vec::new();
-            pack(&f, &mut packed);
+            let packed = packed_of(&f);
             let plain = PairTable::of(&f, true);
             let c = continuity::Params::new(Some(0.1), 10.0, 1000.0, Vector2::new(0.0, -9.81));
             let b = Batch {
@@ -1558,8 +1561,7 @@ mod tests {
         for kernel in Kernel::ALL {
             let (d, nb) = cloud(1.3, kernel);
             let f = d.fields(kernel, &nb);
-            let mut packed = Vec::new();
-            pack(&f, &mut packed);
+            let packed = packed_of(&f);
             let nf = f.n_fluid;
             for tests in [Tests::Gradient, Tests::Position] {
                 for (delta, mu, alpha, detect) in [

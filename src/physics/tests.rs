@@ -1,7 +1,7 @@
 //! The pairwise terms against their continuum operators on a square lattice (Δx = 1),
 //! away from any surface: what each formula must reproduce before it is used in a flow.
 
-use super::pairs::{Pair, Particle, for_pairs, pack};
+use super::pairs::{Pair, Particle, for_pairs, packed_of};
 use super::{Fields, Particles, continuity, free_surface, pressure, viscosity};
 use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
@@ -72,8 +72,7 @@ fn sum_pairs<T: Default + std::ops::AddAssign>(
 /// is the kernel's, not a term's, so first-derivative terms are checked against it exactly.
 fn lattice_moment(b: &Block) -> f64 {
     let f = b.fields();
-    let mut packed = Vec::new();
-    pack(&f, &mut packed);
+    let packed = packed_of(&f);
     let mut s = free_surface::Sums::default();
     for_pairs(&f, &packed, b.centre(), |p| s.add(p));
     s.div_r
@@ -142,8 +141,7 @@ fn laminar_viscosity_is_nu_laplacian_plus_the_forms_divergence_term() {
             for (c, (field, want)) in cases.iter().enumerate() {
                 let b = Block::new(kernel, h, 10, field, |_| 1.0);
                 let f = b.fields();
-                let mut packed = Vec::new();
-                pack(&f, &mut packed);
+                let packed = packed_of(&f);
                 let i = b.centre();
                 let pw = viscosity::Pairwise::new(&params, &packed[i], f.h[i]);
                 let got: Vector2<f64> = sum_pairs(&f, &packed, i, |me, p| pw.pair(me, p));
@@ -195,8 +193,7 @@ fn artificial_viscosity_acts_only_on_approaching_pairs() {
             neighbours: &nb,
             kernel,
         };
-        let mut packed = Vec::new();
-        pack(&f, &mut packed);
+        let packed = packed_of(&f);
         let pw = viscosity::Pairwise::new(&params, &packed[0], h);
         sum_pairs(&f, &packed, 0, |me, p| pw.pair(me, p))
     };
@@ -232,8 +229,7 @@ fn continuity_is_minus_rho_div_v_and_diffusion_spares_hydrostatic_density() {
         let b = Block::new(kernel, 1.3, 6, v, rho);
         let m = lattice_moment(&b);
         let f = b.fields();
-        let mut packed = Vec::new();
-        pack(&f, &mut packed);
+        let packed = packed_of(&f);
         let i = b.centre();
         let mut r = continuity::Rate::default();
         for_pairs(&f, &packed, i, |p| r.add(&params, &packed[i], p));
@@ -264,8 +260,7 @@ fn symmetric_pressure_force_is_minus_grad_p_over_rho() {
     let grad = Vector2::new(300.0, -9810.0);
     b.d.p = b.d.x.iter().map(|x| 5e4 + grad.dot(x)).collect();
     let f = b.fields();
-    let mut packed = Vec::new();
-    pack(&f, &mut packed);
+    let packed = packed_of(&f);
     let i = b.centre();
     let s = pressure::Symmetric::new(&packed[i]);
     let a: Vector2<f64> = -sum_pairs(&f, &packed, i, |_, p| s.pair(p));
