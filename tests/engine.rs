@@ -489,3 +489,37 @@ fn frames_keep_particle_identity_across_spatial_sorts() {
         before = after;
     }
 }
+
+#[test]
+fn freeing_the_step_scratch_between_steps_changes_nothing() {
+    // Before each frame the session frees what a step fills in full before it reads it
+    // (the pair table and its sums, the packed particles, the corrected sweep's sums):
+    // the next step allocates them again. A run that frees them after every step must
+    // end bit for bit where a run that keeps them ends, for every scheme and both
+    // integrators; an array a step reads before it writes would change the state (or
+    // panic on its length) if it were freed.
+    use sphlab::scene::Integrator;
+    let s = Scene::builtin("dam_break").unwrap();
+    for scheme in [Scheme::Sph, Scheme::Dsph, Scheme::Fpm, Scheme::Kgf] {
+        for integrator in [Integrator::Verlet, Integrator::PredictorCorrector] {
+            let over = [
+                Change::Spacing(0.04),
+                Change::Scheme(scheme),
+                Change::Integrator(integrator),
+            ];
+            let mut kept = Simulation::of(&s, &over).unwrap();
+            let mut freed = Simulation::of(&s, &over).unwrap();
+            for _ in 0..20 {
+                kept.step().unwrap();
+                freed.step().unwrap();
+                freed.release_scratch();
+            }
+            let fields = FieldSet::of(&[Field::Density, Field::Pressure]);
+            let (a, b) = (kept.frame(fields, false), freed.frame(fields, false));
+            assert!(a.velocity.iter().any(|v| v.norm() > 0.0));
+            assert_eq!(a.position, b.position, "{scheme} {integrator:?}");
+            assert_eq!(a.velocity, b.velocity, "{scheme} {integrator:?}");
+            assert_eq!(a.fields, b.fields, "{scheme} {integrator:?}");
+        }
+    }
+}

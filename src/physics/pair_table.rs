@@ -214,6 +214,13 @@ impl PairTable {
         t
     }
 
+    /// Free the table and its sum arrays (the next batched pass builds it again): for
+    /// a caller that needs the memory more than the reuse, see
+    /// [`crate::simulation::Simulation::release_scratch`].
+    pub fn release(&mut self) {
+        *self = PairTable::default();
+    }
+
     /// Mark the table stale (the particles moved).
     pub fn invalidate(&mut self) {
         self.fresh = false;

@@ -579,6 +579,8 @@ impl Session {
             .sinks
             .iter()
             .fold(FieldSet::NONE, |s, k| s.union(k.fields()));
+        // the step's scratch goes before the frame's copies of the fields come
+        self.sim.release_scratch();
         let mut f = self.sim.frame(fields, self.case.needs_surface());
         let (sim, case) = (&self.sim, &mut self.case);
         self.times

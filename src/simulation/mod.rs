@@ -303,6 +303,21 @@ impl Simulation {
         self.state.time
     }
 
+    /// Free the memory a step fills in full before it reads it and keeps only to reuse:
+    /// the pair table with its sum arrays, the packed particles, the corrected sweep's
+    /// sums (at 200,000 particles about a third of the engine's memory). Between steps
+    /// nothing reads them, so the results do not change; the next step allocates them
+    /// again. The session calls it before each frame, where a recording's copies of
+    /// the fields would otherwise come on top of them.
+    pub fn release_scratch(&mut self) {
+        let ws = &mut self.ws;
+        ws.table.release();
+        ws.table_kept = false;
+        ws.packed = Vec::new();
+        ws.p_sym = Vec::new();
+        ws.moments = Vec::new();
+    }
+
     /// Steps taken.
     pub fn steps(&self) -> u64 {
         self.state.step
