@@ -16,6 +16,38 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::Sender;
 
+/// The command's output on stdout (`println!`'s arguments; [`put!`] without the line
+/// end). A reader that has gone — a closed pipe, as in `sphlab check cases/*.toml |
+/// head -1` — is not the program's failure: what nobody reads is dropped and the
+/// command goes on and exits as it would (`println!` panics there). Any other write
+/// error is said once on stderr.
+macro_rules! say {
+    ($($t:tt)*) => { write_out(&mut std::io::stdout(), format_args!("{}\n", format_args!($($t)*))) };
+}
+
+/// [`say!`] without the line end.
+macro_rules! put {
+    ($($t:tt)*) => { write_out(&mut std::io::stdout(), format_args!($($t)*)) };
+}
+
+/// [`say!`] for stderr (messages and errors).
+macro_rules! say_err {
+    ($($t:tt)*) => { write_out(&mut std::io::stderr(), format_args!("{}\n", format_args!($($t)*))) };
+}
+
+/// Write to stdout or stderr; a closed pipe is ignored, another error said once on
+/// stderr (see [`say!`]).
+fn write_out(w: &mut impl std::io::Write, args: std::fmt::Arguments<'_>) {
+    static SAID: AtomicBool = AtomicBool::new(false);
+    if let Err(e) = w.write_fmt(args).and_then(|_| w.flush())
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+        && !SAID.swap(true, Ordering::Relaxed)
+    {
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), "error: cannot write the output: {e}");
+    }
+}
+
 #[derive(Parser)]
 #[command(
     name = "sphlab",
@@ -419,8 +451,8 @@ fn run_consistency(a: ConsistencyArgs) -> anyhow::Result<()> {
         distributions: a.distribution.0,
     };
     let report = consistency::run(&config)?;
-    print!("{}", report.table());
-    print!("{}", report.findings());
+    put!("{}", report.table());
+    put!("{}", report.findings());
     if let Some(path) = &a.csv {
         let file = std::fs::File::create(path)
             .with_context(|| format!("--csv: cannot create {}", path.display()))?;
@@ -429,13 +461,13 @@ fn run_consistency(a: ConsistencyArgs) -> anyhow::Result<()> {
             .write_csv(&mut w)
             .and_then(|_| std::io::Write::flush(&mut w))
             .with_context(|| format!("--csv: cannot write {}", path.display()))?;
-        println!("\nwrote {}", path.display());
+        say!("\nwrote {}", path.display());
     }
     if !a.no_plots {
         let paths = report
             .write_plots(&a.plots)
             .with_context(|| format!("--plots: cannot write figures into {}", a.plots.display()))?;
-        println!("wrote {} figures into {}", paths.len(), a.plots.display());
+        say!("wrote {} figures into {}", paths.len(), a.plots.display());
     }
     if let Some(path) = a.save {
         let target = Target {
@@ -443,7 +475,7 @@ fn run_consistency(a: ConsistencyArgs) -> anyhow::Result<()> {
             ..Default::default()
         };
         rr::save_consistency(&report, &target).map_err(rerun_input)?;
-        println!(
+        say!(
             "wrote {} (view with: rerun {})",
             path.display(),
             path.display()
@@ -571,15 +603,15 @@ fn run_case(a: RunArgs) -> Result<Outcome, Failure> {
     let stop = stop_on_interrupt(tx)?;
     let mut session = session.with_commands(rx);
     let summary = session.run().map_err(|e| Failure::Run(e.into()))?;
-    print!("{}", summary.report());
+    put!("{}", summary.report());
     for note in session.notes() {
-        println!("{note}");
+        say!("{note}");
     }
     if let Some(path) = &a.summary {
         let json = serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.into()))?;
         std::fs::write(path, json)
             .with_context(|| format!("--summary: cannot write {}", path.display()))?;
-        println!("wrote {}", path.display());
+        say!("wrote {}", path.display());
     }
     if let Some(d) = session.divergence() {
         return Err(Failure::Run(anyhow::anyhow!(d.clone())));
@@ -608,14 +640,14 @@ fn run_tradeoff(a: TradeoffArgs) -> Result<Outcome, Failure> {
     let input = |e: batch::BatchError| Failure::Input(anyhow::anyhow!(e));
     if a.list {
         for p in batch::select(mode, &filter) {
-            println!("{}", p.line());
+            say!("{}", p.line());
         }
         return Ok(Outcome::Done);
     }
     if let Some(k) = a.point {
         let (row, path) = batch::run_and_write(mode, k, a.threads as usize, &out).map_err(input)?;
         if !a.quiet {
-            println!("{}\t{}\t{}", row.point.line(), row.status, path.display());
+            say!("{}\t{}\t{}", row.point.line(), row.status, path.display());
         }
         return Ok(Outcome::Done);
     }
@@ -646,7 +678,7 @@ fn run_tradeoff(a: TradeoffArgs) -> Result<Outcome, Failure> {
                 .unwrap_or(1)
         });
         if !a.quiet {
-            eprintln!(
+            say_err!(
                 "tradeoff: {} points of the {} study, {jobs} at a time, {} thread(s) each, into {}",
                 points.len(),
                 mode.name(),
@@ -666,7 +698,7 @@ fn run_tradeoff(a: TradeoffArgs) -> Result<Outcome, Failure> {
         )
         .map_err(|e| Failure::Run(anyhow::anyhow!(e)))?;
         if !a.quiet {
-            eprintln!(
+            say_err!(
                 "tradeoff: {} points in {:.1} s",
                 rows.len(),
                 started.elapsed().as_secs_f64()
@@ -690,13 +722,13 @@ fn run_tradeoff(a: TradeoffArgs) -> Result<Outcome, Failure> {
         written.push(path);
     }
     let diverged = report.rows.iter().filter(|r| r.status != "ok").count();
-    println!(
+    say!(
         "{} of the {} study's {planned} points ({diverged} did not complete)",
         report.rows.len(),
         report.mode.name()
     );
     for p in written {
-        println!("wrote {}", p.display());
+        say!("wrote {}", p.display());
     }
     Ok(Outcome::Done)
 }
@@ -706,8 +738,8 @@ fn check(files: Vec<String>) -> anyhow::Result<()> {
         let scene = load_case(&f)?;
         let sim = Simulation::new(&scene, Settings::of_scene(&scene));
         let m = sim.model();
-        println!("{f}: ok — {}", scene.file.description);
-        println!(
+        say!("{f}: ok — {}", scene.file.description);
+        say!(
             "  {} fluid + {} wall particles, Δx = {} m, h = {:.4e} m, c0 = {:.4e} m/s",
             sim.fluid_particles(),
             sim.walls().len(),
@@ -715,7 +747,7 @@ fn check(files: Vec<String>) -> anyhow::Result<()> {
             sim.settings().h(),
             m.eos.c0
         );
-        println!(
+        say!(
             "  {} with {}; terms: {}",
             sim.approximation().scheme,
             sim.approximation().kernel,
@@ -726,7 +758,7 @@ fn check(files: Vec<String>) -> anyhow::Result<()> {
             .iter()
             .map(|(l, v)| format!("{l} {v:.3e} s"))
             .collect();
-        println!(
+        say!(
             "  time-step limits: {}; {} integrator",
             lim.join(", "),
             sim.settings().integrator
@@ -801,11 +833,11 @@ fn main() -> ExitCode {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
         Ok(Outcome::Interrupted) => ExitCode::from(130),
         Err(Failure::Input(e)) => {
-            eprintln!("error: {e:#}");
+            say_err!("error: {e:#}");
             ExitCode::from(2)
         }
         Err(Failure::Run(e)) => {
-            eprintln!("error: {e:#}");
+            say_err!("error: {e:#}");
             ExitCode::from(1)
         }
     }

@@ -344,3 +344,30 @@ fn the_panel_opens_a_real_window_under_a_virtual_display() {
     assert!(number_after("simulation ") > 0.0, "{line}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn a_reader_that_goes_away_is_no_panic() {
+    // `sphlab check cases/*.toml | head -1`: the pipe closes after the first line; the
+    // lines after it go nowhere. Before, println! panicked with a backtrace (exit 101).
+    // The read end is closed before the program writes (it is dropped right after the
+    // spawn, while the program still parses its cases), so every write meets the closed
+    // pipe.
+    use std::process::Stdio;
+    let cases: Vec<_> = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/cases"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert!(cases.len() >= 2);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .arg("check")
+        .args(&cases)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -9,7 +9,7 @@
 use super::{Family, Mode, Point, Row, plan, run_point};
 use crate::kernel::Kernel;
 use crate::scheme::Scheme;
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
@@ -253,11 +253,13 @@ pub fn run_children(
             100.0 * share,
             fmt_duration(elapsed)
         );
-        if terminal {
-            eprint!("\r{line}    ");
+        // a closed stderr (the reader gone) is no failure of the study
+        let mut e = std::io::stderr();
+        let _ = if terminal {
+            write!(e, "\r{line}    ")
         } else {
-            eprintln!("{line}");
-        }
+            writeln!(e, "{line}")
+        };
     };
     std::thread::scope(|s| {
         for _ in 0..jobs.max(1) {
@@ -307,7 +309,7 @@ pub fn run_children(
         }
     });
     if progress && terminal {
-        eprintln!();
+        let _ = writeln!(std::io::stderr());
     }
     if let Some(e) = failure.into_inner().expect("not poisoned") {
         return Err(e);
