@@ -17,8 +17,14 @@ use super::pairs::{BATCH, RANGES, Scale, Sums};
 use crate::kernel::Kernel;
 use rayon::prelude::*;
 
-/// One contiguous range of fluid particles' pairs (built by one task).
+/// One contiguous range of fluid particles' pairs (built by one task). Aligned to 128
+/// bytes (two cache lines, the pair the prefetcher fetches together): the ranges sit side
+/// by side in one array, each built by its own thread, and their vectors' lengths change
+/// at every push; without it two ranges' fields shared a cache line (measured, sph dam
+/// break on two threads, six rounds interleaved: median 1.104 → 1.058 s; one thread
+/// unchanged).
 #[derive(Clone, Debug, Default)]
+#[repr(align(128))]
 pub struct Part {
     /// The first particle of the range.
     pub first: usize,
