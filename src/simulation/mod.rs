@@ -60,11 +60,14 @@ const _: () = assert!(SKIN >= free_surface::BAND_REACH);
 pub const SORT_INTERVAL: u32 = 100;
 
 /// The fewest particles a thread takes of a per-particle loop (integration, equation of
-/// state, packing, the checks): below twice this a loop runs on one thread, since waking
-/// the pool costs more than a few thousand particles' arithmetic; above it the loop is
-/// split over the threads (results are the same either way: each particle's update is
-/// its own, and the reductions are maxima).
-pub const PARTICLES_PER_TASK: usize = 8192;
+/// state, packing, the checks): below twice this a loop runs on one thread; above it the
+/// loop is split over the threads (results are the same either way: each particle's
+/// update is its own, and the reductions are maxima). At 8,192 the default dam break
+/// (5,000 particles) ran every such loop on one thread while the other waited: two
+/// threads, eight interleaved rounds, sph median 1.06 s at 8,192, 1.07 at 2,048, 1.02 at
+/// 1,024; one thread and 200,000 particles unchanged within the noise (42.4 against
+/// 43.1 ms per step, three rounds).
+pub const PARTICLES_PER_TASK: usize = 1024;
 
 /// Which stability limit set the time step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
