@@ -523,3 +523,35 @@ fn freeing_the_step_scratch_between_steps_changes_nothing() {
         }
     }
 }
+
+#[test]
+fn a_live_switch_to_the_predictor_corrector_steps_on_from_the_current_rates() {
+    // The Verlet integrator's force sweep sums no continuity (its own continuity pass
+    // gives the density rate), but the predictor–corrector's first step reads the last
+    // evaluation's rate: the switch must evaluate the rates at the current state. The
+    // step after the switch must equal that of a simulation whose rates were evaluated
+    // again at the same state (a kernel "change" to the same kernel forces that), bit
+    // for bit; with the stale rate the densities differ at the first step.
+    use sphlab::scene::Integrator;
+    let s = Scene::builtin("dam_break").unwrap();
+    for scheme in [Scheme::Sph, Scheme::Fpm] {
+        let over = [Change::Spacing(0.04), Change::Scheme(scheme)];
+        let mut a = Simulation::of(&s, &over).unwrap();
+        let mut b = Simulation::of(&s, &over).unwrap();
+        for _ in 0..10 {
+            a.step().unwrap();
+            b.step().unwrap();
+        }
+        let pc = Change::Integrator(Integrator::PredictorCorrector);
+        a.apply(pc).unwrap();
+        b.apply(pc).unwrap();
+        let kernel = b.settings().kernel;
+        b.apply(Change::Kernel(kernel)).unwrap();
+        a.step().unwrap();
+        b.step().unwrap();
+        let fields = FieldSet::of(&[Field::Density]);
+        let (fa, fb) = (a.frame(fields, false), b.frame(fields, false));
+        assert_eq!(fa.fields, fb.fields, "{scheme}");
+        assert_eq!(fa.velocity, fb.velocity, "{scheme}");
+    }
+}

@@ -244,7 +244,11 @@ pub(crate) const BATCH: usize = 64;
 /// The coefficients of [`Sweep::fused_batch`] (absent terms are zeros).
 #[derive(Clone, Copy, Debug)]
 struct Batch {
+    /// Continuity's parameters (unused without `rate`).
     cont: continuity::Params,
+    /// The sweep sums the continuity equation (the Verlet integrator's force sweep does
+    /// not: its density rate comes from its own continuity pass, see [`Sweep::continuity`]).
+    rate: bool,
     mu: f64,
     alpha_c0: f64,
 }
@@ -350,13 +354,22 @@ impl Soa {
     /// viscous factor along ∇W (Monaghan–Cleary and artificial viscosity), from W′(r)/r:
     /// the terms' own per-pair formulas ([`continuity::fluid_pair`],
     /// [`viscosity::central`]) on the arrays of the vectorised loops.
+    /// Without `RATE` only the viscous factor.
     #[inline(always)]
-    fn continuity_and_viscosity(&mut self, k: usize, gw_r: f64, me: &Particle, c: &PerI) -> f64 {
+    fn continuity_and_viscosity<const RATE: bool>(
+        &mut self,
+        k: usize,
+        gw_r: f64,
+        me: &Particle,
+        c: &PerI,
+    ) -> f64 {
         let (dx, dy, r2) = (self.dx[k], self.dy[k], self.r2[k]);
         let vx = self.dvx[k] * dx + self.dvy[k] * dy;
-        let drho = (self.rho[k] - me.rho) + c.hydrostatic.x * dx + c.hydrostatic.y * dy;
-        (self.div_i[k], self.diff_i[k], self.div_j[k], self.diff_j[k]) =
-            continuity::fluid_pair(c.delta, vx, gw_r, drho, me.volume, self.vol[k]);
+        if RATE {
+            let drho = (self.rho[k] - me.rho) + c.hydrostatic.x * dx + c.hydrostatic.y * dy;
+            (self.div_i[k], self.diff_i[k], self.div_j[k], self.diff_j[k]) =
+                continuity::fluid_pair(c.delta, vx, gw_r, drho, me.volume, self.vol[k]);
+        }
         viscosity::central(c.two_mu_rho, c.ah, c.eta2, vx, r2, me.rho, self.rho[k])
     }
 }
@@ -693,16 +706,19 @@ impl Sweep {
     }
 
     /// Continuity's parameters and the viscosity's coefficients of a batched pass (none
-    /// without continuity or with the Morris form's term along v_ij).
+    /// with the Morris form's term along v_ij).
     fn batch_coefficients(&self) -> Option<Batch> {
-        let c = self.continuity?;
         let (mu, alpha) = match &self.viscosity {
             None => (None, None),
             Some(v) if v.along_v() => return None,
             Some(v) => (v.mu, v.alpha.map(|a| a * v.c0)),
         };
         Some(Batch {
-            cont: c,
+            // without continuity its parameters are never read: any will do
+            cont: self
+                .continuity
+                .unwrap_or_else(|| continuity::Params::new(None, 0.0, 0.0, Vector2::zeros())),
+            rate: self.continuity.is_some(),
             mu: mu.unwrap_or(0.0),
             alpha_c0: alpha.unwrap_or(0.0),
         })
@@ -740,9 +756,19 @@ impl Sweep {
                 if crate::simd::avx2() {
                     // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
                     // line above (see crate::simd)
-                    return unsafe { self.batch_range_avx2(f, packed, &b, part, acc) };
+                    return unsafe {
+                        if b.rate {
+                            self.batch_range_avx2::<true>(f, packed, &b, part, acc)
+                        } else {
+                            self.batch_range_avx2::<false>(f, packed, &b, part, acc)
+                        }
+                    };
                 }
-                self.batch_range(f, packed, &b, part, acc)
+                if b.rate {
+                    self.batch_range::<true>(f, packed, &b, part, acc)
+                } else {
+                    self.batch_range::<false>(f, packed, &b, part, acc)
+                }
             });
         let sums = &sums.lean[..];
         let k = crate::simulation::PARTICLES_PER_TASK;
@@ -759,7 +785,9 @@ impl Sweep {
                 let rest = packed.iter().zip(h);
                 for (q, ((d, a), (p, &h))) in drho.iter_mut().zip(acc).zip(rest).enumerate() {
                     let r = total(parts, sums, t * k + q);
-                    *d = r.rate.value(&cont, p.rho, h);
+                    if b.rate {
+                        *d = r.rate.value(&cont, p.rho, h);
+                    }
                     *a += r.force;
                 }
             });
@@ -768,7 +796,7 @@ impl Sweep {
     /// [`Sweep::batch_range`] compiled for AVX2 (see [`crate::simd`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn batch_range_avx2(
+    fn batch_range_avx2<const RATE: bool>(
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
@@ -776,14 +804,14 @@ impl Sweep {
         part: &Part,
         acc: &mut Vec<Lean>,
     ) {
-        self.batch_range(f, packed, b, part, acc)
+        self.batch_range::<RATE>(f, packed, b, part, acc)
     }
 
     /// [`Sweep::batch_range_corrected`] compiled for AVX2 (see [`crate::simd`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
-    fn batch_range_corrected_avx2(
+    fn batch_range_corrected_avx2<const RATE: bool>(
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
@@ -793,13 +821,13 @@ impl Sweep {
         acc: &mut Vec<Acc>,
         mom: &mut MomentSink<'_>,
     ) {
-        self.batch_range_corrected(f, packed, b, gradient_tests, part, acc, mom)
+        self.batch_range_corrected::<RATE>(f, packed, b, gradient_tests, part, acc, mom)
     }
 
     /// [`Sweep::fused_batch`]'s work for one range of particles, into `acc` (zeroed
-    /// here to cover the range's `first..reach`).
+    /// here to cover the range's `first..reach`); the continuity sums only with `RATE`.
     #[inline(always)]
-    fn batch_range(
+    fn batch_range<const RATE: bool>(
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
@@ -820,7 +848,9 @@ impl Sweep {
             // walls per pair, as in `fused`
             for (j, gw_r) in wall_pairs(part, k) {
                 let p = wall_pair(me, packed, j, gw_r);
-                ai.rate.add(cont, me, &p);
+                if RATE {
+                    ai.rate.add(cont, me, &p);
+                }
                 ai.force -= pi.pair(&p);
             }
             let fl = part.fluid(k);
@@ -831,8 +861,8 @@ impl Sweep {
                 for k in 0..n {
                     let gw_r = s.gw_r[k];
                     // viscosity and pressure along ∇W
-                    let along =
-                        s.continuity_and_viscosity(k, gw_r, me, &per_i) - pi.factor_of(s.prho2[k]);
+                    let along = s.continuity_and_viscosity::<RATE>(k, gw_r, me, &per_i)
+                        - pi.factor_of(s.prho2[k]);
                     let w = along * gw_r;
                     s.wx[k] = w * s.dx[k];
                     s.wy[k] = w * s.dy[k];
@@ -841,10 +871,14 @@ impl Sweep {
                 for k in 0..n {
                     let j = s.j[k] as usize;
                     let (wx, wy) = (s.wx[k], s.wy[k]);
-                    ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
+                    if RATE {
+                        ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
+                    }
                     ai.force += Vector2::new(wx, wy) * s.mass[k];
                     let aj = &mut acc[j - part.first];
-                    aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
+                    if RATE {
+                        aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
+                    }
                     aj.force -= Vector2::new(wx, wy) * me.mass;
                 }
             }
@@ -900,18 +934,50 @@ impl Sweep {
                     // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
                     // line above (see crate::simd)
                     return unsafe {
-                        self.batch_range_corrected_avx2(
-                            f,
-                            packed,
-                            &b,
-                            gradient_tests,
-                            part,
-                            acc,
-                            &mut mom,
-                        )
+                        if b.rate {
+                            self.batch_range_corrected_avx2::<true>(
+                                f,
+                                packed,
+                                &b,
+                                gradient_tests,
+                                part,
+                                acc,
+                                &mut mom,
+                            )
+                        } else {
+                            self.batch_range_corrected_avx2::<false>(
+                                f,
+                                packed,
+                                &b,
+                                gradient_tests,
+                                part,
+                                acc,
+                                &mut mom,
+                            )
+                        }
                     };
                 }
-                self.batch_range_corrected(f, packed, &b, gradient_tests, part, acc, &mut mom)
+                if b.rate {
+                    self.batch_range_corrected::<true>(
+                        f,
+                        packed,
+                        &b,
+                        gradient_tests,
+                        part,
+                        acc,
+                        &mut mom,
+                    )
+                } else {
+                    self.batch_range_corrected::<false>(
+                        f,
+                        packed,
+                        &b,
+                        gradient_tests,
+                        part,
+                        acc,
+                        &mut mom,
+                    )
+                }
             });
         // the fringes added to the particles they reach: with two ranges each such sum is
         // the one range's own sum and the other's fringe, the same two numbers the arrays
@@ -937,10 +1003,11 @@ impl Sweep {
     }
 
     /// [`Sweep::fused_batch_corrected`]'s work for one range of particles, into `acc`
-    /// (zeroed here to cover the range's `first..reach`) and `mom` (zeroed here).
+    /// (zeroed here to cover the range's `first..reach`) and `mom` (zeroed here); the
+    /// continuity sums only with `RATE`.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn batch_range_corrected(
+    fn batch_range_corrected<const RATE: bool>(
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
@@ -968,7 +1035,9 @@ impl Sweep {
             // walls per pair, as in `fused`
             for (j, gw_r) in wall_pairs(part, k) {
                 let p = wall_pair(me, packed, j, gw_r);
-                ai.rate.add(cont, me, &p);
+                if RATE {
+                    ai.rate.add(cont, me, &p);
+                }
                 mi.p_sym -= pi.pair(&p);
                 ai.detect.add(&p);
                 ai.by_wall = true;
@@ -984,7 +1053,7 @@ impl Sweep {
                 // (2) straight-line per pair
                 for (k, &w) in ws.iter().enumerate().take(n) {
                     let gw_r = s.gw_r[k];
-                    let wv = s.continuity_and_viscosity(k, gw_r, me, &per_i) * gw_r;
+                    let wv = s.continuity_and_viscosity::<RATE>(k, gw_r, me, &per_i) * gw_r;
                     s.wx[k] = wv * s.dx[k];
                     s.wy[k] = wv * s.dy[k];
                     e.w[k] = w;
@@ -1000,13 +1069,17 @@ impl Sweep {
                     let gw = Vector2::new(dx, dy) * gw_r;
                     let dd = s.r2[k] * gw_r;
                     let sp = Vector2::new(dx, dy) * e.sym[k];
-                    ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
+                    if RATE {
+                        ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
+                    }
                     ai.force += force * mass_j;
                     let (di, dj) = free_surface::Sums::of_pair(gw, dd, me.volume, vol_j);
                     ai.detect += di;
                     mi.p_sym -= sp * mass_j;
                     let aj = &mut acc[j - part.first];
-                    aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
+                    if RATE {
+                        aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
+                    }
                     aj.force -= force * me.mass;
                     aj.detect += dj;
                     let (pj, mj) = mom.at(j);
@@ -1522,6 +1595,7 @@ mod tests {
             let c = continuity::Params::new(Some(0.1), 10.0, 1000.0, Vector2::new(0.0, -9.81));
             let b = Batch {
                 cont: c,
+                rate: true,
                 mu: 1e-3,
                 alpha_c0: 0.2,
             };
@@ -1535,17 +1609,92 @@ mod tests {
                 // SAFETY: the CPU has AVX2 (checked at the top of the test)
                 unsafe {
                     continuity_range_avx2(&c, &packed, part, &mut w1);
-                    sweep.batch_range_avx2(&f, &packed, &b, part, &mut w2);
+                    sweep.batch_range_avx2::<true>(&f, &packed, &b, part, &mut w2);
                 }
                 continuity_range(&c, &packed, part, &mut p1);
                 assert!(w1 == p1, "{kernel}: continuity");
-                sweep.batch_range(&f, &packed, &b, part, &mut p2);
+                sweep.batch_range::<true>(&f, &packed, &b, part, &mut p2);
                 assert!(
                     w2.iter().zip(&p2).all(|(a, b)| a.rate == b.rate
                         && a.force.x.to_bits() == b.force.x.to_bits()
                         && a.force.y.to_bits() == b.force.y.to_bits()),
                     "{kernel}: sph sweep"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn a_batched_sweep_without_continuity_has_the_same_forces_and_leaves_the_rates() {
+        // The Verlet integrator's force sweep carries no continuity (its density rate
+        // comes from its own continuity pass, which the force sweep would overwrite):
+        // sph's and a corrected scheme's batched sweeps must then give the same forces,
+        // moments, symmetric pressure and detection bit for bit as with continuity (the
+        // viscous factor shares only v_ij·x_ij with it), and leave the rates as they
+        // were.
+        for kernel in Kernel::ALL {
+            let (d, nb) = cloud(1.3, kernel);
+            let f = d.fields(kernel, &nb);
+            let packed = packed_of(&f);
+            let nf = f.n_fluid;
+            let cont = continuity::Params::new(Some(0.1), 10.0, 1000.0, Vector2::new(0.0, -9.81));
+            for moments in [None, Some(Tests::Gradient), Some(Tests::Position)] {
+                let with = Sweep {
+                    continuity: Some(cont),
+                    viscosity: viscosity::Params::new(
+                        Some(1e-3),
+                        viscosity::Form::MonaghanCleary,
+                        Some(0.02),
+                        10.0,
+                    ),
+                    pressure: moments.is_none(),
+                    moments,
+                    detect: moments.is_some(),
+                    ..Default::default()
+                };
+                let without = Sweep {
+                    continuity: None,
+                    ..with
+                };
+                let run = |sweep: &Sweep| {
+                    let (mut drho, mut acc) = (vec![7.0; nf], vec![Vector2::zeros(); nf]);
+                    let (mut gc, mut dr, mut bw) =
+                        (vec![Vector2::zeros(); nf], vec![0.0; nf], vec![false; nf]);
+                    let m = if moments.is_some() { nf } else { 0 };
+                    let mut ps = vec![Vector2::zeros(); m];
+                    let mut mo = vec![PairMoments::default(); m];
+                    let mut out = Out {
+                        drho: &mut drho,
+                        acc: &mut acc,
+                        grad_c: &mut gc,
+                        div_r: &mut dr,
+                        by_wall: &mut bw,
+                        p_sym: &mut ps,
+                        moments: &mut mo,
+                    };
+                    let variant = sweep.run(&f, &packed, &mut PairTable::default(), &mut out);
+                    (variant, drho, acc, gc, dr, bw, ps, mo)
+                };
+                let (a, b) = (run(&with), run(&without));
+                let what = format!("{kernel} {moments:?}");
+                assert!(
+                    a.0.starts_with("batched") && a.0 == b.0,
+                    "{what}: {} {}",
+                    a.0,
+                    b.0
+                );
+                assert!(
+                    a.1.iter().any(|&r| r != 7.0),
+                    "{what}: no rates with continuity"
+                );
+                assert!(
+                    b.1.iter().all(|&r| r == 7.0),
+                    "{what}: rates written without it"
+                );
+                assert!(a.2.iter().any(|v| v.norm() > 0.0), "{what}");
+                assert_eq!(a.2, b.2, "{what}: forces");
+                assert_eq!((&a.3, &a.4, &a.5), (&b.3, &b.4, &b.5), "{what}: detection");
+                assert_eq!((&a.6, &a.7), (&b.6, &b.7), "{what}: moments");
             }
         }
     }

@@ -8,6 +8,7 @@ use crate::physics::{
     continuity, free_surface, gravity, pairs, pairs::Sweep, pressure, spray, surface_tension,
     viscosity, walls,
 };
+use crate::scene::Integrator;
 use crate::scheme::{PairMoments, Scheme};
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -194,8 +195,13 @@ impl Simulation {
         let corrected = self.settings.scheme != Scheme::Sph;
         let model = &self.model;
         let split = self.settings.split_terms;
+        // the Verlet integrator takes its density rate from its own continuity pass
+        // (`density_rate`), which runs before the rate is read again: the force sweep's
+        // would be overwritten unread, so it sums none (measured: the dam break 4–6%
+        // faster, sph and fpm, one and two threads)
+        let verlet = self.settings.integrator == Integrator::Verlet;
         let sweep = Sweep {
-            continuity: Some(self.continuity_params()),
+            continuity: (!verlet).then(|| self.continuity_params()),
             viscosity: viscosity::Params::new(
                 model.viscosity,
                 model.viscous_form,

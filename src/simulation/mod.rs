@@ -462,13 +462,17 @@ impl Simulation {
             // the constructor's one evaluation must not appear under the other mode's names
             self.times = TermTimes::default();
         }
+        // the predictor–corrector's first step reads the last evaluation's density rate,
+        // which the Verlet integrator's evaluations do not sum (see `pair_sweep`)
+        let to_pc = change == Change::Integrator(Integrator::PredictorCorrector)
+            && self.settings.integrator != Integrator::PredictorCorrector;
         self.settings = next;
         self.model = Model::new(&self.scene, &self.settings);
         if let Change::HFactor(_) = change {
             let h = self.settings.h();
             self.state.d.hs.iter_mut().for_each(|x| *x = h);
         }
-        if forces {
+        if forces || to_pc {
             self.evaluate();
         }
         Ok(Applied::Live)
