@@ -1455,6 +1455,45 @@ mod tests {
         (d, nb)
     }
 
+    /// A sweep's output arrays for `nf` fluid particles (the moments' only
+    /// `with_moments`), the density rates starting at `rate0`.
+    struct Buffers {
+        drho: Vec<f64>,
+        acc: Vec<Vector2<f64>>,
+        grad_c: Vec<Vector2<f64>>,
+        div_r: Vec<f64>,
+        by_wall: Vec<bool>,
+        p_sym: Vec<Vector2<f64>>,
+        moments: Vec<PairMoments>,
+    }
+
+    impl Buffers {
+        fn new(nf: usize, with_moments: bool, rate0: f64) -> Self {
+            let m = if with_moments { nf } else { 0 };
+            Buffers {
+                drho: vec![rate0; nf],
+                acc: vec![Vector2::zeros(); nf],
+                grad_c: vec![Vector2::zeros(); nf],
+                div_r: vec![0.0; nf],
+                by_wall: vec![false; nf],
+                p_sym: vec![Vector2::zeros(); m],
+                moments: vec![PairMoments::default(); m],
+            }
+        }
+
+        fn out(&mut self) -> Out<'_> {
+            Out {
+                drho: &mut self.drho,
+                acc: &mut self.acc,
+                grad_c: &mut self.grad_c,
+                div_r: &mut self.div_r,
+                by_wall: &mut self.by_wall,
+                p_sym: &mut self.p_sym,
+                moments: &mut self.moments,
+            }
+        }
+    }
+
     #[test]
     fn batched_and_per_pair_fused_passes_agree() {
         // The batched pass (scheme sph's sweep, formulas laid out for vector
@@ -1491,24 +1530,13 @@ mod tests {
                 };
                 assert!(sweep.batch().is_some());
                 let run = |batched: bool| {
-                    let (mut drho, mut acc) = (vec![0.0; nf], vec![Vector2::zeros(); nf]);
-                    let (mut gc, mut dr, mut bw) =
-                        (vec![Vector2::zeros(); nf], vec![0.0; nf], vec![false; nf]);
-                    let mut out = Out {
-                        drho: &mut drho,
-                        acc: &mut acc,
-                        grad_c: &mut gc,
-                        div_r: &mut dr,
-                        by_wall: &mut bw,
-                        p_sym: &mut [],
-                        moments: &mut [],
-                    };
+                    let mut o = Buffers::new(nf, false, 0.0);
                     if batched {
-                        sweep.run(&f, &packed, &mut PairTable::default(), &mut out);
+                        sweep.run(&f, &packed, &mut PairTable::default(), &mut o.out());
                     } else {
-                        sweep.fused::<false>(&f, &packed, &mut out);
+                        sweep.fused::<false>(&f, &packed, &mut o.out());
                     }
-                    (drho, acc)
+                    (o.drho, o.acc)
                 };
                 let ((d1, a1), (d2, a2)) = (run(true), run(false));
                 let ds = d2.iter().map(|v| v.abs()).fold(0.0, f64::max);
@@ -1657,44 +1685,33 @@ mod tests {
                     ..with
                 };
                 let run = |sweep: &Sweep| {
-                    let (mut drho, mut acc) = (vec![7.0; nf], vec![Vector2::zeros(); nf]);
-                    let (mut gc, mut dr, mut bw) =
-                        (vec![Vector2::zeros(); nf], vec![0.0; nf], vec![false; nf]);
-                    let m = if moments.is_some() { nf } else { 0 };
-                    let mut ps = vec![Vector2::zeros(); m];
-                    let mut mo = vec![PairMoments::default(); m];
-                    let mut out = Out {
-                        drho: &mut drho,
-                        acc: &mut acc,
-                        grad_c: &mut gc,
-                        div_r: &mut dr,
-                        by_wall: &mut bw,
-                        p_sym: &mut ps,
-                        moments: &mut mo,
-                    };
-                    let variant = sweep.run(&f, &packed, &mut PairTable::default(), &mut out);
-                    (variant, drho, acc, gc, dr, bw, ps, mo)
+                    let mut o = Buffers::new(nf, moments.is_some(), 7.0);
+                    let variant = sweep.run(&f, &packed, &mut PairTable::default(), &mut o.out());
+                    (variant, o)
                 };
-                let (a, b) = (run(&with), run(&without));
+                let ((va, a), (vb, b)) = (run(&with), run(&without));
                 let what = format!("{kernel} {moments:?}");
+                assert!(va.starts_with("batched") && va == vb, "{what}: {va} {vb}");
                 assert!(
-                    a.0.starts_with("batched") && a.0 == b.0,
-                    "{what}: {} {}",
-                    a.0,
-                    b.0
-                );
-                assert!(
-                    a.1.iter().any(|&r| r != 7.0),
+                    a.drho.iter().any(|&r| r != 7.0),
                     "{what}: no rates with continuity"
                 );
                 assert!(
-                    b.1.iter().all(|&r| r == 7.0),
+                    b.drho.iter().all(|&r| r == 7.0),
                     "{what}: rates written without it"
                 );
-                assert!(a.2.iter().any(|v| v.norm() > 0.0), "{what}");
-                assert_eq!(a.2, b.2, "{what}: forces");
-                assert_eq!((&a.3, &a.4, &a.5), (&b.3, &b.4, &b.5), "{what}: detection");
-                assert_eq!((&a.6, &a.7), (&b.6, &b.7), "{what}: moments");
+                assert!(a.acc.iter().any(|v| v.norm() > 0.0), "{what}");
+                assert_eq!(a.acc, b.acc, "{what}: forces");
+                assert_eq!(
+                    (&a.grad_c, &a.div_r, &a.by_wall),
+                    (&b.grad_c, &b.div_r, &b.by_wall),
+                    "{what}: detection"
+                );
+                assert_eq!(
+                    (&a.p_sym, &a.moments),
+                    (&b.p_sym, &b.moments),
+                    "{what}: moments"
+                );
             }
         }
     }
@@ -1746,26 +1763,15 @@ mod tests {
                         Vec<PairMoments>,
                     );
                     let run = |batched: bool| -> Outputs {
-                        let (mut drho, mut acc) = (vec![0.0; nf], vec![Vector2::zeros(); nf]);
-                        let (mut gc, mut dr, mut bw) =
-                            (vec![Vector2::zeros(); nf], vec![0.0; nf], vec![false; nf]);
-                        let mut ps = vec![Vector2::zeros(); nf];
-                        let mut mo = vec![PairMoments::default(); nf];
-                        let mut out = Out {
-                            drho: &mut drho,
-                            acc: &mut acc,
-                            grad_c: &mut gc,
-                            div_r: &mut dr,
-                            by_wall: &mut bw,
-                            p_sym: &mut ps,
-                            moments: &mut mo,
-                        };
+                        let mut o = Buffers::new(nf, true, 0.0);
                         if batched {
-                            sweep.run(&f, &packed, &mut PairTable::default(), &mut out);
+                            sweep.run(&f, &packed, &mut PairTable::default(), &mut o.out());
                         } else {
-                            sweep.fused::<true>(&f, &packed, &mut out);
+                            sweep.fused::<true>(&f, &packed, &mut o.out());
                         }
-                        (drho, acc, gc, dr, bw, ps, mo)
+                        (
+                            o.drho, o.acc, o.grad_c, o.div_r, o.by_wall, o.p_sym, o.moments,
+                        )
                     };
                     let (b, r) = (run(true), run(false));
                     let what = format!("{kernel} {tests:?} {delta:?} {mu:?} {alpha:?} {detect}");
