@@ -244,11 +244,10 @@ pub(crate) const BATCH: usize = 64;
 /// The coefficients of [`Sweep::fused_batch`] (absent terms are zeros).
 #[derive(Clone, Copy, Debug)]
 struct Batch {
-    /// Continuity's parameters (unused without `rate`).
-    cont: continuity::Params,
-    /// The sweep sums the continuity equation (the Verlet integrator's force sweep does
-    /// not: its density rate comes from its own continuity pass, see [`Sweep::continuity`]).
-    rate: bool,
+    /// Continuity's parameters, if the sweep sums the continuity equation (the Verlet
+    /// integrator's force sweep does not: its density rate comes from its own continuity
+    /// pass, see [`Sweep::continuity`]).
+    cont: Option<continuity::Params>,
     mu: f64,
     alpha_c0: f64,
 }
@@ -315,8 +314,12 @@ struct PerI {
 impl PerI {
     fn new(b: &Batch, me: &Particle, h: f64) -> Self {
         PerI {
-            delta: if b.cont.delta.is_some() { 1.0 } else { 0.0 },
-            hydrostatic: b.cont.hydrostatic,
+            delta: if b.cont.is_some_and(|c| c.delta.is_some()) {
+                1.0
+            } else {
+                0.0
+            },
+            hydrostatic: b.cont.map_or(Vector2::zeros(), |c| c.hydrostatic),
             eta2: 0.01 * h * h,
             two_mu_rho: 2.0 * b.mu / me.rho,
             ah: 2.0 * b.alpha_c0 * h,
@@ -714,11 +717,7 @@ impl Sweep {
             Some(v) => (v.mu, v.alpha.map(|a| a * v.c0)),
         };
         Some(Batch {
-            // without continuity its parameters are never read: any will do
-            cont: self
-                .continuity
-                .unwrap_or_else(|| continuity::Params::new(None, 0.0, 0.0, Vector2::zeros())),
-            rate: self.continuity.is_some(),
+            cont: self.continuity,
             mu: mu.unwrap_or(0.0),
             alpha_c0: alpha.unwrap_or(0.0),
         })
@@ -744,7 +743,6 @@ impl Sweep {
         out: &mut Out<'_>,
         b: Batch,
     ) {
-        let cont = b.cont;
         let nf = f.n_fluid;
         let (parts, sums) = table.parts_and_sums();
         per_range(&mut sums.lean, parts);
@@ -752,22 +750,10 @@ impl Sweep {
             .par_iter()
             .zip(sums.lean.par_iter_mut())
             .for_each(|(part, acc)| {
-                #[cfg(target_arch = "x86_64")]
-                if crate::simd::avx2() {
-                    // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
-                    // line above (see crate::simd)
-                    return unsafe {
-                        if b.rate {
-                            self.batch_range_avx2::<true>(f, packed, &b, part, acc)
-                        } else {
-                            self.batch_range_avx2::<false>(f, packed, &b, part, acc)
-                        }
-                    };
-                }
-                if b.rate {
-                    self.batch_range::<true>(f, packed, &b, part, acc)
+                if b.cont.is_some() {
+                    self.batch_range_on_cpu::<true>(f, packed, &b, part, acc)
                 } else {
-                    self.batch_range::<false>(f, packed, &b, part, acc)
+                    self.batch_range_on_cpu::<false>(f, packed, &b, part, acc)
                 }
             });
         let sums = &sums.lean[..];
@@ -785,12 +771,63 @@ impl Sweep {
                 let rest = packed.iter().zip(h);
                 for (q, ((d, a), (p, &h))) in drho.iter_mut().zip(acc).zip(rest).enumerate() {
                     let r = total(parts, sums, t * k + q);
-                    if b.rate {
-                        *d = r.rate.value(&cont, p.rho, h);
+                    if let Some(c) = &b.cont {
+                        *d = r.rate.value(c, p.rho, h);
                     }
                     *a += r.force;
                 }
             });
+    }
+
+    /// [`Sweep::batch_range`], on its AVX2 twin where the CPU has AVX2.
+    #[inline(always)]
+    fn batch_range_on_cpu<const RATE: bool>(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        b: &Batch,
+        part: &Part,
+        acc: &mut Vec<Lean>,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::avx2() {
+            // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the line
+            // above (see crate::simd)
+            return unsafe { self.batch_range_avx2::<RATE>(f, packed, b, part, acc) };
+        }
+        self.batch_range::<RATE>(f, packed, b, part, acc)
+    }
+
+    /// [`Sweep::batch_range_corrected`], on its AVX2 twin where the CPU has AVX2.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn batch_range_corrected_on_cpu<const RATE: bool>(
+        &self,
+        f: &Fields<'_>,
+        packed: &[Particle],
+        b: &Batch,
+        gradient_tests: bool,
+        part: &Part,
+        acc: &mut Vec<Acc>,
+        mom: &mut MomentSink<'_>,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::avx2() {
+            // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the line
+            // above (see crate::simd)
+            return unsafe {
+                self.batch_range_corrected_avx2::<RATE>(
+                    f,
+                    packed,
+                    b,
+                    gradient_tests,
+                    part,
+                    acc,
+                    mom,
+                )
+            };
+        }
+        self.batch_range_corrected::<RATE>(f, packed, b, gradient_tests, part, acc, mom)
     }
 
     /// [`Sweep::batch_range`] compiled for AVX2 (see [`crate::simd`]).
@@ -843,13 +880,13 @@ impl Sweep {
             let h = f.h[i];
             let pi = pressure::Symmetric::new(me);
             let per_i = PerI::new(b, me, h);
-            let cont = &b.cont;
+            let cont = b.cont.as_ref();
             let mut ai = Lean::default();
             // walls per pair, as in `fused`
             for (j, gw_r) in wall_pairs(part, k) {
                 let p = wall_pair(me, packed, j, gw_r);
-                if RATE {
-                    ai.rate.add(cont, me, &p);
+                if let (true, Some(c)) = (RATE, cont) {
+                    ai.rate.add(c, me, &p);
                 }
                 ai.force -= pi.pair(&p);
             }
@@ -929,54 +966,11 @@ impl Sweep {
             .par_iter()
             .zip(sums.acc.par_iter_mut().zip(sinks.into_par_iter()))
             .for_each(|(part, (acc, mut mom))| {
-                #[cfg(target_arch = "x86_64")]
-                if crate::simd::avx2() {
-                    // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
-                    // line above (see crate::simd)
-                    return unsafe {
-                        if b.rate {
-                            self.batch_range_corrected_avx2::<true>(
-                                f,
-                                packed,
-                                &b,
-                                gradient_tests,
-                                part,
-                                acc,
-                                &mut mom,
-                            )
-                        } else {
-                            self.batch_range_corrected_avx2::<false>(
-                                f,
-                                packed,
-                                &b,
-                                gradient_tests,
-                                part,
-                                acc,
-                                &mut mom,
-                            )
-                        }
-                    };
-                }
-                if b.rate {
-                    self.batch_range_corrected::<true>(
-                        f,
-                        packed,
-                        &b,
-                        gradient_tests,
-                        part,
-                        acc,
-                        &mut mom,
-                    )
+                let (g, m) = (gradient_tests, &mut mom);
+                if b.cont.is_some() {
+                    self.batch_range_corrected_on_cpu::<true>(f, packed, &b, g, part, acc, m)
                 } else {
-                    self.batch_range_corrected::<false>(
-                        f,
-                        packed,
-                        &b,
-                        gradient_tests,
-                        part,
-                        acc,
-                        &mut mom,
-                    )
+                    self.batch_range_corrected_on_cpu::<false>(f, packed, &b, g, part, acc, m)
                 }
             });
         // the fringes added to the particles they reach: with two ranges each such sum is
@@ -1028,15 +1022,15 @@ impl Sweep {
             let inv_h = 1.0 / h;
             let pi = pressure::Symmetric::new(me);
             let per_i = PerI::new(b, me, h);
-            let cont = &b.cont;
+            let cont = b.cont.as_ref();
             let p_own = me.p_rho2 * me.rho * me.rho;
             let mut ai = Acc::default();
             let mut mi = Corrected::default();
             // walls per pair, as in `fused`
             for (j, gw_r) in wall_pairs(part, k) {
                 let p = wall_pair(me, packed, j, gw_r);
-                if RATE {
-                    ai.rate.add(cont, me, &p);
+                if let (true, Some(c)) = (RATE, cont) {
+                    ai.rate.add(c, me, &p);
                 }
                 mi.p_sym -= pi.pair(&p);
                 ai.detect.add(&p);
@@ -1455,6 +1449,16 @@ mod tests {
         (d, nb)
     }
 
+    /// `body` for every kernel, with the cloud's fields (h = 1.3) and its packed
+    /// particles.
+    fn each_cloud(mut body: impl FnMut(Kernel, &Fields<'_>, &[Particle])) {
+        for kernel in Kernel::ALL {
+            let (d, nb) = cloud(1.3, kernel);
+            let f = d.fields(kernel, &nb);
+            body(kernel, &f, &packed_of(&f));
+        }
+    }
+
     /// A sweep's output arrays for `nf` fluid particles (the moments' only
     /// `with_moments`), the density rates starting at `rate0`.
     struct Buffers {
@@ -1501,10 +1505,7 @@ mod tests {
         // every combination of δ-SPH, laminar (Monaghan–Cleary) and artificial viscosity,
         // every kernel, with walls and with pairs in the lists' skin. Rounding only
         // (1e-12 relative): a wrong sign, factor or missing term differs by its size.
-        for kernel in Kernel::ALL {
-            let (d, nb) = cloud(1.3, kernel);
-            let f = d.fields(kernel, &nb);
-            let packed = packed_of(&f);
+        each_cloud(|kernel, f, packed| {
             let nf = f.n_fluid;
             for (delta, mu, alpha) in [
                 (Some(0.1), Some(1e-3), Some(0.02)),
@@ -1532,9 +1533,9 @@ mod tests {
                 let run = |batched: bool| {
                     let mut o = Buffers::new(nf, false, 0.0);
                     if batched {
-                        sweep.run(&f, &packed, &mut PairTable::default(), &mut o.out());
+                        sweep.run(f, packed, &mut PairTable::default(), &mut o.out());
                     } else {
-                        sweep.fused::<false>(&f, &packed, &mut o.out());
+                        sweep.fused::<false>(f, packed, &mut o.out());
                     }
                     (o.drho, o.acc)
                 };
@@ -1557,7 +1558,7 @@ mod tests {
                     );
                 }
             }
-        }
+        });
     }
 
     #[test]
@@ -1568,16 +1569,13 @@ mod tests {
         // and skin pairs. Rounding only: measured at most 5.7e-16 of the largest rate (the
         // sums' order differs), so 1e-14; a missing pair, a wrong sign or a wall counted
         // twice differs by its size (dropping the wall pairs fails it).
-        for kernel in Kernel::ALL {
-            let (d, nb) = cloud(1.3, kernel);
-            let f = d.fields(kernel, &nb);
-            let packed = packed_of(&f);
+        each_cloud(|kernel, f, packed| {
             let nf = f.n_fluid;
             for delta in [Some(0.1), None] {
                 let c = continuity::Params::new(delta, 10.0, 1000.0, Vector2::new(0.0, -9.81));
                 let mut table = PairTable::default();
                 let mut batched = vec![0.0; nf];
-                Sweep::continuity(c, &f, &packed, &mut table, false, &mut batched);
+                Sweep::continuity(c, f, packed, &mut table, false, &mut batched);
                 let (mut gathered, mut acc) = (vec![0.0; nf], vec![Vector2::zeros(); nf]);
                 let mut out = Out {
                     drho: &mut gathered,
@@ -1592,7 +1590,7 @@ mod tests {
                     continuity: Some(c),
                     ..Default::default()
                 };
-                assert_eq!(alone.run(&f, &packed, &mut table, &mut out), "gather");
+                assert_eq!(alone.run(f, packed, &mut table, &mut out), "gather");
                 let scale = gathered.iter().map(|v| v.abs()).fold(0.0, f64::max);
                 assert!(scale > 0.0);
                 for i in 0..nf {
@@ -1604,7 +1602,7 @@ mod tests {
                     );
                 }
             }
-        }
+        });
     }
 
     #[test]
@@ -1615,15 +1613,11 @@ mod tests {
         if !crate::simd::avx2() {
             return;
         }
-        for kernel in Kernel::ALL {
-            let (d, nb) = cloud(1.3, kernel);
-            let f = d.fields(kernel, &nb);
-            let packed = packed_of(&f);
-            let plain = PairTable::of(&f, true);
+        each_cloud(|kernel, f, packed| {
+            let plain = PairTable::of(f, true);
             let c = continuity::Params::new(Some(0.1), 10.0, 1000.0, Vector2::new(0.0, -9.81));
             let b = Batch {
-                cont: c,
-                rate: true,
+                cont: Some(c),
                 mu: 1e-3,
                 alpha_c0: 0.2,
             };
@@ -1636,12 +1630,12 @@ mod tests {
                 let (mut w1, mut w2, mut p1, mut p2) = (vec![], vec![], vec![], vec![]);
                 // SAFETY: the CPU has AVX2 (checked at the top of the test)
                 unsafe {
-                    continuity_range_avx2(&c, &packed, part, &mut w1);
-                    sweep.batch_range_avx2::<true>(&f, &packed, &b, part, &mut w2);
+                    continuity_range_avx2(&c, packed, part, &mut w1);
+                    sweep.batch_range_avx2::<true>(f, packed, &b, part, &mut w2);
                 }
-                continuity_range(&c, &packed, part, &mut p1);
+                continuity_range(&c, packed, part, &mut p1);
                 assert!(w1 == p1, "{kernel}: continuity");
-                sweep.batch_range::<true>(&f, &packed, &b, part, &mut p2);
+                sweep.batch_range::<true>(f, packed, &b, part, &mut p2);
                 assert!(
                     w2.iter().zip(&p2).all(|(a, b)| a.rate == b.rate
                         && a.force.x.to_bits() == b.force.x.to_bits()
@@ -1649,7 +1643,7 @@ mod tests {
                     "{kernel}: sph sweep"
                 );
             }
-        }
+        });
     }
 
     #[test]
@@ -1660,10 +1654,7 @@ mod tests {
         // moments, symmetric pressure and detection bit for bit as with continuity (the
         // viscous factor shares only v_ij·x_ij with it), and leave the rates as they
         // were.
-        for kernel in Kernel::ALL {
-            let (d, nb) = cloud(1.3, kernel);
-            let f = d.fields(kernel, &nb);
-            let packed = packed_of(&f);
+        each_cloud(|kernel, f, packed| {
             let nf = f.n_fluid;
             let cont = continuity::Params::new(Some(0.1), 10.0, 1000.0, Vector2::new(0.0, -9.81));
             for moments in [None, Some(Tests::Gradient), Some(Tests::Position)] {
@@ -1686,7 +1677,7 @@ mod tests {
                 };
                 let run = |sweep: &Sweep| {
                     let mut o = Buffers::new(nf, moments.is_some(), 7.0);
-                    let variant = sweep.run(&f, &packed, &mut PairTable::default(), &mut o.out());
+                    let variant = sweep.run(f, packed, &mut PairTable::default(), &mut o.out());
                     (variant, o)
                 };
                 let ((va, a), (vb, b)) = (run(&with), run(&without));
@@ -1713,7 +1704,7 @@ mod tests {
                     "{what}: moments"
                 );
             }
-        }
+        });
     }
 
     #[test]
@@ -1724,10 +1715,7 @@ mod tests {
         // pairs. Rounding only (1e-12 of each output's largest value): a wrong sign,
         // factor or missing term differs by its size.
         let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-12 * scale;
-        for kernel in Kernel::ALL {
-            let (d, nb) = cloud(1.3, kernel);
-            let f = d.fields(kernel, &nb);
-            let packed = packed_of(&f);
+        each_cloud(|kernel, f, packed| {
             let nf = f.n_fluid;
             for tests in [Tests::Gradient, Tests::Position] {
                 for (delta, mu, alpha, detect) in [
@@ -1765,9 +1753,9 @@ mod tests {
                     let run = |batched: bool| -> Outputs {
                         let mut o = Buffers::new(nf, true, 0.0);
                         if batched {
-                            sweep.run(&f, &packed, &mut PairTable::default(), &mut o.out());
+                            sweep.run(f, packed, &mut PairTable::default(), &mut o.out());
                         } else {
-                            sweep.fused::<true>(&f, &packed, &mut o.out());
+                            sweep.fused::<true>(f, packed, &mut o.out());
                         }
                         (
                             o.drho, o.acc, o.grad_c, o.div_r, o.by_wall, o.p_sym, o.moments,
@@ -1829,6 +1817,6 @@ mod tests {
                     }
                 }
             }
-        }
+        });
     }
 }
