@@ -21,6 +21,13 @@ const ROW: usize = 32;
 /// Particles per parallel work item of the search.
 const CHUNK: usize = 256;
 
+/// Particles per parallel work item of the grid's per-particle loops (bounding box,
+/// cell keys, positions in cell order).
+const GRID_TASK: usize = 2048;
+
+/// The cell key of a particle in no cell (a non-finite position).
+const NO_CELL: u32 = u32::MAX;
+
 /// Neighbour lists of every particle, compressed per block of [`CHUNK`] particles. Each
 /// list holds its entries j ≤ i first and j > i after them ([`Neighbours::above`]: a pass
 /// that visits each pair once, from its lower index, reads only that part).
@@ -166,7 +173,10 @@ impl Neighbours {
                 let lo = c * CHUNK;
                 let hi = (lo + CHUNK).min(n);
                 let mut counts = Vec::with_capacity(hi - lo);
-                let mut idx = Vec::with_capacity((hi - lo) * 32);
+                // a fluid particle's list holds about 32 entries at the shipped cases'
+                // h and skin: room for 48 spares most blocks a growth (a copy of the
+                // block's array); the array is shrunk to its length below
+                let mut idx = Vec::with_capacity((hi - lo) * 48);
                 let mut scratch = Vec::new();
                 for (i, &r) in radius.iter().enumerate().take(hi).skip(lo) {
                     let before = idx.len();
@@ -210,7 +220,7 @@ struct CellGrid<const D: usize> {
     cell: f64,
     dims: [usize; D],
     /// `start[c]..start[c+1]` indexes `sorted` for cell c.
-    start: Vec<usize>,
+    start: Vec<u32>,
     sorted: Vec<u32>,
     /// The positions in `sorted`'s order: a row of cells is one contiguous run of
     /// memory, scanned without an index lookup per candidate.
@@ -219,12 +229,30 @@ struct CellGrid<const D: usize> {
 
 impl<const D: usize> CellGrid<D> {
     fn new(x: &[SVector<f64, D>], radius: &[f64]) -> Self {
-        let mut lo = SVector::<f64, D>::repeat(f64::INFINITY);
-        let mut hi = SVector::<f64, D>::repeat(f64::NEG_INFINITY);
-        for p in x.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
-            lo = lo.inf(p);
-            hi = hi.sup(p);
-        }
+        // the bounding box of the finite positions, in parallel (min and max are exact
+        // whatever the order)
+        let (mut lo, mut hi) = x
+            .par_iter()
+            .with_min_len(GRID_TASK)
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+            .fold(
+                || {
+                    (
+                        SVector::<f64, D>::repeat(f64::INFINITY),
+                        SVector::<f64, D>::repeat(f64::NEG_INFINITY),
+                    )
+                },
+                |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+            )
+            .reduce(
+                || {
+                    (
+                        SVector::<f64, D>::repeat(f64::INFINITY),
+                        SVector::<f64, D>::repeat(f64::NEG_INFINITY),
+                    )
+                },
+                |a, b| (a.0.inf(&b.0), a.1.sup(&b.1)),
+            );
         if !lo[0].is_finite() {
             lo = SVector::zeros();
             hi = SVector::zeros();
@@ -264,23 +292,35 @@ impl<const D: usize> CellGrid<D> {
             sorted: vec![0; x.len()],
             xs: Vec::new(),
         };
-        // counting sort by cell; particles with non-finite positions are left out
-        let keys: Vec<Option<usize>> = x.iter().map(|p| grid.key(p)).collect();
-        for k in keys.iter().flatten() {
-            grid.start[k + 1] += 1;
+        // counting sort by cell, the cells' keys computed in parallel; particles with
+        // non-finite positions are left out. Keys and cell starts are u32 (the grid
+        // holds at most ~4 cells per particle): the arrays stay small enough for the
+        // allocator to serve them from its heap, not from fresh pages at every search.
+        let keys: Vec<u32> = x
+            .par_iter()
+            .with_min_len(GRID_TASK)
+            .map(|p| grid.key(p).map_or(NO_CELL, |k| k as u32))
+            .collect();
+        for &k in keys.iter().filter(|&&k| k != NO_CELL) {
+            grid.start[k as usize + 1] += 1;
         }
         for c in 0..ncell {
             grid.start[c + 1] += grid.start[c];
         }
         let mut fill = grid.start.clone();
-        for (i, k) in keys.iter().enumerate() {
-            if let Some(k) = k {
-                grid.sorted[fill[*k]] = i as u32;
-                fill[*k] += 1;
+        for (i, &k) in keys.iter().enumerate() {
+            if k != NO_CELL {
+                grid.sorted[fill[k as usize] as usize] = i as u32;
+                fill[k as usize] += 1;
             }
         }
-        grid.sorted.truncate(grid.start[ncell]);
-        grid.xs = grid.sorted.iter().map(|&j| x[j as usize]).collect();
+        grid.sorted.truncate(grid.start[ncell] as usize);
+        grid.xs = grid
+            .sorted
+            .par_iter()
+            .with_min_len(GRID_TASK)
+            .map(|&j| x[j as usize])
+            .collect();
         grid
     }
 
@@ -347,7 +387,10 @@ impl<const D: usize> CellGrid<D> {
                 k = k * self.dims[d] + cur[d];
             }
             let row = k * self.dims[0];
-            let (a, b) = (self.start[row + lo[0]], self.start[row + hi[0] + 1]);
+            let (a, b) = (
+                self.start[row + lo[0]] as usize,
+                self.start[row + hi[0] + 1] as usize,
+            );
             // without a branch per candidate: about half the candidates of a row are
             // within r, in no order a branch predictor can learn
             for (xs, js) in self.xs[a..b].chunks(ROW).zip(self.sorted[a..b].chunks(ROW)) {
