@@ -180,6 +180,13 @@ pub struct Session {
     twin: Option<Twin>,
 }
 
+/// Fluid particles from which a frame frees the step's scratch first
+/// ([`Simulation::release_scratch`]). The scratch is ~0.2 KB a particle: at 200,000
+/// particles freeing it lowered a recorded run's peak by 43 MB (docs/speed.md, Memory);
+/// at the default dam break's 5,000 it is ~2 MB, and freeing it at every frame cost
+/// 7,000 page faults per 0.2 s simulated (12,531 faults a run against 5,506).
+const RELEASE_FROM: usize = 50_000;
+
 // the live panel runs sessions on a worker thread
 const _: () = {
     const fn send<T: Send>() {}
@@ -579,8 +586,13 @@ impl Session {
             .sinks
             .iter()
             .fold(FieldSet::NONE, |s, k| s.union(k.fields()));
-        // the step's scratch goes before the frame's copies of the fields come
-        self.sim.release_scratch();
+        // the step's scratch goes before the frame's copies of the fields come; not
+        // when no sink takes fields (no such copies: the step's own peak is the run's)
+        // nor for a small scene (see RELEASE_FROM), where the next step would only
+        // fault the same memory in again
+        if fields != FieldSet::NONE && self.sim.fluid_particles() >= RELEASE_FROM {
+            self.sim.release_scratch();
+        }
         let mut f = self.sim.frame(fields, self.case.needs_surface());
         let (sim, case) = (&self.sim, &mut self.case);
         self.times

@@ -112,7 +112,9 @@ impl Simulation {
                 Neighbours::search_counting(x, &radius, nf, support)
             });
             ws.nb = nb;
-            ws.built_at = x[..nf].to_vec();
+            // into the array the last search filled (a new one is faulted in afresh)
+            ws.built_at.clear();
+            ws.built_at.extend_from_slice(&x[..nf]);
             ws.built_for = Some((kernel, h));
             let max = spray::max_cluster(support, self.settings.spacing);
             // particles that left the tank stay frozen, in no cluster
