@@ -17,6 +17,9 @@ use super::pairs::{BATCH, RANGES, Scale, Sums};
 use crate::kernel::Kernel;
 use rayon::prelude::*;
 
+// the build's compaction masks its indices with BATCH − 1
+const _: () = assert!(BATCH.is_power_of_two());
+
 /// One contiguous range of fluid particles' pairs (built by one task). Aligned to 128
 /// bytes (two cache lines, the pair the prefetcher fetches together): the ranges sit side
 /// by side in one array, each built by its own thread, and their vectors' lengths change
@@ -169,9 +172,13 @@ impl Part {
                         }
                         continue;
                     }
-                    cj[n] = j;
-                    cr2[n] = r2;
-                    n += usize::from(ju > i && r2 < s2 && r2 > 0.0);
+                    // n < block.len() ≤ BATCH (a power of two) here: the mask changes
+                    // no index, and spares a bounds check per candidate
+                    cj[n & (BATCH - 1)] = j;
+                    cr2[n & (BATCH - 1)] = r2;
+                    // j > i holds for every entry of `above(i)`
+                    debug_assert!(ju > i);
+                    n += usize::from(r2 < s2 && r2 > 0.0);
                 }
                 for k in 0..n {
                     let r2 = cr2[k];
