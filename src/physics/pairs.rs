@@ -14,12 +14,18 @@
 //! more in the sweep plus 0.5 s of solves). With [`Sweep::split`] each term gets a pass
 //! of its own, to time the terms one by one.
 //!
-//! The common sweeps run batched: scheme sph's ([`Sweep::fused_batch`]) and the
-//! corrected schemes' ([`Sweep::fused_batch_corrected`]) compact each block of a list
-//! without a branch and compute the pairs' terms in a loop of straight-line arithmetic
-//! the compiler vectorises (measured, dam break to t = 0.5 s: the fpm and kgf sweeps
-//! 5.2–5.5 s pair by pair, 4.2–4.4 s batched). Sweeps with the Morris form or without
-//! continuity keep the per-pair [`Sweep::fused`].
+//! The common sweeps run batched over the pair table (its pairs within the support,
+//! with W′(r)/r and W computed once per set of positions). The corrected schemes'
+//! ([`Sweep::fused_batch_corrected`]) gathers each block's pair quantities into arrays
+//! and computes the pairs' terms in a loop of straight-line arithmetic the compiler
+//! vectorises (measured, dam break to t = 0.5 s: the fpm and kgf sweeps 5.2–5.5 s pair
+//! by pair, 4.2–4.4 s batched; one scalar loop over the table, tried: 10% slower).
+//! Scheme sph's ([`Sweep::fused_batch`]) and the continuity pass
+//! ([`Sweep::continuity`]), with fewer terms per pair, run one scalar loop over the
+//! table's entries: the compiler assembled their gathered arrays' vectors lane by lane
+//! (counted with cachegrind: 563M and 460M instructions against 357M and 285M scalar;
+//! timed, their terms 10% and 17% faster). Sweeps with the Morris form keep the per-pair
+//! [`Sweep::fused`].
 //!
 //! Pairs beyond the kernel support (the Verlet lists carry a skin) and coincident pairs
 //! are skipped before any kernel arithmetic: their ∇W is 0, so every term's sum is the
@@ -252,7 +258,7 @@ struct Batch {
     alpha_c0: f64,
 }
 
-/// [`Sweep::fused_batch`]'s per-pair arrays, one per quantity.
+/// [`Sweep::fused_batch_corrected`]'s per-pair arrays, one per quantity.
 struct Soa {
     j: [u32; BATCH],
     dx: [f64; BATCH],
@@ -377,8 +383,9 @@ impl Soa {
     }
 }
 
-/// [`Sweep::fused_batch_corrected`]'s per-pair arrays beside [`Soa`]'s (apart: with
-/// these four arrays in [`Soa`] scheme sph's batched sweep measured 15% slower).
+/// [`Sweep::fused_batch_corrected`]'s per-pair arrays beside [`Soa`]'s (kept apart
+/// from the time scheme sph's sweep used [`Soa`] too, which with them measured 15%
+/// slower).
 struct SoaCorrected {
     /// W_ij.
     w: [f64; BATCH],
@@ -723,15 +730,12 @@ impl Sweep {
         })
     }
 
-    /// The fused pass for the sweep [`Sweep::batch`] describes, in three loops per particle
-    /// and block of its table entries: (1) the quantities of its fluid pairs above i
-    /// within the support (with their W′(r)/r from the table) gathered into arrays, one
-    /// per quantity; (2) every pair's terms computed from those arrays, a loop of
-    /// straight-line arithmetic the compiler turns into vector instructions (several
-    /// pairs per instruction); (3) i's sums added up in pair order and j's increments
-    /// scattered. Wall pairs take the per-pair terms of [`Sweep::fused`]. The formulas
-    /// are the terms' own — continuity with δ-SPH (see [`continuity`]), the symmetric
-    /// pressure ([`pressure::Symmetric`]), the Monaghan–Cleary and artificial viscosity
+    /// The fused pass for the sweep [`Sweep::batch`] describes: per particle, one loop
+    /// over its fluid pairs above i within the support (from the pair table, with their
+    /// W′(r)/r), i's sums added up in pair order and j's increments scattered. Wall
+    /// pairs take the per-pair terms of [`Sweep::fused`]. The formulas are the terms'
+    /// own — continuity with δ-SPH (see [`continuity`]), the symmetric pressure
+    /// ([`pressure::Symmetric`]), the Monaghan–Cleary and artificial viscosity
     /// ([`viscosity::Pairwise`]) — with absent terms as zero coefficients;
     /// `tests/engine.rs` checks this pass against the split passes, which use the terms'
     /// code.
@@ -873,7 +877,6 @@ impl Sweep {
         acc: &mut Vec<Lean>,
     ) {
         zeroed(acc, part);
-        let mut s = Soa::default();
         for k in 0..part.len() {
             let i = part.first + k;
             let me = &packed[i];
@@ -891,33 +894,42 @@ impl Sweep {
                 ai.force -= pi.pair(&p);
             }
             let fl = part.fluid(k);
-            for (js, gws) in fl.j.chunks(BATCH).zip(fl.gw_r.chunks(BATCH)) {
-                // (1) gather
-                let n = s.gather(js, gws, me, packed);
-                // (2) the terms, pair by pair, straight-line
-                for k in 0..n {
-                    let gw_r = s.gw_r[k];
-                    // viscosity and pressure along ∇W
-                    let along = s.continuity_and_viscosity::<RATE>(k, gw_r, me, &per_i)
-                        - pi.factor_of(s.prho2[k]);
-                    let w = along * gw_r;
-                    s.wx[k] = w * s.dx[k];
-                    s.wy[k] = w * s.dy[k];
+            // one scalar loop over the table's pairs, the same terms in the same order
+            // as `fused_batch`'s three loops (whose gathered arrays the compiler
+            // assembled lane by lane at more instructions than they saved)
+            for (&j, &gw_r) in fl.j.iter().zip(fl.gw_r) {
+                let pj = &packed[j as usize];
+                let xij = me.x - pj.x;
+                let (dx, dy, r2) = (xij.x, xij.y, xij.norm_squared());
+                let (dvx, dvy) = (me.v.x - pj.v.x, me.v.y - pj.v.y);
+                let vx = dvx * dx + dvy * dy;
+                let mut rate = (0.0, 0.0, 0.0, 0.0);
+                if RATE {
+                    let hy = per_i.hydrostatic;
+                    let drho = (pj.rho - me.rho) + hy.x * dx + hy.y * dy;
+                    rate =
+                        continuity::fluid_pair(per_i.delta, vx, gw_r, drho, me.volume, pj.volume);
                 }
-                // (3) i's sums in order, j's increments
-                for k in 0..n {
-                    let j = s.j[k] as usize;
-                    let (wx, wy) = (s.wx[k], s.wy[k]);
-                    if RATE {
-                        ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
-                    }
-                    ai.force += Vector2::new(wx, wy) * s.mass[k];
-                    let aj = &mut acc[j - part.first];
-                    if RATE {
-                        aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
-                    }
-                    aj.force -= Vector2::new(wx, wy) * me.mass;
+                let along = viscosity::central(
+                    per_i.two_mu_rho,
+                    per_i.ah,
+                    per_i.eta2,
+                    vx,
+                    r2,
+                    me.rho,
+                    pj.rho,
+                ) - pi.factor_of(pj.p_rho2);
+                let w = along * gw_r;
+                let (wx, wy) = (w * dx, w * dy);
+                if RATE {
+                    ai.rate += continuity::Rate::from_sums(rate.0, rate.1);
                 }
+                ai.force += Vector2::new(wx, wy) * pj.mass;
+                let aj = &mut acc[j as usize - part.first];
+                if RATE {
+                    aj.rate += continuity::Rate::from_sums(rate.2, rate.3);
+                }
+                aj.force -= Vector2::new(wx, wy) * me.mass;
             }
             let a = &mut acc[k];
             a.rate += ai.rate;
@@ -1357,13 +1369,6 @@ fn continuity_range(
     zeroed(acc, part);
     let delta = c.delta_on();
     let hy = c.hydrostatic;
-    let (mut jj, mut di, mut fi, mut dj, mut fj) = (
-        [0u32; BATCH],
-        [0.0f64; BATCH],
-        [0.0f64; BATCH],
-        [0.0f64; BATCH],
-        [0.0f64; BATCH],
-    );
     for k in 0..part.len() {
         let i = part.first + k;
         let me = &packed[i];
@@ -1372,22 +1377,19 @@ fn continuity_range(
             ai.add(c, me, &wall_pair(me, packed, j, gw_r));
         }
         let fl = part.fluid(k);
-        for (js, gws) in fl.j.chunks(BATCH).zip(fl.gw_r.chunks(BATCH)) {
-            let n = js.len();
-            for q in 0..n {
-                let pj = &packed[js[q] as usize];
-                let xij = me.x - pj.x;
-                let vij = me.v - pj.v;
-                let vx = vij.x * xij.x + vij.y * xij.y;
-                let drho = (pj.rho - me.rho) + hy.x * xij.x + hy.y * xij.y;
-                jj[q] = js[q];
-                (di[q], fi[q], dj[q], fj[q]) =
-                    continuity::fluid_pair(delta, vx, gws[q], drho, me.volume, pj.volume);
-            }
-            for q in 0..n {
-                ai += continuity::Rate::from_sums(di[q], fi[q]);
-                acc[jj[q] as usize - part.first] += continuity::Rate::from_sums(dj[q], fj[q]);
-            }
+        // one scalar loop: the pairs' quantities are gathered from 64-byte particles,
+        // which the compiler's vectorised form of a split loop assembled lane by lane
+        // at more instructions than it saved
+        for (&j, &gw_r) in fl.j.iter().zip(fl.gw_r) {
+            let pj = &packed[j as usize];
+            let xij = me.x - pj.x;
+            let vij = me.v - pj.v;
+            let vx = vij.x * xij.x + vij.y * xij.y;
+            let drho = (pj.rho - me.rho) + hy.x * xij.x + hy.y * xij.y;
+            let (di, fi, dj, fj) =
+                continuity::fluid_pair(delta, vx, gw_r, drho, me.volume, pj.volume);
+            ai += continuity::Rate::from_sums(di, fi);
+            acc[j as usize - part.first] += continuity::Rate::from_sums(dj, fj);
         }
         acc[k] += ai;
     }
