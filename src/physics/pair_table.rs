@@ -126,7 +126,7 @@ impl Part {
     /// [`Part::build`] with the kernel's shape f(q), f′(q) known at compile time. Per
     /// block of a list: the fluid pairs above i within the support are compacted without
     /// a branch, then their kernel values computed in a loop the compiler vectorises;
-    /// wall pairs within the support are computed as they come.
+    /// a block that holds walls is read again for its wall pairs within the support.
     #[inline(always)]
     fn build_with(
         &mut self,
@@ -159,26 +159,34 @@ impl Part {
             // positions from their own array (16 bytes a particle, not the packed 64)
             let xi = f.x[i];
             for block in f.neighbours.above(i).chunks(BATCH) {
+                // the fluid pairs first, compacted without a branch; whether the block
+                // holds walls is noted on the way, and only then is it read again for
+                // them (a wall push in this loop spilled its registers at every
+                // candidate)
                 let mut n = 0;
+                let mut walls = false;
                 for &j in block {
                     let ju = j as usize;
                     let xij = xi - f.x[ju];
                     let r2 = xij.norm_squared();
-                    if ju >= nf {
-                        if r2 < s2 && r2 > 0.0 {
-                            let inv_r = 1.0 / r2.sqrt();
-                            self.wall_j.push(j);
-                            self.wall_gw_r.push(c * shape(r2 * inv_r * inv_h).1 * inv_r);
-                        }
-                        continue;
-                    }
                     // n < block.len() ≤ BATCH (a power of two) here: the mask changes
                     // no index, and spares a bounds check per candidate
                     cj[n & (BATCH - 1)] = j;
                     cr2[n & (BATCH - 1)] = r2;
                     // j > i holds for every entry of `above(i)`
                     debug_assert!(ju > i);
-                    n += usize::from(r2 < s2 && r2 > 0.0);
+                    walls |= ju >= nf;
+                    n += usize::from(ju < nf && r2 < s2 && r2 > 0.0);
+                }
+                if walls {
+                    for &j in block.iter().filter(|&&j| j as usize >= nf) {
+                        let r2 = (xi - f.x[j as usize]).norm_squared();
+                        if r2 < s2 && r2 > 0.0 {
+                            let inv_r = 1.0 / r2.sqrt();
+                            self.wall_j.push(j);
+                            self.wall_gw_r.push(c * shape(r2 * inv_r * inv_h).1 * inv_r);
+                        }
+                    }
                 }
                 for k in 0..n {
                     let r2 = cr2[k];
