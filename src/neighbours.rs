@@ -231,28 +231,18 @@ impl<const D: usize> CellGrid<D> {
     fn new(x: &[SVector<f64, D>], radius: &[f64]) -> Self {
         // the bounding box of the finite positions, in parallel (min and max are exact
         // whatever the order)
+        let empty = || {
+            (
+                SVector::<f64, D>::repeat(f64::INFINITY),
+                SVector::<f64, D>::repeat(f64::NEG_INFINITY),
+            )
+        };
         let (mut lo, mut hi) = x
             .par_iter()
             .with_min_len(GRID_TASK)
             .filter(|p| p.iter().all(|v| v.is_finite()))
-            .fold(
-                || {
-                    (
-                        SVector::<f64, D>::repeat(f64::INFINITY),
-                        SVector::<f64, D>::repeat(f64::NEG_INFINITY),
-                    )
-                },
-                |(lo, hi), p| (lo.inf(p), hi.sup(p)),
-            )
-            .reduce(
-                || {
-                    (
-                        SVector::<f64, D>::repeat(f64::INFINITY),
-                        SVector::<f64, D>::repeat(f64::NEG_INFINITY),
-                    )
-                },
-                |a, b| (a.0.inf(&b.0), a.1.sup(&b.1)),
-            );
+            .fold(empty, |(lo, hi), p| (lo.inf(p), hi.sup(p)))
+            .reduce(empty, |a, b| (a.0.inf(&b.0), a.1.sup(&b.1)));
         if !lo[0].is_finite() {
             lo = SVector::zeros();
             hi = SVector::zeros();

@@ -66,6 +66,24 @@ pub fn fluid_pair(
     (d * vol_j, -kd * vol_j, d * vol_i, kd * vol_i)
 }
 
+/// [`fluid_pair`] for fluid particles i (`me`) and j (`pj`) at x_ij = `xij`, with
+/// `vx` = v_ij·x_ij: the density difference less its hydrostatic part, (ρ_j − ρ_i) +
+/// ρ0 g·x_ij/c0² (`hydrostatic` = ρ0 g/c0², see [`Params`]), formed here. The one form
+/// of the pair's continuity terms for the passes that read the particles themselves.
+#[inline(always)]
+pub fn fluid_pair_of(
+    delta_on: f64,
+    hydrostatic: Vector2<f64>,
+    me: &Particle,
+    pj: &Particle,
+    xij: Vector2<f64>,
+    vx: f64,
+    gw_r: f64,
+) -> (f64, f64, f64, f64) {
+    let drho = (pj.rho - me.rho) + hydrostatic.x * xij.x + hydrostatic.y * xij.y;
+    fluid_pair(delta_on, vx, gw_r, drho, me.volume, pj.volume)
+}
+
 /// The sums of dρ_i/dt over i's pairs.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Rate {
@@ -92,9 +110,8 @@ impl Rate {
         let pj = p.pj;
         let vij = me.v - pj.v;
         let vx = vij.x * p.xij.x + vij.y * p.xij.y;
-        let drho = (pj.rho - me.rho) + c.hydrostatic.x * p.xij.x + c.hydrostatic.y * p.xij.y;
         let (div_i, diff_i, div_j, diff_j) =
-            fluid_pair(c.delta_on(), vx, p.gw_r, drho, me.volume, pj.volume);
+            fluid_pair_of(c.delta_on(), c.hydrostatic, me, pj, p.xij, vx, p.gw_r);
         (
             Rate {
                 div: div_i,

@@ -903,13 +903,11 @@ impl Sweep {
                 let (dx, dy, r2) = (xij.x, xij.y, xij.norm_squared());
                 let (dvx, dvy) = (me.v.x - pj.v.x, me.v.y - pj.v.y);
                 let vx = dvx * dx + dvy * dy;
-                let mut rate = (0.0, 0.0, 0.0, 0.0);
-                if RATE {
-                    let hy = per_i.hydrostatic;
-                    let drho = (pj.rho - me.rho) + hy.x * dx + hy.y * dy;
-                    rate =
-                        continuity::fluid_pair(per_i.delta, vx, gw_r, drho, me.volume, pj.volume);
-                }
+                let rate = if RATE {
+                    continuity::fluid_pair_of(per_i.delta, per_i.hydrostatic, me, pj, xij, vx, gw_r)
+                } else {
+                    (0.0, 0.0, 0.0, 0.0)
+                };
                 let along = viscosity::central(
                     per_i.two_mu_rho,
                     per_i.ah,
@@ -1385,9 +1383,7 @@ fn continuity_range(
             let xij = me.x - pj.x;
             let vij = me.v - pj.v;
             let vx = vij.x * xij.x + vij.y * xij.y;
-            let drho = (pj.rho - me.rho) + hy.x * xij.x + hy.y * xij.y;
-            let (di, fi, dj, fj) =
-                continuity::fluid_pair(delta, vx, gw_r, drho, me.volume, pj.volume);
+            let (di, fi, dj, fj) = continuity::fluid_pair_of(delta, hy, me, pj, xij, vx, gw_r);
             ai += continuity::Rate::from_sums(di, fi);
             acc[j as usize - part.first] += continuity::Rate::from_sums(dj, fj);
         }
