@@ -162,59 +162,108 @@ impl Neighbours {
         sources: usize,
         inner: f64,
     ) -> (Self, Vec<u32>) {
-        let grid = CellGrid::new(x, radius);
+        let mut nb = Neighbours::default();
+        let mut scratch = Search::default();
+        nb.search_counting_into(&mut scratch, x, radius, sources, inner);
+        (nb, scratch.counts)
+    }
+
+    /// [`Neighbours::search_counting`] into these lists' storage and `scratch`'s (the
+    /// cell grid, its sort, the counts, then in [`Search::counts`]): every array is
+    /// cleared and filled again, so a repeated search writes to memory it already holds
+    /// instead of allocating and faulting in fresh pages. (Measured, sph dam break on two
+    /// threads to t = 0.6 s: the arrays freed after a search went back to the allocator
+    /// of the pool thread that made them, which returned their pages to the system, and
+    /// the next search faulted them in again: 65,000–82,000 page faults, against 6,457
+    /// on one thread, and 1.0 s of system time.)
+    pub fn search_counting_into<const D: usize>(
+        &mut self,
+        scratch: &mut Search<D>,
+        x: &[SVector<f64, D>],
+        radius: &[f64],
+        sources: usize,
+        inner: f64,
+    ) {
+        let Search {
+            grid,
+            keys,
+            fill,
+            counts,
+        } = scratch;
+        grid.rebuild(x, radius, keys, fill);
+        let grid = &*grid;
         let n = x.len();
         let inner2 = inner * inner;
-        // per block: each list's span and inner count, and the entries
-        type Chunk = (Vec<([u32; 3], u32)>, Vec<u32>);
-        let chunks: Vec<Chunk> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
+        let blocks = n.div_ceil(CHUNK);
+        self.chunks.truncate(blocks);
+        self.chunks.resize_with(blocks, Vec::new);
+        self.spans.clear();
+        self.spans.resize(n, [0; 3]);
+        counts.clear();
+        counts.resize(n, 0);
+        self.chunks
+            .par_iter_mut()
+            .zip(self.spans.par_chunks_mut(CHUNK))
+            .zip(counts.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, ((idx, spans), counts))| {
                 let lo = c * CHUNK;
-                let hi = (lo + CHUNK).min(n);
-                let mut counts = Vec::with_capacity(hi - lo);
-                // a fluid particle's list holds about 32 entries at the shipped cases'
-                // h and skin: room for 48 spares most blocks a growth (a copy of the
-                // block's array); the array is shrunk to its length below
-                let mut idx = Vec::with_capacity((hi - lo) * 48);
+                idx.clear();
+                if idx.capacity() == 0 {
+                    // a fluid particle's list holds about 32 entries at the shipped
+                    // cases' h and skin: room for 48 spares most blocks a growth (a
+                    // copy of the block's array) at the first search
+                    idx.reserve_exact(spans.len() * 48);
+                }
                 let mut scratch = Vec::new();
-                for (i, &r) in radius.iter().enumerate().take(hi).skip(lo) {
+                for (k, (sp, count)) in spans.iter_mut().zip(counts.iter_mut()).enumerate() {
+                    let i = lo + k;
+                    let r = radius[i];
                     let before = idx.len();
                     let below = if i < sources { n } else { sources };
                     // the lists of particles `sources..` are not counted
                     let inner2 = if i < sources { inner2 } else { 0.0 };
-                    let mut inner = grid.gather(x, i, r, below, inner2.min(r * r), &mut idx);
+                    let mut inner = grid.gather(x, i, r, below, inner2.min(r * r), idx);
                     // i itself (distance 0) was counted when `inner` > 0
                     if inner2 > 0.0 && x[i].iter().all(|v| v.is_finite()) {
                         inner -= 1;
                     }
                     let low = split_at_self(&mut idx[before..], i, &mut scratch);
-                    counts.push((span(before, low, idx.len()), inner));
+                    *sp = span(before, low, idx.len());
+                    *count = inner;
                 }
-                // the block's array is kept as the lists' storage: no slack
-                idx.shrink_to_fit();
-                (counts, idx)
-            })
-            .collect();
-        let mut spans = Vec::with_capacity(n);
-        let mut inner = Vec::with_capacity(n);
-        let mut blocks = Vec::with_capacity(chunks.len());
-        for (counts, idx) in chunks {
-            for (s, k) in counts {
-                spans.push(s);
-                inner.push(k);
-            }
-            blocks.push(idx);
-        }
-        let nb = Neighbours {
-            chunks: blocks,
-            spans,
-        };
-        (nb, inner)
+                // the array is kept for the next search with an eighth to spare (the
+                // lists' lengths drift between searches); more slack than a quarter
+                // (the first search's room, a growth) is given back
+                let len = idx.len();
+                if idx.capacity() > len + len / 4 {
+                    idx.shrink_to(len + len / 8);
+                }
+            });
+    }
+}
+
+/// The search's working arrays, kept from one search to the next
+/// ([`Neighbours::search_counting_into`]).
+#[derive(Clone, Debug, Default)]
+pub struct Search<const D: usize> {
+    grid: CellGrid<D>,
+    /// Each particle's cell key, then the cells' fill positions, for the counting sort.
+    keys: Vec<u32>,
+    fill: Vec<u32>,
+    counts: Vec<u32>,
+}
+
+impl<const D: usize> Search<D> {
+    /// Per particle, the last search's count of neighbours within `inner`
+    /// ([`Neighbours::search_counting`]).
+    pub fn counts(&self) -> &[u32] {
+        &self.counts
     }
 }
 
 /// Particles sorted into cubic cells of edge `cell`, dense over the bounding box.
+#[derive(Clone, Debug)]
 struct CellGrid<const D: usize> {
     origin: SVector<f64, D>,
     cell: f64,
@@ -227,8 +276,29 @@ struct CellGrid<const D: usize> {
     xs: Vec<SVector<f64, D>>,
 }
 
+impl<const D: usize> Default for CellGrid<D> {
+    fn default() -> Self {
+        CellGrid {
+            origin: SVector::zeros(),
+            cell: 1.0,
+            dims: [1; D],
+            start: Vec::new(),
+            sorted: Vec::new(),
+            xs: Vec::new(),
+        }
+    }
+}
+
 impl<const D: usize> CellGrid<D> {
-    fn new(x: &[SVector<f64, D>], radius: &[f64]) -> Self {
+    /// Sort `x` into cells again, in the arrays the last sort filled (`keys` and `fill`
+    /// are the sort's own scratch).
+    fn rebuild(
+        &mut self,
+        x: &[SVector<f64, D>],
+        radius: &[f64],
+        keys: &mut Vec<u32>,
+        fill: &mut Vec<u32>,
+    ) {
         // the bounding box of the finite positions, in parallel (min and max are exact
         // whatever the order)
         let empty = || {
@@ -274,44 +344,47 @@ impl<const D: usize> CellGrid<D> {
             *dim = ((hi[d] - lo[d]) / cell).floor() as usize + 1;
         }
         let ncell: usize = dims.iter().product();
-        let mut grid = CellGrid {
-            origin: lo,
-            cell,
-            dims,
-            start: vec![0; ncell + 1],
-            sorted: vec![0; x.len()],
-            xs: Vec::new(),
-        };
+        self.origin = lo;
+        self.cell = cell;
+        self.dims = dims;
+        self.start.clear();
+        self.start.resize(ncell + 1, 0);
+        self.sorted.clear();
+        self.sorted.resize(x.len(), 0);
         // counting sort by cell, the cells' keys computed in parallel; particles with
         // non-finite positions are left out. Keys and cell starts are u32 (the grid
-        // holds at most ~4 cells per particle): the arrays stay small enough for the
-        // allocator to serve them from its heap, not from fresh pages at every search.
-        let keys: Vec<u32> = x
-            .par_iter()
-            .with_min_len(GRID_TASK)
-            .map(|p| grid.key(p).map_or(NO_CELL, |k| k as u32))
-            .collect();
+        // holds at most ~4 cells per particle).
+        let grid = &*self;
+        keys.clear();
+        keys.par_extend(
+            x.par_iter()
+                .with_min_len(GRID_TASK)
+                .map(|p| grid.key(p).map_or(NO_CELL, |k| k as u32)),
+        );
         for &k in keys.iter().filter(|&&k| k != NO_CELL) {
-            grid.start[k as usize + 1] += 1;
+            self.start[k as usize + 1] += 1;
         }
         for c in 0..ncell {
-            grid.start[c + 1] += grid.start[c];
+            self.start[c + 1] += self.start[c];
         }
-        let mut fill = grid.start.clone();
+        fill.clear();
+        fill.extend_from_slice(&self.start);
         for (i, &k) in keys.iter().enumerate() {
             if k != NO_CELL {
-                grid.sorted[fill[k as usize] as usize] = i as u32;
+                self.sorted[fill[k as usize] as usize] = i as u32;
                 fill[k as usize] += 1;
             }
         }
-        grid.sorted.truncate(grid.start[ncell] as usize);
-        grid.xs = grid
-            .sorted
-            .par_iter()
-            .with_min_len(GRID_TASK)
-            .map(|&j| x[j as usize])
-            .collect();
-        grid
+        self.sorted.truncate(self.start[ncell] as usize);
+        let mut xs = std::mem::take(&mut self.xs);
+        xs.clear();
+        xs.par_extend(
+            self.sorted
+                .par_iter()
+                .with_min_len(GRID_TASK)
+                .map(|&j| x[j as usize]),
+        );
+        self.xs = xs;
     }
 
     #[inline]
@@ -552,6 +625,34 @@ mod tests {
                 got.sort_unstable();
                 assert_eq!(got, want, "particle {i}");
             }
+        }
+    }
+
+    #[test]
+    fn a_search_into_used_storage_matches_a_fresh_one() {
+        // the arrays a search leaves (lists, grid, counts) are refilled by the next: a
+        // larger cloud first, then a smaller one with other radii and sources, then
+        // the larger again; each must equal a search from empty storage, lists and
+        // counts alike (stale entries or a wrong block count would show)
+        let cloud = |seed: u64, n: usize, rmax: f64| {
+            let mut rng = SplitMix64::new(seed);
+            let x: Vec<SVector<f64, 2>> = (0..n)
+                .map(|_| SVector::from_fn(|_, _| rng.uniform(-1.0, 1.0)))
+                .collect();
+            let r: Vec<f64> = (0..n).map(|_| rng.uniform(0.05, rmax)).collect();
+            (x, r)
+        };
+        let mut nb = Neighbours::default();
+        let mut scratch = Search::default();
+        for (seed, n, rmax, sources) in
+            [(1, 3000, 0.2, 2000), (2, 700, 0.35, 700), (3, 3000, 0.1, 0)]
+        {
+            let (x, r) = cloud(seed, n, rmax);
+            nb.search_counting_into(&mut scratch, &x, &r, sources, 0.04);
+            let (fresh, counts) = Neighbours::search_counting(&x, &r, sources, 0.04);
+            assert_eq!(nb, fresh, "seed {seed}");
+            assert_eq!(scratch.counts(), &counts[..], "seed {seed}");
+            assert!(counts.iter().any(|&c| c > 0) || sources == 0, "seed {seed}");
         }
     }
 

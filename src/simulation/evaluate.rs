@@ -3,7 +3,6 @@
 
 use super::state::Surface;
 use super::{Observer, PARTICLES_PER_TASK, SKIN, Simulation};
-use crate::neighbours::Neighbours;
 use crate::physics::{
     continuity, free_surface, gravity, pairs, pairs::Sweep, pressure, spray, surface_tension,
     viscosity, walls,
@@ -100,18 +99,18 @@ impl Simulation {
         };
         let support = kernel.support(h);
         if moved || ws.built_for != Some((kernel, h)) {
-            // the old lists go before the new ones are built (at 200,000 particles two
-            // sets of lists would be the run's peak memory)
-            ws.nb = Neighbours::default();
             let radius = vec![support + skin; x.len()];
             // wall particles need only their fluid neighbours (the wall condition sums
             // over the fluid; walls never interact with walls); with each fluid
             // particle's neighbour counts within the support, from which the spray
-            // clusters are found (physics::spray)
-            let (nb, counts) = self.times.time("neighbours", || {
-                Neighbours::search_counting(x, &radius, nf, support)
+            // clusters are found (physics::spray). Into the old lists' storage: one set
+            // of lists at a time (at 200,000 particles two would be the run's peak
+            // memory), and no fresh pages to fault in at each search.
+            let (nb, search) = (&mut ws.nb, &mut ws.search);
+            self.times.time("neighbours", || {
+                nb.search_counting_into(search, x, &radius, nf, support)
             });
-            ws.nb = nb;
+            let counts = ws.search.counts();
             // into the array the last search filled (a new one is faulted in afresh)
             ws.built_at.clear();
             ws.built_at.extend_from_slice(&x[..nf]);
@@ -124,7 +123,7 @@ impl Simulation {
             };
             let nb = &ws.nb;
             ws.spray = self.times.time("spray", || {
-                spray::Clusters::find(x, nb, nf, support, max, &counts, &out)
+                spray::Clusters::find(x, nb, nf, support, max, counts, &out)
             });
         } else if !ws.spray.members().is_empty() {
             let (nb, sp) = (&ws.nb, &mut ws.spray);

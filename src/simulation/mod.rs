@@ -308,7 +308,8 @@ impl Simulation {
 
     /// Free the memory a step fills in full before it reads it and keeps only to reuse:
     /// the pair table with its sum arrays, the packed particles, the corrected sweep's
-    /// sums (at 200,000 particles about a third of the engine's memory). Between steps
+    /// sums, the neighbour search's grid (at 200,000 particles about a third of the
+    /// engine's memory). Between steps
     /// nothing reads them, so the results do not change; the next step allocates them
     /// again. The session calls it before each frame, where a recording's copies of
     /// the fields would otherwise come on top of them.
@@ -319,6 +320,7 @@ impl Simulation {
         ws.packed = Vec::new();
         ws.p_sym = Vec::new();
         ws.moments = Vec::new();
+        ws.search = Default::default();
     }
 
     /// Steps taken.

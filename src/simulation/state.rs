@@ -78,6 +78,8 @@ pub(crate) struct Surface {
 pub(crate) struct Workspace {
     /// Verlet neighbour lists (κh + skin) of every particle.
     pub nb: Neighbours,
+    /// The search's cell grid and counts, kept for the next search.
+    pub search: crate::neighbours::Search<2>,
     /// The fluid positions at the last search.
     pub built_at: Vec<Vector2<f64>>,
     /// Kernel and h the lists were built for.
@@ -161,6 +163,8 @@ pub(crate) fn permute_fluid(
     permute(id, order);
     let Workspace {
         nb: _,
+        // filled afresh by the search the cleared `built_at` forces
+        search: _,
         built_at,
         built_for: _,
         spray,
