@@ -174,8 +174,8 @@ impl Neighbours {
     /// instead of allocating and faulting in fresh pages. (Measured, sph dam break on two
     /// threads to t = 0.6 s: the arrays freed after a search went back to the allocator
     /// of the pool thread that made them, which returned their pages to the system, and
-    /// the next search faulted them in again: 65,000–82,000 page faults, against 6,457
-    /// on one thread, and 1.0 s of system time.)
+    /// the next search faulted them in again: 30,000–88,000 page faults, against 6,457
+    /// on one thread, and up to 1.0 s of system time; now about 2,300.)
     pub fn search_counting_into<const D: usize>(
         &mut self,
         scratch: &mut Search<D>,
@@ -234,7 +234,8 @@ impl Neighbours {
                 }
                 // the array is kept for the next search with an eighth to spare (the
                 // lists' lengths drift between searches); more slack than a quarter
-                // (the first search's room, a growth) is given back
+                // (the first search's 48 entries per particle, or a growth's doubling)
+                // is given back
                 let len = idx.len();
                 if idx.capacity() > len + len / 4 {
                     idx.shrink_to(len + len / 8);
