@@ -184,13 +184,8 @@ impl Neighbours {
         sources: usize,
         inner: f64,
     ) {
-        let Search {
-            grid,
-            keys,
-            fill,
-            counts,
-        } = scratch;
-        grid.rebuild(x, radius, keys, fill);
+        let Search { grid, counts } = scratch;
+        grid.rebuild(x, radius);
         let grid = &*grid;
         let n = x.len();
         let inner2 = inner * inner;
@@ -249,9 +244,6 @@ impl Neighbours {
 #[derive(Clone, Debug, Default)]
 pub struct Search<const D: usize> {
     grid: CellGrid<D>,
-    /// Each particle's cell key, then the cells' fill positions, for the counting sort.
-    keys: Vec<u32>,
-    fill: Vec<u32>,
     counts: Vec<u32>,
 }
 
@@ -275,6 +267,10 @@ struct CellGrid<const D: usize> {
     /// The positions in `sorted`'s order: a row of cells is one contiguous run of
     /// memory, scanned without an index lookup per candidate.
     xs: Vec<SVector<f64, D>>,
+    /// The counting sort's scratch: each particle's cell key, and each cell's next
+    /// free place in `sorted`.
+    keys: Vec<u32>,
+    fill: Vec<u32>,
 }
 
 impl<const D: usize> Default for CellGrid<D> {
@@ -286,20 +282,15 @@ impl<const D: usize> Default for CellGrid<D> {
             start: Vec::new(),
             sorted: Vec::new(),
             xs: Vec::new(),
+            keys: Vec::new(),
+            fill: Vec::new(),
         }
     }
 }
 
 impl<const D: usize> CellGrid<D> {
-    /// Sort `x` into cells again, in the arrays the last sort filled (`keys` and `fill`
-    /// are the sort's own scratch).
-    fn rebuild(
-        &mut self,
-        x: &[SVector<f64, D>],
-        radius: &[f64],
-        keys: &mut Vec<u32>,
-        fill: &mut Vec<u32>,
-    ) {
+    /// Sort `x` into cells again, in the arrays the last sort filled.
+    fn rebuild(&mut self, x: &[SVector<f64, D>], radius: &[f64]) {
         // the bounding box of the finite positions, in parallel (min and max are exact
         // whatever the order)
         let empty = || {
@@ -355,12 +346,13 @@ impl<const D: usize> CellGrid<D> {
         // counting sort by cell, the cells' keys computed in parallel; particles with
         // non-finite positions are left out. Keys and cell starts are u32 (the grid
         // holds at most ~4 cells per particle).
-        let grid = &*self;
+        // (out of `self` while `key` reads the grid)
+        let mut keys = std::mem::take(&mut self.keys);
         keys.clear();
         keys.par_extend(
             x.par_iter()
                 .with_min_len(GRID_TASK)
-                .map(|p| grid.key(p).map_or(NO_CELL, |k| k as u32)),
+                .map(|p| self.key(p).map_or(NO_CELL, |k| k as u32)),
         );
         for &k in keys.iter().filter(|&&k| k != NO_CELL) {
             self.start[k as usize + 1] += 1;
@@ -368,6 +360,7 @@ impl<const D: usize> CellGrid<D> {
         for c in 0..ncell {
             self.start[c + 1] += self.start[c];
         }
+        let fill = &mut self.fill;
         fill.clear();
         fill.extend_from_slice(&self.start);
         for (i, &k) in keys.iter().enumerate() {
@@ -376,16 +369,15 @@ impl<const D: usize> CellGrid<D> {
                 fill[k as usize] += 1;
             }
         }
+        self.keys = keys;
         self.sorted.truncate(self.start[ncell] as usize);
-        let mut xs = std::mem::take(&mut self.xs);
-        xs.clear();
-        xs.par_extend(
+        self.xs.clear();
+        self.xs.par_extend(
             self.sorted
                 .par_iter()
                 .with_min_len(GRID_TASK)
                 .map(|&j| x[j as usize]),
         );
-        self.xs = xs;
     }
 
     #[inline]

@@ -309,9 +309,8 @@ impl Simulation {
     /// Free the memory a step fills in full before it reads it and keeps only to reuse:
     /// the pair table with its sum arrays, the packed particles, the corrected sweep's
     /// sums, the neighbour search's grid (at 200,000 particles about a third of the
-    /// engine's memory). Between steps
-    /// nothing reads them, so the results do not change; the next step allocates them
-    /// again. The session calls it before each frame, where a recording's copies of
+    /// engine's memory). Between steps nothing reads them, so the results do not
+    /// change; the next step allocates them again. The session calls it before each frame, where a recording's copies of
     /// the fields would otherwise come on top of them.
     pub fn release_scratch(&mut self) {
         let ws = &mut self.ws;
