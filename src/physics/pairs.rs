@@ -31,8 +31,9 @@
 //! are skipped before any kernel arithmetic: their ∇W is 0, so every term's sum is the
 //! same as over the full lists.
 
+use super::eos::Tait;
 use super::pair_table::{PairTable, Part};
-use super::{Fields, continuity, free_surface, pressure, viscosity};
+use super::{Fields, Particles, continuity, free_surface, pressure, viscosity};
 use crate::kernel::Kernel;
 use crate::scheme::{PairMoments, Tests};
 use nalgebra::Vector2;
@@ -80,6 +81,61 @@ pub fn pack(f: &Fields<'_>, out: &mut Vec<Particle>) {
             }
         }
     });
+}
+
+/// Pack the fluid particles of `d` into `out` (resized to fit every particle), setting
+/// on the way what the pack reads of them: with `eos`, the pressures from the densities
+/// first, then the volumes m/ρ. The same values as those loops followed by [`pack`], in
+/// one pass over the particles and one parallel loop instead of two or three (the
+/// engine's force evaluation and the Verlet continuity pass; measured, see
+/// docs/speed.md). The wall entries are left as they were: [`pack_walls`] packs them.
+pub(crate) fn pack_fluid(d: &mut Particles, eos: Option<Tait>, out: &mut Vec<Particle>) {
+    let nf = d.n_fluid;
+    out.resize(d.x.len(), Particle::default());
+    let c = crate::simulation::PARTICLES_PER_TASK;
+    let (x, v, rho, mass) = (&d.x[..nf], &d.v[..nf], &d.rho[..nf], &d.mass[..nf]);
+    let (p, volume) = (&mut d.p[..nf], &mut d.volume[..nf]);
+    (
+        (out[..nf].par_chunks_mut(c), p.par_chunks_mut(c)),
+        (volume.par_chunks_mut(c), x.par_chunks(c)),
+        (v.par_chunks(c), rho.par_chunks(c), mass.par_chunks(c)),
+    )
+        .into_par_iter()
+        .for_each(move |((out, p), (volume, x), (v, rho, mass))| {
+            let mine = out.iter_mut().zip(p).zip(volume);
+            let fields = x.iter().zip(v).zip(rho.iter().zip(mass));
+            for (((o, p), vol), ((x, v), (rho, mass))) in mine.zip(fields) {
+                // loop-invariant: the compiler unswitches the loop on it
+                if let Some(eos) = &eos {
+                    *p = eos.pressure(*rho);
+                }
+                *vol = mass / rho;
+                *o = Particle {
+                    x: *x,
+                    v: *v,
+                    rho: *rho,
+                    p_rho2: *p / (rho * rho),
+                    mass: *mass,
+                    volume: *vol,
+                }
+            }
+        });
+}
+
+/// Pack the wall particles of `f` (slots `n_fluid..`) into `out`, which holds every
+/// particle's entry ([`pack_fluid`] sized it).
+pub fn pack_walls(f: &Fields<'_>, out: &mut [Particle]) {
+    for (k, o) in out.iter_mut().enumerate().skip(f.n_fluid) {
+        let rho = f.rho[k];
+        *o = Particle {
+            x: f.x[k],
+            v: f.v[k],
+            rho,
+            p_rho2: f.p[k] / (rho * rho),
+            mass: f.mass[k],
+            volume: f.volume[k],
+        }
+    }
 }
 
 /// The particles of a state, packed (see [`pack`]).

@@ -337,11 +337,15 @@ impl Session {
         self.waited = Duration::ZERO;
         let mut progress = Progress::new(self.opts.progress, self.settings.end);
         self.notify();
-        while !self.drain()? {
-            self.step()?;
-            self.notify();
-            progress.update(&self.sim, self.started, self.sim.settings().end);
-        }
+        let looped: Result<(), SinkError> = rayon::scope(|_| {
+            while !self.drain()? {
+                self.step()?;
+                self.notify();
+                progress.update(&self.sim, self.started, self.sim.settings().end);
+            }
+            Ok(())
+        });
+        looped?;
         progress.done();
         let wall = (self.started.elapsed() - self.waited).as_secs_f64();
         let ending = self.ending();

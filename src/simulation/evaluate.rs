@@ -23,14 +23,17 @@ impl Simulation {
     /// Pass-by-pass contributions need the split passes: `observe` is only given with
     /// split terms on (see [`Simulation::term_accelerations`]).
     fn evaluate_with(&mut self, mut observe: Option<&mut Observer<'_>>) {
-        if !std::mem::take(&mut self.ws.table_kept) {
+        let kept = std::mem::take(&mut self.ws.table_kept);
+        if !kept {
             self.ws.table.invalidate();
         }
-        self.refresh_neighbours();
-        self.eos_and_volumes();
+        // with the table kept the positions are those the continuity pass just checked
+        self.refresh_neighbours(!kept);
+        self.eos_and_pack();
         if self.model.walls {
             self.update_walls();
         }
+        self.pack_walls();
         let mut acc = std::mem::take(&mut self.state.rates.acc);
         acc.iter_mut().for_each(|a| *a = Vector2::zeros());
         let by_wall = self.pair_sweep(&mut observe, &mut acc);
@@ -63,8 +66,10 @@ impl Simulation {
 
     /// Rebuild the neighbour lists and the spray clusters if the particles moved more
     /// than the lists' skin allows (or the kernel or h changed); else release the
-    /// clusters that touched other fluid.
-    fn refresh_neighbours(&mut self) {
+    /// clusters that touched other fluid. Without `test_moved` the positions are known to
+    /// be those of the last call (the Verlet force evaluation after its continuity pass):
+    /// the displacements are not measured again.
+    fn refresh_neighbours(&mut self, test_moved: bool) {
         let nf = self.state.d.n_fluid;
         let kernel = self.settings.kernel;
         let h = self.settings.h();
@@ -75,28 +80,29 @@ impl Simulation {
         let skin = SKIN * h;
         let ws = &mut self.ws;
         let x = &self.state.d.x;
-        let moved = ws.built_at.len() != nf || {
-            // the two largest squared displacements, per task and then merged (exact)
-            let top2 = |(a1, a2): (f64, f64), d: f64| {
-                if d > a1 {
-                    (d, a1)
-                } else if d > a2 {
-                    (a1, d)
-                } else {
-                    (a1, a2)
-                }
-            };
-            let (d1, d2) = x[..nf]
-                .par_iter()
-                .zip(&ws.built_at)
-                .with_min_len(PARTICLES_PER_TASK)
-                .fold(
-                    || (0.0f64, 0.0f64),
-                    |t, (x, x0)| top2(t, (x - x0).norm_squared()),
-                )
-                .reduce(|| (0.0, 0.0), |a, b| top2(top2(a, b.0), b.1));
-            d1.sqrt() + d2.sqrt() > skin
-        };
+        let moved = test_moved
+            && (ws.built_at.len() != nf || {
+                // the two largest squared displacements, per task and then merged (exact)
+                let top2 = |(a1, a2): (f64, f64), d: f64| {
+                    if d > a1 {
+                        (d, a1)
+                    } else if d > a2 {
+                        (a1, d)
+                    } else {
+                        (a1, a2)
+                    }
+                };
+                let (d1, d2) = x[..nf]
+                    .par_iter()
+                    .zip(&ws.built_at)
+                    .with_min_len(PARTICLES_PER_TASK)
+                    .fold(
+                        || (0.0f64, 0.0f64),
+                        |t, (x, x0)| top2(t, (x - x0).norm_squared()),
+                    )
+                    .reduce(|| (0.0, 0.0), |a, b| top2(top2(a, b.0), b.1));
+                d1.sqrt() + d2.sqrt() > skin
+            });
         let support = kernel.support(h);
         if moved || ws.built_for != Some((kernel, h)) {
             let radius = vec![support + skin; x.len()];
@@ -132,27 +138,35 @@ impl Simulation {
         }
     }
 
-    /// Fluid pressures from the equation of state and volumes m/ρ.
-    fn eos_and_volumes(&mut self) {
-        let nf = self.state.d.n_fluid;
+    /// Fluid pressures from the equation of state and volumes m/ρ, and the fluid
+    /// particles packed for the pair sweep, in one pass (see [`pairs::pack_fluid`]);
+    /// with split terms the equation of state in a pass of its own, timed apart.
+    fn eos_and_pack(&mut self) {
         let eos = self.model.eos;
-        let d = &mut self.state.d;
-        let (rho, p, volume, mass) = (&d.rho, &mut d.p, &mut d.volume, &d.mass);
+        let (d, packed) = (&mut self.state.d, &mut self.ws.packed);
+        if !self.settings.split_terms {
+            self.times
+                .time("eos+pack", || pairs::pack_fluid(d, Some(eos), packed));
+            return;
+        }
+        let nf = d.n_fluid;
+        let (p, rho) = (&mut d.p[..nf], &d.rho[..nf]);
         self.times.time("eos", || {
-            let c = PARTICLES_PER_TASK;
-            (
-                (p[..nf].par_chunks_mut(c), volume[..nf].par_chunks_mut(c)),
-                (rho.par_chunks(c), mass.par_chunks(c)),
-            )
-                .into_par_iter()
-                .for_each(move |((p, volume), (rho, mass))| {
-                    // zipped, not indexed: no bounds checks, so the loop vectorises
-                    for (((p, v), rho), m) in p.iter_mut().zip(volume).zip(rho).zip(mass) {
-                        *p = eos.pressure(*rho);
-                        *v = m / rho;
-                    }
-                });
+            p.par_iter_mut()
+                .zip(rho)
+                .with_min_len(PARTICLES_PER_TASK)
+                .for_each(move |(p, rho)| *p = eos.pressure(*rho))
         });
+        self.times
+            .time("pack", || pairs::pack_fluid(d, None, packed));
+    }
+
+    /// The wall particles packed for the pair sweep (after their update), timed with
+    /// the packing.
+    fn pack_walls(&mut self) {
+        let f = self.state.d.fields(self.settings.kernel, &self.ws.nb);
+        let packed = &mut self.ws.packed;
+        self.times.time("pack", || pairs::pack_walls(&f, packed));
     }
 
     /// The wall particles' pressure, density and mass from the fluid beside them.
@@ -223,8 +237,6 @@ impl Simulation {
         }
         let f = self.state.d.fields(self.settings.kernel, &ws.nb);
         let mut by_wall = vec![false; nf];
-        let packed = &mut ws.packed;
-        self.times.time("pack", || pairs::pack(&f, packed));
         let Surface {
             grad_c,
             div_r,
@@ -360,29 +372,17 @@ impl Simulation {
     /// builds the pair table of these positions (timed with it), which the force sweep
     /// that follows at the same positions reuses.
     pub(super) fn density_rate(&mut self) {
-        let nf = self.state.d.n_fluid;
         self.ws.table.invalidate();
-        self.refresh_neighbours();
-        {
-            let d = &mut self.state.d;
-            let c = PARTICLES_PER_TASK;
-            (
-                d.volume[..nf].par_chunks_mut(c),
-                d.rho.par_chunks(c),
-                d.mass.par_chunks(c),
-            )
-                .into_par_iter()
-                .for_each(|(volume, rho, mass)| {
-                    for ((v, rho), m) in volume.iter_mut().zip(rho).zip(mass) {
-                        *v = m / rho;
-                    }
-                });
-        }
+        self.refresh_neighbours(true);
+        // the volumes m/ρ at these densities, and the particles packed (the walls as
+        // last updated)
+        let (d, packed) = (&mut self.state.d, &mut self.ws.packed);
+        self.times
+            .time("pack", || pairs::pack_fluid(d, None, packed));
+        self.pack_walls();
         let c = self.continuity_params();
         let ws = &mut self.ws;
         let f = self.state.d.fields(self.settings.kernel, &ws.nb);
-        let packed = &mut ws.packed;
-        self.times.time("pack", || pairs::pack(&f, packed));
         // the corrected schemes' force sweep needs W as well
         let values = self.settings.scheme != Scheme::Sph;
         let (table, packed) = (&mut ws.table, &ws.packed);

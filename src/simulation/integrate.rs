@@ -1,6 +1,7 @@
 //! Time integration: the stability limits and the two integrators.
 
 use super::{Limit, PARTICLES_PER_TASK as C, Simulation, StepInfo};
+use nalgebra::Vector2;
 use rayon::prelude::*;
 
 impl Simulation {
@@ -32,20 +33,25 @@ impl Simulation {
         let t = &self.scene.file.time;
         let h = self.settings.h();
         let nf = self.state.d.n_fluid;
-        // maxima: exact whatever the order
-        let vmax = self.state.d.v[..nf]
-            .par_iter()
-            .with_min_len(C)
-            .map(|v| v.norm())
-            .reduce(|| 0.0, f64::max);
-        let amax = self
-            .state
-            .rates
-            .acc
-            .par_iter()
-            .with_min_len(C)
-            .map(|a| a.norm())
-            .reduce(|| 0.0, f64::max);
+        // maxima: exact whatever the order; both in one loop once every fluid slot has
+        // its rate (one parallel loop a step fewer)
+        let (v, acc) = (&self.state.d.v[..nf], &self.state.rates.acc);
+        let max2 = |a: (f64, f64), b: (f64, f64)| (a.0.max(b.0), a.1.max(b.1));
+        let (vmax, amax) = if acc.len() == nf {
+            v.par_iter()
+                .zip(acc)
+                .with_min_len(C)
+                .map(|(v, a)| (v.norm(), a.norm()))
+                .reduce(|| (0.0, 0.0), max2)
+        } else {
+            let norms = |s: &[Vector2<f64>]| {
+                s.par_iter()
+                    .with_min_len(C)
+                    .map(|v| v.norm())
+                    .reduce(|| 0.0, f64::max)
+            };
+            (norms(v), norms(acc))
+        };
         let rho0 = self.model.eos.rho0;
         let mut l = vec![(
             Limit::Acoustic,
