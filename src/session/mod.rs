@@ -136,6 +136,17 @@ pub struct View {
     pub neighbours: Option<(Vec<u32>, Vec<u32>)>,
 }
 
+/// What [`Session::drain`] found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Drained {
+    /// Step on.
+    Go,
+    /// The session must wait for a command (returned only when it may not wait).
+    Wait,
+    /// The run is over.
+    Over,
+}
+
 /// The second simulation of a comparison.
 struct Twin {
     sim: Simulation,
@@ -337,15 +348,28 @@ impl Session {
         self.waited = Duration::ZERO;
         let mut progress = Progress::new(self.opts.progress, self.settings.end);
         self.notify();
-        let looped: Result<(), SinkError> = rayon::scope(|_| {
-            while !self.drain()? {
-                self.step()?;
-                self.notify();
-                progress.update(&self.sim, self.started, self.sim.settings().end);
+        while self.drain(true)? == Drained::Go {
+            // the steps on a thread of the pool, until the session is over or must wait
+            // for a command (which it waits for outside the pool, so that no pool thread
+            // sits blocked): the step's parallel loops then start from a worker, and the
+            // hand-over to the pool is made once per stretch of steps instead of once
+            // per step (measured: context switches on two threads to t = 0.2 s 2,518 ->
+            // 1,027, the dam break 2% faster)
+            let drained = rayon::scope(|_| {
+                loop {
+                    self.step()?;
+                    self.notify();
+                    progress.update(&self.sim, self.started, self.sim.settings().end);
+                    match self.drain(false)? {
+                        Drained::Go => {}
+                        other => return Ok::<_, SinkError>(other),
+                    }
+                }
+            })?;
+            if drained == Drained::Over {
+                break;
             }
-            Ok(())
-        });
-        looped?;
+        }
         progress.done();
         let wall = (self.started.elapsed() - self.waited).as_secs_f64();
         let ending = self.ending();
@@ -377,9 +401,10 @@ impl Session {
     }
 
     /// Take the commands that arrived: waiting for one while paused (and, with
-    /// [`SessionOptions::hold`], at the end time or a divergence). True when the run is
-    /// over: stopped, or at its end or diverged with nothing to wait for.
-    fn drain(&mut self) -> Result<bool, SinkError> {
+    /// [`SessionOptions::hold`], at the end time or a divergence) if `may_wait`, else
+    /// returning [`Drained::Wait`] there. [`Drained::Over`] when the run is over:
+    /// stopped, or at its end or diverged with nothing to wait for.
+    fn drain(&mut self, may_wait: bool) -> Result<Drained, SinkError> {
         loop {
             if self.status == Status::Running && self.sim.time() >= self.end_time() {
                 self.status = Status::AtEnd;
@@ -390,13 +415,16 @@ impl Session {
                 Status::AtEnd | Status::Diverged(_) => self.opts.hold,
             };
             if self.stopped || (!block && self.status != Status::Running) {
-                return Ok(true);
+                return Ok(Drained::Over);
+            }
+            if block && !may_wait {
+                return Ok(Drained::Wait);
             }
             if block {
                 self.notify();
             }
             let Some(rx) = &self.commands else {
-                return Ok(block);
+                return Ok(if block { Drained::Over } else { Drained::Go });
             };
             let command = if block {
                 let waiting = Instant::now();
@@ -405,15 +433,15 @@ impl Session {
                 match c {
                     Ok(c) => c,
                     // the driver is gone: nothing can resume the run
-                    Err(_) => return Ok(true),
+                    Err(_) => return Ok(Drained::Over),
                 }
             } else {
                 match rx.try_recv() {
                     Ok(c) => c,
-                    Err(TryRecvError::Empty) => return Ok(false),
+                    Err(TryRecvError::Empty) => return Ok(Drained::Go),
                     Err(TryRecvError::Disconnected) => {
                         self.commands = None;
-                        return Ok(false);
+                        return Ok(Drained::Go);
                     }
                 }
             };
