@@ -15,6 +15,7 @@
 use super::Fields;
 use super::pairs::{BATCH, RANGES, Scale, Sums};
 use crate::kernel::Kernel;
+use nalgebra::Vector2;
 use rayon::prelude::*;
 
 // the build's compaction masks its indices with BATCH − 1
@@ -102,37 +103,76 @@ impl Part {
     /// Fill with the pairs of particles `range`.
     #[inline(always)]
     fn build(&mut self, f: &Fields<'_>, range: std::ops::Range<usize>, values: bool) {
+        let nf = f.n_fluid;
+        let plain = |xi: Vector2<f64>, block: &[u32], s2: f64, c: &mut Candidates| {
+            compact(xi, f.x, block, nf, s2, c, 0)
+        };
         match f.kernel {
             Kernel::CubicSpline => {
-                self.build_with(f, range, values, |q| Kernel::CubicSpline.shape(q, 2))
+                self.build_with(f, range, values, plain, |q| Kernel::CubicSpline.shape(q, 2))
             }
-            Kernel::QuinticSpline => {
-                self.build_with(f, range, values, |q| Kernel::QuinticSpline.shape(q, 2))
+            Kernel::QuinticSpline => self.build_with(f, range, values, plain, |q| {
+                Kernel::QuinticSpline.shape(q, 2)
+            }),
+            Kernel::Gaussian => {
+                self.build_with(f, range, values, plain, |q| Kernel::Gaussian.shape(q, 2))
             }
-            Kernel::Gaussian => self.build_with(f, range, values, |q| Kernel::Gaussian.shape(q, 2)),
             Kernel::WendlandC2 => {
-                self.build_with(f, range, values, |q| Kernel::WendlandC2.shape(q, 2))
+                self.build_with(f, range, values, plain, |q| Kernel::WendlandC2.shape(q, 2))
             }
         }
     }
 
-    /// [`Part::build`] compiled for AVX2 (see [`crate::simd`]).
+    /// [`Part::build`] compiled for AVX2 (see [`crate::simd`]), its candidates
+    /// compacted four at a time ([`wide::compact`]): the same pairs in the same order
+    /// with the same values.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn build_avx2(&mut self, f: &Fields<'_>, range: std::ops::Range<usize>, values: bool) {
+        let wide = |xi: Vector2<f64>, block: &[u32], s2: f64, c: &mut Candidates| {
+            // SAFETY: this function runs only on a CPU with AVX2 (its callers check)
+            unsafe { wide::compact(xi, f.x, block, f.n_fluid, s2, c) }
+        };
+        match f.kernel {
+            Kernel::CubicSpline => {
+                self.build_with(f, range, values, wide, |q| Kernel::CubicSpline.shape(q, 2))
+            }
+            Kernel::QuinticSpline => self.build_with(f, range, values, wide, |q| {
+                Kernel::QuinticSpline.shape(q, 2)
+            }),
+            Kernel::Gaussian => {
+                self.build_with(f, range, values, wide, |q| Kernel::Gaussian.shape(q, 2))
+            }
+            Kernel::WendlandC2 => {
+                self.build_with(f, range, values, wide, |q| Kernel::WendlandC2.shape(q, 2))
+            }
+        }
+    }
+
+    /// [`Part::build`] on the plain path whatever the CPU (the tests compare it with the
+    /// AVX2 twin).
+    #[cfg(test)]
+    pub(crate) fn build_plain(
+        &mut self,
+        f: &Fields<'_>,
+        range: std::ops::Range<usize>,
+        values: bool,
+    ) {
         self.build(f, range, values)
     }
 
     /// [`Part::build`] with the kernel's shape f(q), f′(q) known at compile time. Per
     /// block of a list: the fluid pairs above i within the support are compacted without
-    /// a branch, then their kernel values computed in a loop the compiler vectorises;
-    /// a block that holds walls is read again for its wall pairs within the support.
+    /// a branch (by `compact`: [`compact`], or its AVX2 twin), then their kernel values
+    /// computed in a loop the compiler vectorises; a block that holds walls is read again
+    /// for its wall pairs within the support.
     #[inline(always)]
     fn build_with(
         &mut self,
         f: &Fields<'_>,
         range: std::ops::Range<usize>,
         values: bool,
+        compact: impl Fn(Vector2<f64>, &[u32], f64, &mut Candidates) -> (usize, bool),
         shape: impl Fn(f64) -> (f64, f64),
     ) {
         let nf = f.n_fluid;
@@ -147,7 +187,7 @@ impl Part {
         self.w.clear();
         self.wall_j.clear();
         self.wall_gw_r.clear();
-        let (mut cj, mut cr2) = ([0u32; BATCH], [0.0f64; BATCH]);
+        let mut cand: Candidates = ([0u32; BATCH], [0.0f64; BATCH]);
         let (mut cg, mut cw) = ([0.0f64; BATCH], [0.0f64; BATCH]);
         for i in range {
             let Scale {
@@ -162,22 +202,10 @@ impl Part {
                 // the fluid pairs first, compacted without a branch; whether the block
                 // holds walls is noted on the way, and only then is it read again for
                 // them (a wall push in this loop spilled its registers at every
-                // candidate)
-                let mut n = 0;
-                let mut walls = false;
-                for &j in block {
-                    let ju = j as usize;
-                    let xij = xi - f.x[ju];
-                    let r2 = xij.norm_squared();
-                    // n < block.len() ≤ BATCH (a power of two) here: the mask changes
-                    // no index, and spares a bounds check per candidate
-                    cj[n & (BATCH - 1)] = j;
-                    cr2[n & (BATCH - 1)] = r2;
-                    // j > i holds for every entry of `above(i)`
-                    debug_assert!(ju > i);
-                    walls |= ju >= nf;
-                    n += usize::from(ju < nf && r2 < s2 && r2 > 0.0);
-                }
+                // candidate); j > i holds for every entry of `above(i)`
+                debug_assert!(block.iter().all(|&j| j as usize > i));
+                let (n, walls) = compact(xi, block, s2, &mut cand);
+                let (cj, cr2) = &cand;
                 if walls {
                     for &j in block.iter().filter(|&&j| j as usize >= nf) {
                         let r2 = (xi - f.x[j as usize]).norm_squared();
@@ -210,6 +238,193 @@ impl Part {
     }
 }
 
+/// The candidates' indices and r², compacted.
+type Candidates = ([u32; BATCH], [f64; BATCH]);
+
+/// Compact the fluid candidates of `block` (particle indices) within the support of a
+/// particle at `xi` (0 < r² < `s2`, j < `nf`) into `c` from entry `start` on (their
+/// indices and r²), in block order; returns how many, and whether the block holds walls
+/// (j ≥ `nf`). `start + block.len()` ≤ [`BATCH`].
+#[inline(always)]
+fn compact(
+    xi: Vector2<f64>,
+    x: &[Vector2<f64>],
+    block: &[u32],
+    nf: usize,
+    s2: f64,
+    c: &mut Candidates,
+    start: usize,
+) -> (usize, bool) {
+    debug_assert!(start + block.len() <= BATCH);
+    let (cj, cr2) = c;
+    let mut n = start;
+    let mut walls = false;
+    for &j in block {
+        let ju = j as usize;
+        let r2 = (xi - x[ju]).norm_squared();
+        // every entry is written, and kept only if it passes; n < start + block.len() ≤
+        // BATCH (a power of two) here: the mask changes no index, and spares a bounds
+        // check per candidate
+        cj[n & (BATCH - 1)] = j;
+        cr2[n & (BATCH - 1)] = r2;
+        walls |= ju >= nf;
+        n += usize::from(ju < nf && r2 < s2 && r2 > 0.0);
+    }
+    (n - start, walls)
+}
+
+/// The table build's compaction four candidates at a time with AVX2.
+#[cfg(target_arch = "x86_64")]
+mod wide {
+    use nalgebra::Vector2;
+    use std::arch::x86_64::*;
+
+    /// For each 4-bit mask of kept lanes: the byte shuffle that moves the kept 32-bit
+    /// lanes to the front, in order (unused bytes zeroed).
+    const KEEP_U32: [[u8; 16]; 16] = {
+        let mut t = [[0x80u8; 16]; 16];
+        let mut m = 0;
+        while m < 16 {
+            let (mut k, mut lane) = (0, 0);
+            while lane < 4 {
+                if m & (1 << lane) != 0 {
+                    let mut b = 0;
+                    while b < 4 {
+                        t[m][4 * k + b] = (4 * lane + b) as u8;
+                        b += 1;
+                    }
+                    k += 1;
+                }
+                lane += 1;
+            }
+            m += 1;
+        }
+        t
+    };
+
+    /// For each 4-bit mask of kept lanes: the 32-bit permutation that moves the kept
+    /// 64-bit lanes to the front, in order (unused lanes take lane 0).
+    const KEEP_U64: [[i32; 8]; 16] = {
+        let mut t = [[0i32; 8]; 16];
+        let mut m = 0;
+        while m < 16 {
+            let (mut k, mut lane) = (0, 0);
+            while lane < 4 {
+                if m & (1 << lane) != 0 {
+                    t[m][2 * k] = 2 * lane;
+                    t[m][2 * k + 1] = 2 * lane + 1;
+                    k += 1;
+                }
+                lane += 1;
+            }
+            m += 1;
+        }
+        t
+    };
+
+    /// [`super::compact`] with AVX2: per four candidates one load of their indices, four
+    /// 16-byte loads of their positions sorted into x and y lanes, r² in four lanes (the
+    /// same IEEE operations as the plain path: dx·dx + dy·dy, and a two-term sum is
+    /// exact in either order), one compare for the three conditions, and the kept lanes
+    /// shuffled to the front and stored whole (the next store starts where the kept ones
+    /// end). The rest of the block (under four) on the plain path. Same entries, same
+    /// order, same bits. (AVX2's gathers for the positions, tried first, counted fewer
+    /// instructions but ran no faster on this machine's AMD EPYC: the table and
+    /// continuity term 0.620 against 0.622 s, one thread, five rounds interleaved; with
+    /// the plain loads 0.589 against 0.645.)
+    ///
+    /// # Safety
+    /// The CPU has AVX2. (Every memory access is checked: the indices are compared with
+    /// `x.len()` before the loads read `x`, and the stores stay within the candidate
+    /// arrays, of [`super::BATCH`] entries, at least `block.len()` (asserted).)
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) unsafe fn compact(
+        xi: Vector2<f64>,
+        x: &[Vector2<f64>],
+        block: &[u32],
+        nf: usize,
+        s2: f64,
+        c: &mut super::Candidates,
+    ) -> (usize, bool) {
+        assert!(block.len() <= super::BATCH);
+        // the bounds below as u32 lanes
+        assert!(x.len() <= u32::MAX as usize && nf <= x.len());
+        let quads = block.len() / 4;
+        if quads == 0 || x.is_empty() {
+            return super::compact(xi, x, block, nf, s2, c, 0);
+        }
+        let last = _mm_set1_epi32((x.len() - 1) as i32);
+        // j < nf as j ≤ nf − 1 (unsigned); with no fluid nothing passes
+        let fluid_last = _mm_set1_epi32(nf.saturating_sub(1) as i32);
+        let no_fluid = nf == 0;
+        let (xx, xy) = (_mm256_set1_pd(xi.x), _mm256_set1_pd(xi.y));
+        let (lim, zero) = (_mm256_set1_pd(s2), _mm256_setzero_pd());
+        // Vector2<f64> is two f64 in a row (nalgebra's array storage): x[j].x at f64
+        // offset 2j, x[j].y at 2j + 1
+        let base = x.as_ptr().cast::<f64>();
+        let (mut n, mut walls) = (0usize, false);
+        for q in 0..quads {
+            // SAFETY: 4q + 4 ≤ block.len(): the load reads block[4q..4q + 4]
+            let idx = unsafe { _mm_loadu_si128(block.as_ptr().add(4 * q).cast::<__m128i>()) };
+            // in bounds: max(j, len − 1) = len − 1 (unsigned) in every lane
+            let inside = _mm_cmpeq_epi32(_mm_max_epu32(idx, last), last);
+            assert!(
+                _mm_movemask_epi8(inside) == 0xffff,
+                "a neighbour index beyond the particles"
+            );
+            let fluid32 = if no_fluid {
+                _mm_setzero_si128()
+            } else {
+                _mm_cmpeq_epi32(_mm_min_epu32(idx, fluid_last), idx)
+            };
+            walls |= _mm_movemask_epi8(fluid32) != 0xffff;
+            // four 16-byte loads of (x, y), the lanes then sorted into xs and ys
+            let j = |k: usize| block[4 * q + k] as usize;
+            // SAFETY: every j < x.len() (checked above): each load reads x[j]'s two f64,
+            // at f64 offsets 2j and 2j + 1
+            let (p0, p1, p2, p3) = unsafe {
+                (
+                    _mm_loadu_pd(base.add(2 * j(0))),
+                    _mm_loadu_pd(base.add(2 * j(1))),
+                    _mm_loadu_pd(base.add(2 * j(2))),
+                    _mm_loadu_pd(base.add(2 * j(3))),
+                )
+            };
+            // (x0 y0 x2 y2), (x1 y1 x3 y3) -> (x0 x1 x2 x3), (y0 y1 y2 y3)
+            let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p0), p2);
+            let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p1), p3);
+            let (gx, gy) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+            let (dx, dy) = (_mm256_sub_pd(xx, gx), _mm256_sub_pd(xy, gy));
+            let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            let keep = _mm256_and_pd(
+                _mm256_castsi256_pd(_mm256_cvtepi32_epi64(fluid32)),
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_LT_OQ>(r2, lim),
+                    _mm256_cmp_pd::<_CMP_GT_OQ>(r2, zero),
+                ),
+            );
+            let m = _mm256_movemask_pd(keep) as usize;
+            // SAFETY: the tables are 16-entry arrays indexed by a 4-bit mask; n ≤ 4q (at
+            // most four kept per quad), so the 4-wide stores at n end at or before 4q + 4
+            // ≤ block.len() ≤ BATCH, the arrays' length
+            unsafe {
+                let shuffle = _mm_loadu_si128(KEEP_U32[m].as_ptr().cast::<__m128i>());
+                let kept = _mm_shuffle_epi8(idx, shuffle);
+                _mm_storeu_si128(c.0.as_mut_ptr().add(n).cast::<__m128i>(), kept);
+                let perm = _mm256_loadu_si256(KEEP_U64[m].as_ptr().cast::<__m256i>());
+                let r2s = _mm256_permutevar8x32_ps(_mm256_castpd_ps(r2), perm);
+                _mm256_storeu_pd(c.1.as_mut_ptr().add(n), _mm256_castps_pd(r2s));
+            }
+            n += m.count_ones() as usize;
+        }
+        let done = 4 * quads;
+        // n ≤ done: n + the rest ≤ block.len() ≤ BATCH
+        let (m, w) = super::compact(xi, x, &block[done..], nf, s2, c, n);
+        (n + m, walls | w)
+    }
+}
+
 /// The pairs within the support of every fluid particle at one set of positions, in
 /// [`RANGES`] contiguous ranges (see the module docs). Whoever moves the particles
 /// must [`PairTable::invalidate`] it; a batched pass builds it when it is not fresh.
@@ -233,6 +448,52 @@ impl PairTable {
         let mut t = PairTable::default();
         t.build(f, values);
         t
+    }
+
+    /// [`PairTable::of`] on the plain path whatever the CPU (the tests compare the
+    /// AVX2 twin's table with it).
+    #[cfg(test)]
+    pub(crate) fn of_plain(f: &Fields<'_>, values: bool) -> PairTable {
+        let nf = f.n_fluid;
+        let chunk = nf.div_ceil(RANGES).max(1);
+        let parts = (0..nf.div_ceil(chunk))
+            .map(|t| {
+                let mut part = Part::default();
+                part.build_plain(f, t * chunk..((t + 1) * chunk).min(nf), values);
+                part
+            })
+            .collect();
+        PairTable {
+            parts,
+            n_fluid: nf,
+            values,
+            fresh: true,
+            ..Default::default()
+        }
+    }
+
+    /// Do both tables hold the same pairs with the same values, bit for bit?
+    #[cfg(test)]
+    pub(crate) fn same_bits(&self, other: &PairTable) -> bool {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        self.parts.len() == other.parts.len()
+            && self.parts.iter().zip(&other.parts).all(|(a, b)| {
+                (a.first, a.reach) == (b.first, b.reach)
+                    && a.fluid_start == b.fluid_start
+                    && a.j == b.j
+                    && bits(&a.gw_r) == bits(&b.gw_r)
+                    && bits(&a.w) == bits(&b.w)
+                    && a.wall_start == b.wall_start
+                    && a.wall_j == b.wall_j
+                    && bits(&a.wall_gw_r) == bits(&b.wall_gw_r)
+            })
+    }
+
+    /// Number of fluid and wall pairs in the table.
+    #[cfg(test)]
+    pub(crate) fn pairs(&self) -> (usize, usize) {
+        let fluid = self.parts.iter().map(|p| p.j.len()).sum();
+        (fluid, self.parts.iter().map(|p| p.wall_j.len()).sum())
     }
 
     /// Free the table and its sum arrays (the next batched pass builds it again): for

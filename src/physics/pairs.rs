@@ -1660,6 +1660,43 @@ mod tests {
     }
 
     #[test]
+    fn the_tables_wide_compaction_keeps_the_plain_entries() {
+        // The pair table's AVX2 build compacts its candidates four at a time: it must
+        // keep the plain build's pairs, in the same order, with the same values bit for
+        // bit — with lists of several blocks (h = 4: ~300 neighbours, blocks of BATCH and
+        // a remainder), walls among the candidates, and a coincident pair (r = 0, left
+        // out). Skipped (passes) on a CPU without AVX2.
+        if !crate::simd::avx2() {
+            return;
+        }
+        for kernel in Kernel::ALL {
+            for h in [1.3, 4.0] {
+                let (mut d, _) = cloud(h, kernel);
+                d.x[5] = d.x[4];
+                let nb = Neighbours::search(&d.x, &vec![kernel.support(h) + 0.45 * h; d.x.len()]);
+                let f = d.fields(kernel, &nb);
+                let longest = (0..f.n_fluid).map(|i| nb.above(i).len()).max().unwrap();
+                assert!(
+                    h < 4.0 || longest > 2 * BATCH,
+                    "{kernel}: lists of several blocks"
+                );
+                for values in [false, true] {
+                    let plain = PairTable::of_plain(&f, values);
+                    let (fluid, walls) = plain.pairs();
+                    assert!(
+                        fluid > 0 && walls > 0,
+                        "{kernel} h = {h}: pairs of both kinds"
+                    );
+                    assert!(
+                        PairTable::of(&f, values).same_bits(&plain),
+                        "{kernel} h = {h}, values {values}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn wide_twins_give_the_same_bits() {
         // The AVX2 twins of the batched passes (crate::simd) must give the plain passes'
         // results bit for bit: a fused multiply-add or a reassociated sum would differ in
