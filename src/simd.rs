@@ -23,3 +23,49 @@ pub fn avx2() -> bool {
         false
     }
 }
+
+// Compaction with AVX2 (the pair table's build): the kept lanes of a
+// vector moved to its front in order, by a shuffle looked up from the mask of kept lanes.
+
+/// For each 4-bit mask of kept lanes: the byte shuffle that moves the kept 32-bit
+/// lanes to the front, in order (unused bytes zeroed).
+pub(crate) static KEEP_U32: [[u8; 16]; 16] = {
+    let mut t = [[0x80u8; 16]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let (mut k, mut lane) = (0, 0);
+        while lane < 4 {
+            if m & (1 << lane) != 0 {
+                let mut b = 0;
+                while b < 4 {
+                    t[m][4 * k + b] = (4 * lane + b) as u8;
+                    b += 1;
+                }
+                k += 1;
+            }
+            lane += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// For each 4-bit mask of kept lanes: the 32-bit permutation that moves the kept
+/// 64-bit lanes to the front, in order (unused lanes take lane 0).
+pub(crate) static KEEP_U64: [[i32; 8]; 16] = {
+    let mut t = [[0i32; 8]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let (mut k, mut lane) = (0, 0);
+        while lane < 4 {
+            if m & (1 << lane) != 0 {
+                t[m][2 * k] = 2 * lane;
+                t[m][2 * k + 1] = 2 * lane + 1;
+                k += 1;
+            }
+            lane += 1;
+        }
+        m += 1;
+    }
+    t
+};

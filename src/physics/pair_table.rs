@@ -279,49 +279,6 @@ mod wide {
     use nalgebra::Vector2;
     use std::arch::x86_64::*;
 
-    /// For each 4-bit mask of kept lanes: the byte shuffle that moves the kept 32-bit
-    /// lanes to the front, in order (unused bytes zeroed).
-    const KEEP_U32: [[u8; 16]; 16] = {
-        let mut t = [[0x80u8; 16]; 16];
-        let mut m = 0;
-        while m < 16 {
-            let (mut k, mut lane) = (0, 0);
-            while lane < 4 {
-                if m & (1 << lane) != 0 {
-                    let mut b = 0;
-                    while b < 4 {
-                        t[m][4 * k + b] = (4 * lane + b) as u8;
-                        b += 1;
-                    }
-                    k += 1;
-                }
-                lane += 1;
-            }
-            m += 1;
-        }
-        t
-    };
-
-    /// For each 4-bit mask of kept lanes: the 32-bit permutation that moves the kept
-    /// 64-bit lanes to the front, in order (unused lanes take lane 0).
-    const KEEP_U64: [[i32; 8]; 16] = {
-        let mut t = [[0i32; 8]; 16];
-        let mut m = 0;
-        while m < 16 {
-            let (mut k, mut lane) = (0, 0);
-            while lane < 4 {
-                if m & (1 << lane) != 0 {
-                    t[m][2 * k] = 2 * lane;
-                    t[m][2 * k + 1] = 2 * lane + 1;
-                    k += 1;
-                }
-                lane += 1;
-            }
-            m += 1;
-        }
-        t
-    };
-
     /// [`super::compact`] with AVX2: per four candidates one load of their indices, four
     /// 16-byte loads of their positions sorted into x and y lanes, r² in four lanes (the
     /// same IEEE operations as the plain path: dx·dx + dy·dy, and a two-term sum is
@@ -409,10 +366,10 @@ mod wide {
             // most four kept per quad), so the 4-wide stores at n end at or before 4q + 4
             // ≤ block.len() ≤ BATCH, the arrays' length
             unsafe {
-                let shuffle = _mm_loadu_si128(KEEP_U32[m].as_ptr().cast::<__m128i>());
+                let shuffle = _mm_loadu_si128(crate::simd::KEEP_U32[m].as_ptr().cast::<__m128i>());
                 let kept = _mm_shuffle_epi8(idx, shuffle);
                 _mm_storeu_si128(c.0.as_mut_ptr().add(n).cast::<__m128i>(), kept);
-                let perm = _mm256_loadu_si256(KEEP_U64[m].as_ptr().cast::<__m256i>());
+                let perm = _mm256_loadu_si256(crate::simd::KEEP_U64[m].as_ptr().cast::<__m256i>());
                 let r2s = _mm256_permutevar8x32_ps(_mm256_castpd_ps(r2), perm);
                 _mm256_storeu_pd(c.1.as_mut_ptr().add(n), _mm256_castps_pd(r2s));
             }
