@@ -11,7 +11,12 @@
 //!   engine's neighbour build.
 //!
 //! A flat curve (constant time per particle-step) is what a cell-list method should give;
-//! a rise at large N is the working set leaving the caches. Run with
+//! a rise at large N is the working set leaving the caches. The sizes are not measured in
+//! the same phase of the flow: each steps on for as many iterations as the time budget
+//! allows (some 3,000 steps at 5,000 particles, into the surge with its faster flow, more
+//! neighbour searches and mixing; some 100 at 200,000, the column barely moving), which
+//! biases the spread against the small sizes. docs/speed.md compares the sizes over the same
+//! simulated interval with the CLI instead (the dam break to t = 0.05 s). Run with
 //!
 //! ```sh
 //! cargo bench --bench scaling -- --warm-up-time 1 --measurement-time 3 --noplot

@@ -107,20 +107,7 @@ impl Part {
         let plain = |xi: Vector2<f64>, block: &[u32], s2: f64, c: &mut Candidates| {
             compact(xi, f.x, block, nf, s2, c, 0)
         };
-        match f.kernel {
-            Kernel::CubicSpline => {
-                self.build_with(f, range, values, plain, |q| Kernel::CubicSpline.shape(q, 2))
-            }
-            Kernel::QuinticSpline => self.build_with(f, range, values, plain, |q| {
-                Kernel::QuinticSpline.shape(q, 2)
-            }),
-            Kernel::Gaussian => {
-                self.build_with(f, range, values, plain, |q| Kernel::Gaussian.shape(q, 2))
-            }
-            Kernel::WendlandC2 => {
-                self.build_with(f, range, values, plain, |q| Kernel::WendlandC2.shape(q, 2))
-            }
-        }
+        self.build_compacting(f, range, values, plain)
     }
 
     /// [`Part::build`] compiled for AVX2 (see [`crate::simd`]), its candidates
@@ -133,19 +120,27 @@ impl Part {
             // SAFETY: this function runs only on a CPU with AVX2 (its callers check)
             unsafe { wide::compact(xi, f.x, block, f.n_fluid, s2, c) }
         };
+        self.build_compacting(f, range, values, wide)
+    }
+
+    /// [`Part::build_with`] with the kernel's shape chosen once per build and the
+    /// candidates compacted by `compact`.
+    #[inline(always)]
+    fn build_compacting(
+        &mut self,
+        f: &Fields<'_>,
+        range: std::ops::Range<usize>,
+        values: bool,
+        compact: impl Fn(Vector2<f64>, &[u32], f64, &mut Candidates) -> (usize, bool),
+    ) {
+        let (r, v, c) = (range, values, compact);
         match f.kernel {
-            Kernel::CubicSpline => {
-                self.build_with(f, range, values, wide, |q| Kernel::CubicSpline.shape(q, 2))
+            Kernel::CubicSpline => self.build_with(f, r, v, c, |q| Kernel::CubicSpline.shape(q, 2)),
+            Kernel::QuinticSpline => {
+                self.build_with(f, r, v, c, |q| Kernel::QuinticSpline.shape(q, 2))
             }
-            Kernel::QuinticSpline => self.build_with(f, range, values, wide, |q| {
-                Kernel::QuinticSpline.shape(q, 2)
-            }),
-            Kernel::Gaussian => {
-                self.build_with(f, range, values, wide, |q| Kernel::Gaussian.shape(q, 2))
-            }
-            Kernel::WendlandC2 => {
-                self.build_with(f, range, values, wide, |q| Kernel::WendlandC2.shape(q, 2))
-            }
+            Kernel::Gaussian => self.build_with(f, r, v, c, |q| Kernel::Gaussian.shape(q, 2)),
+            Kernel::WendlandC2 => self.build_with(f, r, v, c, |q| Kernel::WendlandC2.shape(q, 2)),
         }
     }
 
