@@ -201,6 +201,12 @@ impl Neighbours {
             .zip(self.spans.par_chunks_mut(CHUNK))
             .zip(counts.par_chunks_mut(CHUNK))
             .enumerate()
+            // one task per block: rayon's default split left each thread a contiguous
+            // quarter or half of the blocks, and with the wall particles' blocks (short
+            // lists, fluid neighbours only) all at the end one thread had most of the
+            // work (measured, sph dam break on two threads to t = 0.2 s, medians of four
+            // interleaved rounds: the search term 0.150 -> 0.137 s)
+            .with_max_len(1)
             .for_each(|(c, ((idx, spans), counts))| {
                 let lo = c * CHUNK;
                 idx.clear();
