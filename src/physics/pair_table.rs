@@ -144,18 +144,6 @@ impl Part {
         }
     }
 
-    /// [`Part::build`] on the plain path whatever the CPU (the tests compare it with the
-    /// AVX2 twin).
-    #[cfg(test)]
-    pub(crate) fn build_plain(
-        &mut self,
-        f: &Fields<'_>,
-        range: std::ops::Range<usize>,
-        values: bool,
-    ) {
-        self.build(f, range, values)
-    }
-
     /// [`Part::build`] with the kernel's shape f(q), f′(q) known at compile time. Per
     /// block of a list: the fluid pairs above i within the support are compacted without
     /// a branch (by `compact`: [`compact`], or its AVX2 twin), then their kernel values
@@ -406,22 +394,9 @@ impl PairTable {
     /// AVX2 twin's table with it).
     #[cfg(test)]
     pub(crate) fn of_plain(f: &Fields<'_>, values: bool) -> PairTable {
-        let nf = f.n_fluid;
-        let chunk = nf.div_ceil(RANGES).max(1);
-        let parts = (0..nf.div_ceil(chunk))
-            .map(|t| {
-                let mut part = Part::default();
-                part.build_plain(f, t * chunk..((t + 1) * chunk).min(nf), values);
-                part
-            })
-            .collect();
-        PairTable {
-            parts,
-            n_fluid: nf,
-            values,
-            fresh: true,
-            ..Default::default()
-        }
+        let mut t = PairTable::default();
+        t.build_on(f, values, false);
+        t
     }
 
     /// Do both tables hold the same pairs with the same values, bit for bit?
@@ -470,6 +445,13 @@ impl PairTable {
 
     /// Build it for the current positions (in parallel, one task per range).
     pub fn build(&mut self, f: &Fields<'_>, values: bool) {
+        self.build_on(f, values, crate::simd::avx2());
+    }
+
+    /// [`PairTable::build`], on the AVX2 twin if `wide` (only where the CPU has AVX2).
+    fn build_on(&mut self, f: &Fields<'_>, values: bool, wide: bool) {
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = wide;
         let nf = f.n_fluid;
         let chunk = nf.div_ceil(RANGES).max(1);
         let ranges = nf.div_ceil(chunk);
@@ -477,7 +459,7 @@ impl PairTable {
         self.parts.par_iter_mut().enumerate().for_each(|(t, part)| {
             let range = t * chunk..((t + 1) * chunk).min(nf);
             #[cfg(target_arch = "x86_64")]
-            if crate::simd::avx2() {
+            if wide && crate::simd::avx2() {
                 // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
                 // line above (see crate::simd)
                 return unsafe { part.build_avx2(f, range.clone(), values) };

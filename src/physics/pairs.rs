@@ -59,6 +59,21 @@ pub struct Particle {
     pub volume: f64,
 }
 
+impl Particle {
+    /// The packed particle of these fields (p/ρ² from the pressure).
+    #[inline(always)]
+    fn of(x: Vector2<f64>, v: Vector2<f64>, rho: f64, p: f64, mass: f64, volume: f64) -> Self {
+        Particle {
+            x,
+            v,
+            rho,
+            p_rho2: p / (rho * rho),
+            mass,
+            volume,
+        }
+    }
+}
+
 /// Pack the particles of a state into `out` (resized to fit).
 pub fn pack(f: &Fields<'_>, out: &mut Vec<Particle>) {
     out.resize(f.x.len(), Particle::default());
@@ -71,14 +86,7 @@ pub fn pack(f: &Fields<'_>, out: &mut Vec<Particle>) {
         let fields = x[r.clone()].iter().zip(&v[r.clone()]).zip(&rho[r.clone()]);
         let more = p[r.clone()].iter().zip(&mass[r.clone()]).zip(&volume[r]);
         for (o, (((x, v), rho), ((p, mass), volume))) in out.iter_mut().zip(fields.zip(more)) {
-            *o = Particle {
-                x: *x,
-                v: *v,
-                rho: *rho,
-                p_rho2: p / (rho * rho),
-                mass: *mass,
-                volume: *volume,
-            }
+            *o = Particle::of(*x, *v, *rho, *p, *mass, *volume);
         }
     });
 }
@@ -110,14 +118,7 @@ pub(crate) fn pack_fluid(d: &mut Particles, eos: Option<Tait>, out: &mut Vec<Par
                     *p = eos.pressure(*rho);
                 }
                 *vol = mass / rho;
-                *o = Particle {
-                    x: *x,
-                    v: *v,
-                    rho: *rho,
-                    p_rho2: *p / (rho * rho),
-                    mass: *mass,
-                    volume: *vol,
-                }
+                *o = Particle::of(*x, *v, *rho, *p, *mass, *vol);
             }
         });
 }
@@ -126,15 +127,7 @@ pub(crate) fn pack_fluid(d: &mut Particles, eos: Option<Tait>, out: &mut Vec<Par
 /// particle's entry ([`pack_fluid`] sized it).
 pub fn pack_walls(f: &Fields<'_>, out: &mut [Particle]) {
     for (k, o) in out.iter_mut().enumerate().skip(f.n_fluid) {
-        let rho = f.rho[k];
-        *o = Particle {
-            x: f.x[k],
-            v: f.v[k],
-            rho,
-            p_rho2: f.p[k] / (rho * rho),
-            mass: f.mass[k],
-            volume: f.volume[k],
-        }
+        *o = Particle::of(f.x[k], f.v[k], f.rho[k], f.p[k], f.mass[k], f.volume[k]);
     }
 }
 

@@ -1,7 +1,6 @@
 //! Time integration: the stability limits and the two integrators.
 
 use super::{Limit, PARTICLES_PER_TASK as C, Simulation, StepInfo};
-use nalgebra::Vector2;
 use rayon::prelude::*;
 
 impl Simulation {
@@ -33,25 +32,17 @@ impl Simulation {
         let t = &self.scene.file.time;
         let h = self.settings.h();
         let nf = self.state.d.n_fluid;
-        // maxima: exact whatever the order; both in one loop once every fluid slot has
-        // its rate (one parallel loop a step fewer)
+        // maxima: exact whatever the order; both in one loop (every fluid slot has its
+        // rate: the simulation is built with them)
         let (v, acc) = (&self.state.d.v[..nf], &self.state.rates.acc);
+        debug_assert_eq!(acc.len(), nf);
         let max2 = |a: (f64, f64), b: (f64, f64)| (a.0.max(b.0), a.1.max(b.1));
-        let (vmax, amax) = if acc.len() == nf {
-            v.par_iter()
-                .zip(acc)
-                .with_min_len(C)
-                .map(|(v, a)| (v.norm(), a.norm()))
-                .reduce(|| (0.0, 0.0), max2)
-        } else {
-            let norms = |s: &[Vector2<f64>]| {
-                s.par_iter()
-                    .with_min_len(C)
-                    .map(|v| v.norm())
-                    .reduce(|| 0.0, f64::max)
-            };
-            (norms(v), norms(acc))
-        };
+        let (vmax, amax) = v
+            .par_iter()
+            .zip(acc)
+            .with_min_len(C)
+            .map(|(v, a)| (v.norm(), a.norm()))
+            .reduce(|| (0.0, 0.0), max2);
         let rho0 = self.model.eos.rho0;
         let mut l = vec![(
             Limit::Acoustic,

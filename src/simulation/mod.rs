@@ -310,8 +310,9 @@ impl Simulation {
     /// the pair table with its sum arrays, the packed particles, the corrected sweep's
     /// sums, the neighbour search's grid (at 200,000 particles about a third of the
     /// engine's memory). Between steps nothing reads them, so the results do not
-    /// change; the next step allocates them again. The session calls it before each frame, where a recording's copies of
-    /// the fields would otherwise come on top of them.
+    /// change; the next step allocates them again. The session calls it before each
+    /// frame, where a recording's copies of the fields would otherwise come on top of
+    /// them.
     pub fn release_scratch(&mut self) {
         let ws = &mut self.ws;
         ws.table.release();
