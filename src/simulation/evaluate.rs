@@ -73,35 +73,27 @@ impl Simulation {
         let nf = self.state.d.n_fluid;
         let kernel = self.settings.kernel;
         let h = self.settings.h();
-        // Verlet lists: search within κh + skin and rebuild only once the two largest
-        // displacements since the last search add up to more than the skin (or the
-        // kernel changed): a pair's separation changes by at most d_i + d_j, so every
-        // pair within κh is always in the lists; pairs beyond κh contribute W = ∇W = 0.
+        // Verlet lists: search within κh + skin and rebuild only once a pair's separation
+        // may have shrunk by more than the skin since the last search (or the kernel
+        // changed); then every pair within κh is always in the lists, and pairs beyond κh
+        // contribute W = ∇W = 0. A pair's separation changes by |Δx_i − Δx_j| (Δ: the
+        // displacement since the search), which is at most the two largest displacements
+        // added, d_1 + d_2, and at most the diagonal of the box around every displacement
+        // and the walls' zero. The smaller bound is taken: the box's is about d_1 where
+        // the fast particles move alike (a surge, a falling column; the sph dam break
+        // searched every 4.4 steps over its run with d_1 + d_2 alone).
         let skin = SKIN * h;
         let ws = &mut self.ws;
         let x = &self.state.d.x;
         let moved = test_moved
             && (ws.built_at.len() != nf || {
-                // the two largest squared displacements, per task and then merged (exact)
-                let top2 = |(a1, a2): (f64, f64), d: f64| {
-                    if d > a1 {
-                        (d, a1)
-                    } else if d > a2 {
-                        (a1, d)
-                    } else {
-                        (a1, a2)
-                    }
-                };
-                let (d1, d2) = x[..nf]
+                let b = x[..nf]
                     .par_iter()
                     .zip(&ws.built_at)
                     .with_min_len(PARTICLES_PER_TASK)
-                    .fold(
-                        || (0.0f64, 0.0f64),
-                        |t, (x, x0)| top2(t, (x - x0).norm_squared()),
-                    )
-                    .reduce(|| (0.0, 0.0), |a, b| top2(top2(a, b.0), b.1));
-                d1.sqrt() + d2.sqrt() > skin
+                    .fold(Moved::default, |b, (x, x0)| b.add(x - x0))
+                    .reduce(Moved::default, Moved::merge);
+                b.bound() > skin
             });
         let support = kernel.support(h);
         if moved || ws.built_for != Some((kernel, h)) {
@@ -432,5 +424,134 @@ impl Simulation {
         };
         probe.evaluate_with(Some(&mut observe));
         terms
+    }
+}
+
+/// The displacements since the last neighbour search, as far as the lists' validity
+/// needs them (see [`Simulation::refresh_neighbours`]): the two largest squared lengths,
+/// and the box around every displacement and the origin. Merged in any order to the
+/// same result (maxima and minima are exact).
+#[derive(Clone, Copy, Debug)]
+struct Moved {
+    d1: f64,
+    d2: f64,
+    lo: Vector2<f64>,
+    hi: Vector2<f64>,
+}
+
+impl Default for Moved {
+    fn default() -> Self {
+        Moved {
+            d1: 0.0,
+            d2: 0.0,
+            lo: Vector2::zeros(),
+            hi: Vector2::zeros(),
+        }
+    }
+}
+
+impl Moved {
+    /// With one more displacement.
+    #[inline]
+    fn add(self, d: Vector2<f64>) -> Moved {
+        self.largest(d.norm_squared()).boxed(d, d)
+    }
+
+    /// With `d` (a squared length) among the two largest.
+    #[inline]
+    fn largest(self, d: f64) -> Moved {
+        let (d1, d2) = if d > self.d1 {
+            (d, self.d1)
+        } else if d > self.d2 {
+            (self.d1, d)
+        } else {
+            (self.d1, self.d2)
+        };
+        Moved { d1, d2, ..self }
+    }
+
+    /// With the box grown to hold `lo..hi`.
+    #[inline]
+    fn boxed(self, lo: Vector2<f64>, hi: Vector2<f64>) -> Moved {
+        Moved {
+            lo: self.lo.inf(&lo),
+            hi: self.hi.sup(&hi),
+            ..self
+        }
+    }
+
+    /// Both sets of displacements.
+    fn merge(a: Moved, b: Moved) -> Moved {
+        a.largest(b.d1).largest(b.d2).boxed(b.lo, b.hi)
+    }
+
+    /// The most any pair's separation can have shrunk: the smaller of d_1 + d_2 and
+    /// the box's diagonal.
+    fn bound(&self) -> f64 {
+        let pair = self.d1.sqrt() + self.d2.sqrt();
+        pair.min((self.hi - self.lo).norm())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Moved;
+    use crate::rng::SplitMix64;
+    use nalgebra::Vector2;
+
+    fn of(d: &[Vector2<f64>]) -> Moved {
+        d.iter().fold(Moved::default(), |b, &d| b.add(d))
+    }
+
+    #[test]
+    fn the_lists_bound_holds_every_pairs_approach() {
+        // Sound: no pair of displacements (and none against a wall's zero) differs by
+        // more than the bound, for clouds of displacements alike, opposed and random;
+        // and it is the smaller of the two bounds, whichever order the parts merge in.
+        let mut rng = SplitMix64::new(11);
+        let mut r = |s: f64| s * (rng.unit() - 0.5);
+        for case in 0..200 {
+            let n = 2 + case % 40;
+            let drift = Vector2::new(r(4.0), r(4.0));
+            let spread = [0.0, 0.01, 0.3, 3.0][case % 4];
+            let d: Vec<Vector2<f64>> = (0..n)
+                .map(|_| drift + Vector2::new(r(spread), r(spread)))
+                .collect();
+            let b = of(&d);
+            let zero = Vector2::zeros();
+            let widest = d
+                .iter()
+                .flat_map(|a| d.iter().chain([&zero]).map(move |c| (a - c).norm()))
+                .fold(0.0, f64::max);
+            assert!(b.bound() >= widest, "{case}: {} < {widest}", b.bound());
+            let mut len: Vec<f64> = d.iter().map(|d| d.norm()).collect();
+            len.sort_by(|a, b| b.total_cmp(a));
+            let lo = d.iter().fold(zero, |l, d| l.inf(d));
+            let hi = d.iter().fold(zero, |h, d| h.sup(d));
+            let expect = (len[0] + len[1]).min((hi - lo).norm());
+            assert!((b.bound() - expect).abs() <= 1e-12 * expect, "{case}");
+            let (a, c) = d.split_at(n / 2);
+            let merged = [Moved::merge(of(a), of(c)), Moved::merge(of(c), of(a))];
+            for m in merged {
+                assert_eq!(m.bound().to_bits(), b.bound().to_bits(), "{case}");
+            }
+        }
+    }
+
+    #[test]
+    fn particles_moving_alike_cost_half_the_searches() {
+        // The surge moves its fast particles alike: the box's bound is the largest
+        // displacement, where d_1 + d_2 counted it twice; particles moving apart keep
+        // d_1 + d_2 (the box's diagonal, √5/2 of it, would be larger there).
+        let alike = [
+            Vector2::new(0.3, 0.1),
+            Vector2::new(0.3, 0.1),
+            Vector2::zeros(),
+        ];
+        let b = of(&alike);
+        assert!((b.bound() - alike[0].norm()).abs() < 1e-15, "{}", b.bound());
+        let apart = [0.1, -0.1].map(|x| Vector2::new(x, 0.0));
+        let b = of(&[apart[0], apart[1], Vector2::new(0.0, 0.1)]);
+        assert!((b.bound() - 0.2).abs() < 1e-15, "{}", b.bound());
     }
 }

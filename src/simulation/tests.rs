@@ -241,8 +241,10 @@ fn particles_over_a_wall_top_are_not_counted_as_through_the_wall() {
 
 #[test]
 fn verlet_lists_always_hold_every_pair_within_the_support() {
-    // The lists are rebuilt only when the two largest displacements since the last
-    // search exceed the skin; between rebuilds every fluid pair closer than the
+    // The lists are rebuilt only when a pair's separation may have shrunk by more than
+    // the skin since the last search (the smaller of the two largest displacements
+    // added and the diagonal of the displacements' box); between rebuilds every fluid
+    // pair closer than the
     // kernel's support must still be listed (a missing pair silently drops a force).
     // Coarse dam break through the collapse and the surge (fast, uneven motion),
     // checked against a brute-force search after every step; the kernel is switched
