@@ -126,9 +126,19 @@ pub(crate) fn pack_fluid(d: &mut Particles, eos: Option<Tait>, out: &mut Vec<Par
 /// Pack the wall particles of `f` (slots `n_fluid..`) into `out`, which holds every
 /// particle's entry ([`pack_fluid`] sized it).
 pub fn pack_walls(f: &Fields<'_>, out: &mut [Particle]) {
-    for (k, o) in out.iter_mut().enumerate().skip(f.n_fluid) {
-        *o = Particle::of(f.x[k], f.v[k], f.rho[k], f.p[k], f.mass[k], f.volume[k]);
-    }
+    let nf = f.n_fluid;
+    let c = crate::simulation::PARTICLES_PER_TASK;
+    // as `pack`: the slices in locals, zipped (no bounds check per field and wall)
+    let (x, v, rho) = (&f.x[nf..], &f.v[nf..], &f.rho[nf..]);
+    let (p, mass, volume) = (&f.p[nf..], &f.mass[nf..], &f.volume[nf..]);
+    out[nf..].par_chunks_mut(c).enumerate().for_each(move |(t, out)| {
+        let r = t * c..t * c + out.len();
+        let fields = x[r.clone()].iter().zip(&v[r.clone()]).zip(&rho[r.clone()]);
+        let more = p[r.clone()].iter().zip(&mass[r.clone()]).zip(&volume[r]);
+        for (o, (((x, v), rho), ((p, mass), volume))) in out.iter_mut().zip(fields.zip(more)) {
+            *o = Particle::of(*x, *v, *rho, *p, *mass, *volume);
+        }
+    });
 }
 
 /// The particles of a state, packed (see [`pack`]).
