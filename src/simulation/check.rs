@@ -68,11 +68,21 @@ impl Simulation {
                 None
             }
         };
+        // a test without branches or a square root first, which every particle that
+        // `fails` also fails (NaN compares false; the speed's test at 0.99 c0, clear of
+        // the rounding of |v| against |v|²): `fails` only for the particles it flags
+        let (x, v, rho) = (&self.state.d.x, &self.state.d.v, &self.state.d.rho);
+        let slow2 = 0.98 * c0 * c0;
+        let clear = |i: usize| {
+            (x[i].x.is_finite() & x[i].y.is_finite())
+                & (v[i].norm_squared() < slow2)
+                & ((rho[i] / rho0 - 1.0).abs() <= DENSITY_LIMIT)
+        };
         let nf = self.state.d.n_fluid;
         if !(0..nf)
             .into_par_iter()
             .with_min_len(super::PARTICLES_PER_TASK)
-            .any(|i| fails(i).is_some())
+            .any(|i| !clear(i) && fails(i).is_some())
         {
             return self.check_energy();
         }
