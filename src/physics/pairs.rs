@@ -131,14 +131,17 @@ pub fn pack_walls(f: &Fields<'_>, out: &mut [Particle]) {
     // as `pack`: the slices in locals, zipped (no bounds check per field and wall)
     let (x, v, rho) = (&f.x[nf..], &f.v[nf..], &f.rho[nf..]);
     let (p, mass, volume) = (&f.p[nf..], &f.mass[nf..], &f.volume[nf..]);
-    out[nf..].par_chunks_mut(c).enumerate().for_each(move |(t, out)| {
-        let r = t * c..t * c + out.len();
-        let fields = x[r.clone()].iter().zip(&v[r.clone()]).zip(&rho[r.clone()]);
-        let more = p[r.clone()].iter().zip(&mass[r.clone()]).zip(&volume[r]);
-        for (o, (((x, v), rho), ((p, mass), volume))) in out.iter_mut().zip(fields.zip(more)) {
-            *o = Particle::of(*x, *v, *rho, *p, *mass, *volume);
-        }
-    });
+    out[nf..]
+        .par_chunks_mut(c)
+        .enumerate()
+        .for_each(move |(t, out)| {
+            let r = t * c..t * c + out.len();
+            let fields = x[r.clone()].iter().zip(&v[r.clone()]).zip(&rho[r.clone()]);
+            let more = p[r.clone()].iter().zip(&mass[r.clone()]).zip(&volume[r]);
+            for (o, (((x, v), rho), ((p, mass), volume))) in out.iter_mut().zip(fields.zip(more)) {
+                *o = Particle::of(*x, *v, *rho, *p, *mass, *volume);
+            }
+        });
 }
 
 /// The particles of a state, packed (see [`pack`]).
