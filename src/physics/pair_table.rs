@@ -27,16 +27,22 @@ const _: () = assert!(BATCH.is_power_of_two());
 /// at every push; without it two ranges' fields shared a cache line (measured, sph dam
 /// break on two threads, six rounds interleaved: median 1.104 → 1.058 s; one thread
 /// unchanged).
+///
+/// Its invariant, which the batched passes' scatters rely on to index their sum arrays
+/// without a bounds check: every fluid neighbour j of particle `first + k` has
+/// `first + k < j < reach`. [`Part::build_with`] establishes it (the entries come from
+/// the lists' `above(i)`, and `reach` grows past every kept j) and is the only writer of
+/// these fields, which are private to this module.
 #[derive(Clone, Debug, Default)]
 #[repr(align(128))]
 pub struct Part {
     /// The first particle of the range.
-    pub first: usize,
+    first: usize,
     /// One past the largest particle index the range's pairs touch (its own particles
     /// and its fluid neighbours j > i): a batched pass's sums for the range cover
     /// `first..reach`. With the particles in cell order that is the range and a fringe
     /// of about one row of cells, not every particle above it.
-    pub reach: usize,
+    reach: usize,
     /// Start of particle `first + k`'s fluid pairs in `j`/`gw_r`/`w` (one more entry than
     /// particles).
     fluid_start: Vec<u32>,
@@ -65,6 +71,19 @@ pub struct FluidPairs<'a> {
 }
 
 impl Part {
+    /// The first particle of the range.
+    #[inline(always)]
+    pub fn first(&self) -> usize {
+        self.first
+    }
+
+    /// One past the largest particle index the range's pairs touch (see [`Part`]'s
+    /// invariant): its sums cover `first()..reach()`.
+    #[inline(always)]
+    pub fn reach(&self) -> usize {
+        self.reach
+    }
+
     /// Number of particles in the range.
     pub fn len(&self) -> usize {
         self.fluid_start.len().saturating_sub(1)

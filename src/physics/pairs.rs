@@ -539,29 +539,66 @@ struct MomentSink<'a> {
     fringe: &'a mut Vec<Corrected>,
     first: usize,
     end: usize,
+    reach: usize,
 }
 
 impl MomentSink<'_> {
-    /// All sums zeroed, the fringe sized to reach `part.reach`.
-    fn zero(&mut self, part: &Part) {
+    /// All sums zeroed, the fringe sized to reach `reach`. Asserts the lengths that
+    /// [`MomentSink::at`] relies on.
+    fn zero(&mut self) {
+        assert!(self.first <= self.end && self.end <= self.reach);
+        assert!(self.p_sym.len() == self.end - self.first && self.m.len() == self.p_sym.len());
         self.p_sym.fill(Vector2::zeros());
         self.m.fill(PairMoments::default());
         self.fringe.clear();
         self.fringe
-            .resize(part.reach - self.end, Corrected::default());
+            .resize(self.reach - self.end, Corrected::default());
     }
 
-    /// Particle j's sums (j ≥ `first`).
+    /// Particle i's sums, i one of the range's own particles (`first..end`).
     #[inline(always)]
-    fn at(&mut self, j: usize) -> (&mut Vector2<f64>, &mut PairMoments) {
+    fn own(&mut self, i: usize) -> (&mut Vector2<f64>, &mut PairMoments) {
+        let k = i - self.first;
+        (&mut self.p_sym[k], &mut self.m[k])
+    }
+
+    /// Particle j's sums, without a bounds check (the corrected sweep scatters to j at
+    /// every pair: the checks were about a tenth of its instructions).
+    ///
+    /// # Safety
+    /// `first <= j < reach`, and [`MomentSink::zero`] has run since the sink was made.
+    #[inline(always)]
+    unsafe fn at(&mut self, j: usize) -> (&mut Vector2<f64>, &mut PairMoments) {
+        debug_assert!(self.first <= j && j < self.reach);
         if j < self.end {
             let k = j - self.first;
-            (&mut self.p_sym[k], &mut self.m[k])
+            // SAFETY: first <= j < end, and `zero` asserted p_sym.len() == m.len() ==
+            // end - first, so k < len
+            unsafe { (self.p_sym.get_unchecked_mut(k), self.m.get_unchecked_mut(k)) }
         } else {
-            let c = &mut self.fringe[j - self.end];
+            // SAFETY: end <= j < reach, and `zero` sized the fringe to reach - end
+            let c = unsafe { self.fringe.get_unchecked_mut(j - self.end) };
             (&mut c.p_sym, &mut c.m)
         }
     }
+}
+
+/// Particle j's entry of a range's sum array `sums` (covering `part`'s particles
+/// `first()..reach()`), without a bounds check: the batched passes scatter to j at
+/// every pair (measured with the corrected sweep's sink's checks gone too, fpm dam break
+/// on one thread: to t = 0.03 s 2,997M → 2,872M instructions; to t = 0.2 s, medians of
+/// five interleaved rounds, the corrected sweep 0.790 → 0.751 s, the run 1.918 →
+/// 1.883 s).
+///
+/// # Safety
+/// `j` is a fluid neighbour in `part`'s table (so `first() < j < reach()`, [`Part`]'s
+/// invariant), and `sums.len() == part.reach() - part.first()` (as [`zeroed`] leaves it).
+#[inline(always)]
+unsafe fn entry<'s, T>(sums: &'s mut [T], part: &Part, j: usize) -> &'s mut T {
+    debug_assert!(part.first() < j && j < part.reach());
+    debug_assert_eq!(sums.len(), part.reach() - part.first());
+    // SAFETY: j - first < reach - first = sums.len() by the contract
+    unsafe { sums.get_unchecked_mut(j - part.first()) }
 }
 
 /// One array per range in `v` (kept arrays are reused).
@@ -573,7 +610,7 @@ fn per_range<T>(v: &mut Vec<Vec<T>>, parts: &[Part]) {
 #[inline(always)]
 fn zeroed<T: Clone + Default>(a: &mut Vec<T>, part: &Part) {
     a.clear();
-    a.resize(part.reach - part.first, T::default());
+    a.resize(part.reach() - part.first(), T::default());
 }
 
 /// Particle i's sums: the ranges' arrays that cover it, added in range order (so the
@@ -583,7 +620,7 @@ fn zeroed<T: Clone + Default>(a: &mut Vec<T>, part: &Part) {
 fn total<T: Copy + Default + std::ops::AddAssign>(parts: &[Part], sums: &[Vec<T>], i: usize) -> T {
     let mut t = T::default();
     for (p, s) in parts.iter().zip(sums) {
-        if let Some(v) = i.checked_sub(p.first).and_then(|k| s.get(k)) {
+        if let Some(v) = i.checked_sub(p.first()).and_then(|k| s.get(k)) {
             t += *v;
         }
     }
@@ -940,7 +977,7 @@ impl Sweep {
     ) {
         zeroed(acc, part);
         for k in 0..part.len() {
-            let i = part.first + k;
+            let i = part.first() + k;
             let me = &packed[i];
             let h = f.h[i];
             let pi = pressure::Symmetric::new(me);
@@ -985,7 +1022,9 @@ impl Sweep {
                     ai.rate += continuity::Rate::from_sums(rate.0, rate.1);
                 }
                 ai.force += Vector2::new(wx, wy) * pj.mass;
-                let aj = &mut acc[j as usize - part.first];
+                // SAFETY: j is a fluid neighbour in part's table, and `zeroed` sized acc
+                // to cover first..reach
+                let aj = unsafe { entry(acc, part, j as usize) };
                 if RATE {
                     aj.rate += continuity::Rate::from_sums(rate.2, rate.3);
                 }
@@ -1030,8 +1069,9 @@ impl Sweep {
                 p_sym: p_own,
                 m: m_own,
                 fringe,
-                first: part.first,
-                end: part.first + part.len(),
+                first: part.first(),
+                end: part.first() + part.len(),
+                reach: part.reach(),
             });
         }
         parts
@@ -1049,7 +1089,7 @@ impl Sweep {
         // the one range's own sum and the other's fringe, the same two numbers the arrays
         // of all particles added (in the other order, which for two terms is exact)
         for (part, fringe) in parts.iter().zip(&sums.mom) {
-            let end = part.first + part.len();
+            let end = part.first() + part.len();
             let k = crate::simulation::PARTICLES_PER_TASK;
             (
                 out.p_sym[end..end + fringe.len()].par_chunks_mut(k),
@@ -1084,11 +1124,11 @@ impl Sweep {
         mom: &mut MomentSink<'_>,
     ) {
         zeroed(acc, part);
-        mom.zero(part);
+        mom.zero();
         let mut s = Soa::default();
         let mut e = SoaCorrected::default();
         for k in 0..part.len() {
-            let i = part.first + k;
+            let i = part.first() + k;
             let me = &packed[i];
             let h = f.h[i];
             let inv_h = 1.0 / h;
@@ -1142,13 +1182,17 @@ impl Sweep {
                     let (di, dj) = free_surface::Sums::of_pair(gw, dd, me.volume, vol_j);
                     ai.detect += di;
                     mi.p_sym -= sp * mass_j;
-                    let aj = &mut acc[j - part.first];
+                    // SAFETY: j is a fluid neighbour in part's table, and `zeroed` sized
+                    // acc to cover first..reach
+                    let aj = unsafe { entry(acc, part, j) };
                     if RATE {
                         aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
                     }
                     aj.force -= force * me.mass;
                     aj.detect += dj;
-                    let (pj, mj) = mom.at(j);
+                    // SAFETY: first < j < reach (part's invariant: j is its fluid
+                    // neighbour), and the sink was zeroed above
+                    let (pj, mj) = unsafe { mom.at(j) };
                     *pj += sp * me.mass;
                     mi.m.pair_both(
                         mj,
@@ -1163,7 +1207,7 @@ impl Sweep {
                 }
             }
             acc[k] += ai;
-            let (p, m) = mom.at(i);
+            let (p, m) = mom.own(i);
             *p += mi.p_sym;
             *m += mi.m;
         }
@@ -1380,7 +1424,7 @@ fn merge(parts: Vec<(Vec<Acc>, Vec<Corrected>)>) -> (Vec<Acc>, Vec<Corrected>) {
     (res, mom)
 }
 
-/// Particle `part.first + k`'s wall pairs from the table: (index, W′(r)/r).
+/// Particle `part.first() + k`'s wall pairs from the table: (index, W′(r)/r).
 #[inline(always)]
 fn wall_pairs(part: &Part, k: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
     let (js, gws) = part.walls(k);
@@ -1430,7 +1474,7 @@ fn continuity_range(
     let delta = c.delta_on();
     let hy = c.hydrostatic;
     for k in 0..part.len() {
-        let i = part.first + k;
+        let i = part.first() + k;
         let me = &packed[i];
         let mut ai = continuity::Rate::default();
         for (j, gw_r) in wall_pairs(part, k) {
@@ -1447,7 +1491,9 @@ fn continuity_range(
             let vx = vij.x * xij.x + vij.y * xij.y;
             let (di, fi, dj, fj) = continuity::fluid_pair_of(delta, hy, me, pj, xij, vx, gw_r);
             ai += continuity::Rate::from_sums(di, fi);
-            acc[j as usize - part.first] += continuity::Rate::from_sums(dj, fj);
+            // SAFETY: j is a fluid neighbour in part's table, and `zeroed` sized acc to
+            // cover first..reach
+            *unsafe { entry(acc, part, j as usize) } += continuity::Rate::from_sums(dj, fj);
         }
         acc[k] += ai;
     }
