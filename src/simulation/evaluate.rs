@@ -81,7 +81,7 @@ impl Simulation {
         // added, d_1 + d_2, and at most the diagonal of the box around every displacement
         // and the walls' zero. The smaller bound is taken: the box's is about d_1 where
         // the fast particles move alike (a surge, a falling column; the sph dam break
-        // searched every 4.4 steps over its run with d_1 + d_2 alone).
+        // searched 2,112 times in its 7,923 steps with d_1 + d_2 alone, 1,600 with both).
         let skin = SKIN * h;
         let ws = &mut self.ws;
         let x = &self.state.d.x;
