@@ -77,18 +77,27 @@ impl Particle {
 /// Pack the particles of a state into `out` (resized to fit).
 pub fn pack(f: &Fields<'_>, out: &mut Vec<Particle>) {
     out.resize(f.x.len(), Particle::default());
+    pack_from(f, 0, out);
+}
+
+/// Pack particles `first..` of `f` into `out[first..]`, in parallel.
+fn pack_from(f: &Fields<'_>, first: usize, out: &mut [Particle]) {
     let c = crate::simulation::PARTICLES_PER_TASK;
     // the slices in locals and the closure `move`: the loop then reads them from
     // registers instead of reloading them after every store (measured: 2× faster)
-    let (x, v, rho, p, mass, volume) = (f.x, f.v, f.rho, f.p, f.mass, f.volume);
-    out.par_chunks_mut(c).enumerate().for_each(move |(t, out)| {
-        let r = t * c..t * c + out.len();
-        let fields = x[r.clone()].iter().zip(&v[r.clone()]).zip(&rho[r.clone()]);
-        let more = p[r.clone()].iter().zip(&mass[r.clone()]).zip(&volume[r]);
-        for (o, (((x, v), rho), ((p, mass), volume))) in out.iter_mut().zip(fields.zip(more)) {
-            *o = Particle::of(*x, *v, *rho, *p, *mass, *volume);
-        }
-    });
+    let (x, v, rho) = (&f.x[first..], &f.v[first..], &f.rho[first..]);
+    let (p, mass, volume) = (&f.p[first..], &f.mass[first..], &f.volume[first..]);
+    out[first..]
+        .par_chunks_mut(c)
+        .enumerate()
+        .for_each(move |(t, out)| {
+            let r = t * c..t * c + out.len();
+            let fields = x[r.clone()].iter().zip(&v[r.clone()]).zip(&rho[r.clone()]);
+            let more = p[r.clone()].iter().zip(&mass[r.clone()]).zip(&volume[r]);
+            for (o, (((x, v), rho), ((p, mass), volume))) in out.iter_mut().zip(fields.zip(more)) {
+                *o = Particle::of(*x, *v, *rho, *p, *mass, *volume);
+            }
+        });
 }
 
 /// Pack the fluid particles of `d` into `out` (resized to fit every particle), setting
@@ -126,22 +135,7 @@ pub(crate) fn pack_fluid(d: &mut Particles, eos: Option<Tait>, out: &mut Vec<Par
 /// Pack the wall particles of `f` (slots `n_fluid..`) into `out`, which holds every
 /// particle's entry ([`pack_fluid`] sized it).
 pub fn pack_walls(f: &Fields<'_>, out: &mut [Particle]) {
-    let nf = f.n_fluid;
-    let c = crate::simulation::PARTICLES_PER_TASK;
-    // as `pack`: the slices in locals, zipped (no bounds check per field and wall)
-    let (x, v, rho) = (&f.x[nf..], &f.v[nf..], &f.rho[nf..]);
-    let (p, mass, volume) = (&f.p[nf..], &f.mass[nf..], &f.volume[nf..]);
-    out[nf..]
-        .par_chunks_mut(c)
-        .enumerate()
-        .for_each(move |(t, out)| {
-            let r = t * c..t * c + out.len();
-            let fields = x[r.clone()].iter().zip(&v[r.clone()]).zip(&rho[r.clone()]);
-            let more = p[r.clone()].iter().zip(&mass[r.clone()]).zip(&volume[r]);
-            for (o, (((x, v), rho), ((p, mass), volume))) in out.iter_mut().zip(fields.zip(more)) {
-                *o = Particle::of(*x, *v, *rho, *p, *mass, *volume);
-            }
-        });
+    pack_from(f, f.n_fluid, out);
 }
 
 /// The particles of a state, packed (see [`pack`]).

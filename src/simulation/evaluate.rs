@@ -431,23 +431,12 @@ impl Simulation {
 /// needs them (see [`Simulation::refresh_neighbours`]): the two largest squared lengths,
 /// and the box around every displacement and the origin. Merged in any order to the
 /// same result (maxima and minima are exact).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 struct Moved {
     d1: f64,
     d2: f64,
     lo: Vector2<f64>,
     hi: Vector2<f64>,
-}
-
-impl Default for Moved {
-    fn default() -> Self {
-        Moved {
-            d1: 0.0,
-            d2: 0.0,
-            lo: Vector2::zeros(),
-            hi: Vector2::zeros(),
-        }
-    }
 }
 
 impl Moved {
