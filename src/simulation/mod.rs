@@ -47,6 +47,7 @@ use nalgebra::Vector2;
 use state::{Bookkeeping, Rates, State, Workspace};
 use std::collections::BTreeMap;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Verlet skin of the neighbour lists, in units of h. Longer lists against fewer
 /// searches: on the sph dam break (Δx = 0.01 m, CFL 0.4, to 1 s) 0.3h spent 2.5 s in
@@ -492,8 +493,9 @@ impl Simulation {
     pub fn step_with(&mut self, dt: Option<f64>) -> Result<StepInfo, Divergence> {
         // the whole step on a thread of the pool: its parallel loops then start from a
         // worker (no hand-over from an outside thread for each of them), and a loop too
-        // short to split runs in place
-        rayon::scope(|_| self.step_in_pool(dt))
+        // short to split runs in place; the pool's other threads stay awake for the step
+        // (see `help_until`)
+        awake(|| self.step_in_pool(dt))
     }
 
     /// [`Simulation::step_with`]'s work.
@@ -679,4 +681,145 @@ fn initial_state(scene: &Scene, settings: &Settings) -> (State, Arc<Vec<Vector2<
         fixed_over: None,
     };
     (state, Arc::new(layout.walls), layout.layers)
+}
+
+/// Run `work` on a thread of the pool with the pool's other threads awake until it
+/// ends (see [`help_until`]); returns its result, or passes its panic on.
+fn awake<R: Send>(work: impl FnOnce() -> R + Send) -> R {
+    let done = AtomicBool::new(false);
+    rayon::scope(|s| {
+        let step_thread = rayon::current_thread_index();
+        for _ in 1..rayon::current_num_threads() {
+            let done = &done;
+            s.spawn(move |_| help_until(done, step_thread));
+        }
+        // set however the work ends (a panic too: the helpers must stop for the scope
+        // to end and pass the panic on)
+        let _done = Done(&done);
+        work()
+    })
+}
+
+/// Sets its flag when dropped: the step is over, however it ended.
+struct Done<'a>(&'a AtomicBool);
+
+impl Drop for Done<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+    }
+}
+
+/// One of the pool's threads during a step: take the step's parallel work as it appears
+/// until `done`, instead of sleeping between the step's loops. A step runs some twenty
+/// parallel loops of 20–500 µs with short serial stretches between them; a rayon thread
+/// that finds no work goes to sleep within microseconds, and waking it again cost
+/// 60–200 µs on the 2-core VMs here (measured with two 50 µs halves of a `rayon::join`:
+/// 85–186 µs a join with the pool's own sleeping, 57–90 µs with a thread kept awake so),
+/// longer than many of the loops themselves. This is the spin-wait an OpenMP runtime
+/// does before it sleeps. A thread that finds nothing offers its core to the system
+/// now and then (`yield_now`), so a GUI's thread or another process still gets it.
+/// Where the step's own thread took this task back itself (it waited in a loop with the
+/// task still in its queue), it returns at once: it must not wait for its own step.
+/// Which thread runs which part of a loop does not change any result.
+fn help_until(done: &AtomicBool, step_thread: Option<usize>) {
+    if rayon::current_thread_index() == step_thread {
+        return;
+    }
+    let mut idle = 0u32;
+    while !done.load(Ordering::Acquire) {
+        if let Some(rayon::Yield::Executed) = rayon::yield_now() {
+            idle = 0;
+        } else {
+            idle = idle.wrapping_add(1);
+            if idle.is_multiple_of(64) {
+                std::thread::yield_now();
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod awake_tests {
+    use super::*;
+    use rayon::prelude::*;
+
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    }
+
+    /// `f`'s result, or a failure if it has not returned within a minute (what these
+    /// tests guard against is a hang; the scenarios take milliseconds).
+    fn without_hanging<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || tx.send(f()));
+        rx.recv_timeout(std::time::Duration::from_secs(60))
+            .expect("hung: the helpers did not stop")
+    }
+
+    #[test]
+    fn work_kept_awake_gives_its_result_and_ends() {
+        // many short parallel loops, as in a step; each sum is exact in any order
+        for threads in [1, 2, 3] {
+            let sums = pool(threads).install(|| {
+                awake(|| {
+                    (0..200u64)
+                        .map(|k| {
+                            (0..4096usize)
+                                .into_par_iter()
+                                .with_min_len(64)
+                                .map(|i| i as u64 * k)
+                                .sum::<u64>()
+                        })
+                        .collect::<Vec<_>>()
+                })
+            });
+            assert!(
+                sums.iter()
+                    .enumerate()
+                    .all(|(k, &s)| s == k as u64 * 4095 * 4096 / 2)
+            );
+        }
+    }
+
+    #[test]
+    fn a_helper_on_the_works_own_thread_returns_at_once() {
+        // with one thread the helper can only run on the work's own thread (when the
+        // scope ends): it must not wait for the work it is part of (that would hang)
+        let stopped = without_hanging(|| {
+            let done = AtomicBool::new(false);
+            pool(1).install(|| {
+                rayon::scope(|s| {
+                    let me = rayon::current_thread_index();
+                    let done = &done;
+                    s.spawn(move |_| help_until(done, me));
+                })
+            });
+            done.load(Ordering::Acquire)
+        });
+        assert!(!stopped);
+    }
+
+    #[test]
+    fn a_panic_in_the_work_is_passed_on_and_the_helpers_stop() {
+        let r = without_hanging(|| {
+            pool(2).install(|| {
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    awake(|| {
+                        let s: u64 = (0..10_000u64).into_par_iter().sum();
+                        if s > 0 {
+                            panic!("diverged");
+                        }
+                        s
+                    })
+                }))
+                .is_err()
+            })
+        });
+        assert!(r);
+    }
 }
