@@ -688,23 +688,37 @@ fn initial_state(scene: &Scene, settings: &Settings) -> (State, Arc<Vec<Vector2<
 fn awake<R: Send>(work: impl FnOnce() -> R + Send) -> R {
     let done = AtomicBool::new(false);
     rayon::scope(|s| {
-        let step_thread = rayon::current_thread_index();
         for _ in 1..rayon::current_num_threads() {
             let done = &done;
-            s.spawn(move |_| help_until(done, step_thread));
+            s.spawn(move |_| help_until(done));
         }
-        // set however the work ends (a panic too: the helpers must stop for the scope
-        // to end and pass the panic on)
-        let _done = Done(&done);
+        // undone however the work ends (a panic too: the helpers must stop for the
+        // scope to end and pass the panic on)
+        let _stepping = Stepping::on(&done);
         work()
     })
 }
 
-/// Sets its flag when dropped: the step is over, however it ended.
-struct Done<'a>(&'a AtomicBool);
+thread_local! {
+    /// Steps in progress on this thread (a step's loops may run another simulation's
+    /// step in their waits, so more than one).
+    static STEPPING: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
 
-impl Drop for Done<'_> {
+/// A step in progress on this thread: counted in [`STEPPING`] while it lives; when
+/// dropped, the step is over, however it ended, and its helpers are told so.
+struct Stepping<'a>(&'a AtomicBool);
+
+impl<'a> Stepping<'a> {
+    fn on(done: &'a AtomicBool) -> Self {
+        STEPPING.with(|s| s.set(s.get() + 1));
+        Stepping(done)
+    }
+}
+
+impl Drop for Stepping<'_> {
     fn drop(&mut self) {
+        STEPPING.with(|s| s.set(s.get() - 1));
         self.0.store(true, Ordering::Release);
     }
 }
@@ -718,11 +732,16 @@ impl Drop for Done<'_> {
 /// longer than many of the loops themselves. This is the spin-wait an OpenMP runtime
 /// does before it sleeps. A thread that finds nothing offers its core to the system
 /// now and then (`yield_now`), so a GUI's thread or another process still gets it.
-/// Where the step's own thread took this task back itself (it waited in a loop with the
-/// task still in its queue), it returns at once: it must not wait for its own step.
 /// Which thread runs which part of a loop does not change any result.
-fn help_until(done: &AtomicBool, step_thread: Option<usize>) {
-    if rayon::current_thread_index() == step_thread {
+///
+/// A thread with a step in progress beneath it returns at once: the step's own thread
+/// (it took this task back while waiting in one of its loops) must not wait for its own
+/// step, and a thread waiting inside another simulation's step must not wait for this
+/// one (two simulations stepping at once, each on a thread that waits for the other's
+/// helper beneath it, would wait for ever). So a helper only ever spins on a thread with
+/// nothing of its own to finish.
+fn help_until(done: &AtomicBool) {
+    if STEPPING.with(|s| s.get()) > 0 {
         return;
     }
     let mut idle = 0u32;
@@ -787,16 +806,40 @@ mod awake_tests {
     }
 
     #[test]
+    fn works_kept_awake_side_by_side_end() {
+        // two simulations stepping at once on one pool (the tests do, and so may a
+        // driver): each one's helpers may land on the other's thread
+        let ok = without_hanging(|| {
+            let steps = || {
+                (0..400u64).all(|k| {
+                    let sum = awake(|| {
+                        (0..65536usize)
+                            .into_par_iter()
+                            .with_min_len(1024)
+                            .map(|i| std::hint::black_box(i as u64 + k))
+                            .sum::<u64>()
+                    });
+                    sum == 65535 * 65536 / 2 + 65536 * k
+                })
+            };
+            let (a, b) = pool(2).install(|| rayon::join(steps, steps));
+            a && b
+        });
+        assert!(ok);
+    }
+
+    #[test]
     fn a_helper_on_the_works_own_thread_returns_at_once() {
         // with one thread the helper can only run on the work's own thread (when the
-        // scope ends): it must not wait for the work it is part of (that would hang)
+        // scope ends, the work still counted as in progress): it must not wait for the
+        // work it is part of (that would hang)
         let stopped = without_hanging(|| {
             let done = AtomicBool::new(false);
             pool(1).install(|| {
                 rayon::scope(|s| {
-                    let me = rayon::current_thread_index();
                     let done = &done;
-                    s.spawn(move |_| help_until(done, me));
+                    s.spawn(move |_| help_until(done));
+                    std::mem::forget(Stepping::on(done));
                 })
             });
             done.load(Ordering::Acquire)
