@@ -82,7 +82,7 @@ pub fn pack(f: &Fields<'_>, out: &mut Vec<Particle>) {
 
 /// Pack particles `first..` of `f` into `out[first..]`, in parallel.
 fn pack_from(f: &Fields<'_>, first: usize, out: &mut [Particle]) {
-    let c = crate::simulation::PARTICLES_PER_TASK;
+    let c = crate::simulation::task_len(out.len() - first);
     // the slices in locals and the closure `move`: the loop then reads them from
     // registers instead of reloading them after every store (measured: 2× faster)
     let (x, v, rho) = (&f.x[first..], &f.v[first..], &f.rho[first..]);
@@ -109,7 +109,7 @@ fn pack_from(f: &Fields<'_>, first: usize, out: &mut [Particle]) {
 pub(crate) fn pack_fluid(d: &mut Particles, eos: Option<Tait>, out: &mut Vec<Particle>) {
     let nf = d.n_fluid;
     out.resize(d.x.len(), Particle::default());
-    let c = crate::simulation::PARTICLES_PER_TASK;
+    let c = crate::simulation::task_len(nf);
     let (x, v, rho, mass) = (&d.x[..nf], &d.v[..nf], &d.rho[..nf], &d.mass[..nf]);
     let (p, volume) = (&mut d.p[..nf], &mut d.volume[..nf]);
     (
@@ -771,7 +771,7 @@ impl Sweep {
                 continuity_range(&c, packed, part, acc)
             });
         let sums = &sums.rate[..];
-        let k = crate::simulation::PARTICLES_PER_TASK;
+        let k = crate::simulation::task_len(nf);
         (
             drho[..nf].par_chunks_mut(k),
             packed.par_chunks(k),
@@ -854,7 +854,7 @@ impl Sweep {
                 }
             });
         let sums = &sums.lean[..];
-        let k = crate::simulation::PARTICLES_PER_TASK;
+        let k = crate::simulation::task_len(nf);
         (
             (
                 out.drho[..nf].par_chunks_mut(k),

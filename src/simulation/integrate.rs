@@ -1,6 +1,6 @@
 //! Time integration: the stability limits and the two integrators.
 
-use super::{Limit, PARTICLES_PER_TASK as C, Simulation, StepInfo};
+use super::{Limit, PARTICLES_PER_TASK as C, Simulation, StepInfo, task_len};
 use rayon::prelude::*;
 
 impl Simulation {
@@ -97,13 +97,14 @@ impl Simulation {
     pub(super) fn verlet(&mut self, dt: f64) {
         let nf = self.state.d.n_fluid;
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &mut self.ws);
+        let c = task_len(nf);
         self.times.time("integration", || {
             let (x, v, vh) = (&mut d.x[..nf], &mut d.v[..nf], &mut ws.v_half[..nf]);
             (
-                x.par_chunks_mut(C),
-                v.par_chunks_mut(C),
-                vh.par_chunks_mut(C),
-                r.acc.par_chunks(C),
+                x.par_chunks_mut(c),
+                v.par_chunks_mut(c),
+                vh.par_chunks_mut(c),
+                r.acc.par_chunks(c),
             )
                 .into_par_iter()
                 .for_each(move |(x, v, vh, a)| {
@@ -116,14 +117,15 @@ impl Simulation {
         });
         self.density_rate();
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
+        let c = task_len(nf);
         self.times.time("integration", || {
             let (rho, v) = (&mut d.rho[..nf], &mut d.v[..nf]);
             (
-                (rho.par_chunks_mut(C), v.par_chunks_mut(C)),
+                (rho.par_chunks_mut(c), v.par_chunks_mut(c)),
                 (
-                    r.drho.par_chunks(C),
-                    ws.v_half.par_chunks(C),
-                    r.acc.par_chunks(C),
+                    r.drho.par_chunks(c),
+                    ws.v_half.par_chunks(c),
+                    r.acc.par_chunks(c),
                 ),
             )
                 .into_par_iter()
@@ -146,6 +148,7 @@ impl Simulation {
         let nf = self.state.d.n_fluid;
         let eos = self.model.eos;
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
+        let c = task_len(nf);
         self.times.time("integration", || {
             if trapezoidal_density {
                 for i in 0..nf {
@@ -154,11 +157,11 @@ impl Simulation {
             }
             let (v, p) = (&mut d.v[..nf], &mut d.p[..nf]);
             (
-                (v.par_chunks_mut(C), p.par_chunks_mut(C)),
+                (v.par_chunks_mut(c), p.par_chunks_mut(c)),
                 (
-                    d.rho.par_chunks(C),
-                    ws.v_half.par_chunks(C),
-                    r.acc.par_chunks(C),
+                    d.rho.par_chunks(c),
+                    ws.v_half.par_chunks(c),
+                    r.acc.par_chunks(c),
                 ),
             )
                 .into_par_iter()

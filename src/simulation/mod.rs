@@ -70,6 +70,26 @@ pub const SORT_INTERVAL: u32 = 100;
 /// 43.1 ms per step, three rounds).
 pub const PARTICLES_PER_TASK: usize = 1024;
 
+/// The chunk length of a per-particle loop over `n` particles split in chunks: about
+/// [`PARTICLES_PER_TASK`] (one chunk up to it), and a whole number of chunks in each
+/// half of the particles (to within a few particles: the length rounds up), so that the
+/// loop's first split falls where the pair table's two ranges meet. Each thread then
+/// updates the particles whose pairs it sums, and the other thread's cache holds none
+/// of them: on the 2-core VMs here a cache line went from one core to the other in
+/// about 150–240 ns (a ping-pong between two threads: 290–475 ns a round trip). Chunks
+/// of 1,024 split 5,000 particles at 2,048, where the ranges meet at 2,500; chunks of
+/// 1,250 split them there. Measured on the dam break on two threads, in a noisy hour
+/// (medians of interleaved rounds, ms a step): sph 1.394 → 1.289 (six rounds), 1.309 →
+/// 1.345 (six), 1.588 → 1.541 (ten); fpm 2.166 → 2.015 (six). Rayon splits a loop of m
+/// chunks at chunk m/2 (rayon's halving of an indexed loop; the arithmetic is tested).
+pub fn task_len(n: usize) -> usize {
+    if n <= PARTICLES_PER_TASK {
+        return n.max(1);
+    }
+    let half = n.div_ceil(crate::physics::pairs::RANGES);
+    half.div_ceil((half / PARTICLES_PER_TASK).max(1))
+}
+
 /// Which stability limit set the time step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -760,7 +780,7 @@ fn help_until(done: &AtomicBool) {
 }
 
 #[cfg(test)]
-mod awake_tests {
+mod pool_tests {
     use super::*;
     use rayon::prelude::*;
 
@@ -801,6 +821,32 @@ mod awake_tests {
                 sums.iter()
                     .enumerate()
                     .all(|(k, &s)| s == k as u64 * 4095 * 4096 / 2)
+            );
+        }
+    }
+
+    #[test]
+    fn chunks_split_where_the_ranges_meet() {
+        for n in (1..=12_000).chain((12_000..=400_000).step_by(997)) {
+            let c = task_len(n);
+            if n <= PARTICLES_PER_TASK {
+                assert_eq!(c, n, "n = {n}: one chunk");
+                continue;
+            }
+            let half = n.div_ceil(crate::physics::pairs::RANGES);
+            // a chunk is PARTICLES_PER_TASK to twice that (half of the particles, where
+            // half of them is less)
+            assert!(
+                c >= half.min(PARTICLES_PER_TASK) && c < 2 * PARTICLES_PER_TASK,
+                "n = {n}: {c}"
+            );
+            // the first split, at chunk m/2 of m, is where the ranges meet, to within the
+            // rounding of the length (under one particle per chunk of the half)
+            let split = n.div_ceil(c) / 2 * c;
+            let chunks = half.div_ceil(c);
+            assert!(
+                split >= half && split - half < chunks,
+                "n = {n}: split {split}, ranges meet at {half}"
             );
         }
     }
