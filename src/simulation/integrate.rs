@@ -117,7 +117,6 @@ impl Simulation {
         });
         self.density_rate();
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
-        let c = task_len(nf);
         self.times.time("integration", || {
             let (rho, v) = (&mut d.rho[..nf], &mut d.v[..nf]);
             (
