@@ -13,10 +13,9 @@
 //! bit for bit.
 
 use super::Fields;
-use super::pairs::{BATCH, RANGES, Scale, Sums};
+use super::pairs::{BATCH, RANGES, Scale, Sums, each_range};
 use crate::kernel::Kernel;
 use nalgebra::Vector2;
-use rayon::prelude::*;
 
 // the build's compaction masks its indices with BATCH − 1
 const _: () = assert!(BATCH.is_power_of_two());
@@ -462,7 +461,8 @@ impl PairTable {
         }
     }
 
-    /// Build it for the current positions (in parallel, one task per range).
+    /// Build it for the current positions (in parallel, one task per range, see
+    /// [`each_range`]).
     pub fn build(&mut self, f: &Fields<'_>, values: bool) {
         self.build_on(f, values, crate::simd::avx2());
     }
@@ -473,17 +473,18 @@ impl PairTable {
         let _ = wide;
         let nf = f.n_fluid;
         let chunk = nf.div_ceil(RANGES).max(1);
-        let ranges = nf.div_ceil(chunk);
-        self.parts.resize_with(ranges, Part::default);
-        self.parts.par_iter_mut().enumerate().for_each(|(t, part)| {
-            let range = t * chunk..((t + 1) * chunk).min(nf);
+        let ranges: Vec<_> = (0..nf.div_ceil(chunk))
+            .map(|t| t * chunk..((t + 1) * chunk).min(nf))
+            .collect();
+        self.parts.resize_with(ranges.len(), Part::default);
+        each_range(&ranges, &mut self.parts, &|range, part| {
             #[cfg(target_arch = "x86_64")]
             if wide && crate::simd::avx2() {
                 // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
                 // line above (see crate::simd)
                 return unsafe { part.build_avx2(f, range.clone(), values) };
             }
-            part.build(f, range, values)
+            part.build(f, range.clone(), values)
         });
         self.n_fluid = nf;
         self.values = values;

@@ -595,6 +595,27 @@ unsafe fn entry<'s, T>(sums: &'s mut [T], part: &Part, j: usize) -> &'s mut T {
     unsafe { sums.get_unchecked_mut(j - part.first()) }
 }
 
+/// `f` for each range of `parts` with its own state (`state`, one per range), the ranges
+/// side by side: halves on [`crate::simulation::join_awake`], whose wait for the other
+/// half never sleeps (each of these passes is two ranges of some 100–400 µs, and waking
+/// the thread that finished first cost more than a tenth of that).
+pub(crate) fn each_range<P: Sync, S: Send>(
+    parts: &[P],
+    state: &mut [S],
+    f: &(impl Fn(&P, &mut S) + Sync),
+) {
+    assert_eq!(parts.len(), state.len());
+    match parts.len() {
+        0 => {}
+        1 => f(&parts[0], &mut state[0]),
+        n => {
+            let (pa, pb) = parts.split_at(n / 2);
+            let (sa, sb) = state.split_at_mut(n / 2);
+            crate::simulation::join_awake(|| each_range(pa, sa, f), || each_range(pb, sb, f));
+        }
+    }
+}
+
 /// One array per range in `v` (kept arrays are reused).
 fn per_range<T>(v: &mut Vec<Vec<T>>, parts: &[Part]) {
     v.resize_with(parts.len(), Vec::new);
@@ -758,18 +779,15 @@ impl Sweep {
         let nf = f.n_fluid;
         let (parts, sums) = table.parts_and_sums();
         per_range(&mut sums.rate, parts);
-        parts
-            .par_iter()
-            .zip(sums.rate.par_iter_mut())
-            .for_each(|(part, acc)| {
-                #[cfg(target_arch = "x86_64")]
-                if crate::simd::avx2() {
-                    // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
-                    // line above (see crate::simd)
-                    return unsafe { continuity_range_avx2(&c, packed, part, acc) };
-                }
-                continuity_range(&c, packed, part, acc)
-            });
+        each_range(parts, &mut sums.rate, &|part, acc| {
+            #[cfg(target_arch = "x86_64")]
+            if crate::simd::avx2() {
+                // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
+                // line above (see crate::simd)
+                return unsafe { continuity_range_avx2(&c, packed, part, acc) };
+            }
+            continuity_range(&c, packed, part, acc)
+        });
         let sums = &sums.rate[..];
         let k = crate::simulation::task_len(nf);
         (
@@ -843,16 +861,13 @@ impl Sweep {
         let nf = f.n_fluid;
         let (parts, sums) = table.parts_and_sums();
         per_range(&mut sums.lean, parts);
-        parts
-            .par_iter()
-            .zip(sums.lean.par_iter_mut())
-            .for_each(|(part, acc)| {
-                if b.cont.is_some() {
-                    self.batch_range_on_cpu::<true>(f, packed, &b, part, acc)
-                } else {
-                    self.batch_range_on_cpu::<false>(f, packed, &b, part, acc)
-                }
-            });
+        each_range(parts, &mut sums.lean, &|part, acc| {
+            if b.cont.is_some() {
+                self.batch_range_on_cpu::<true>(f, packed, &b, part, acc)
+            } else {
+                self.batch_range_on_cpu::<false>(f, packed, &b, part, acc)
+            }
+        });
         let sums = &sums.lean[..];
         let k = crate::simulation::task_len(nf);
         (
@@ -1068,17 +1083,15 @@ impl Sweep {
                 reach: part.reach(),
             });
         }
-        parts
-            .par_iter()
-            .zip(sums.acc.par_iter_mut().zip(sinks.into_par_iter()))
-            .for_each(|(part, (acc, mut mom))| {
-                let (g, m) = (gradient_tests, &mut mom);
-                if b.cont.is_some() {
-                    self.batch_range_corrected_on_cpu::<true>(f, packed, &b, g, part, acc, m)
-                } else {
-                    self.batch_range_corrected_on_cpu::<false>(f, packed, &b, g, part, acc, m)
-                }
-            });
+        let mut sinks: Vec<_> = sums.acc.iter_mut().zip(sinks).collect();
+        each_range(parts, &mut sinks, &|part, (acc, m)| {
+            let g = gradient_tests;
+            if b.cont.is_some() {
+                self.batch_range_corrected_on_cpu::<true>(f, packed, &b, g, part, acc, m)
+            } else {
+                self.batch_range_corrected_on_cpu::<false>(f, packed, &b, g, part, acc, m)
+            }
+        });
         // the fringes added to the particles they reach: with two ranges each such sum is
         // the one range's own sum and the other's fringe, the same two numbers the arrays
         // of all particles added (in the other order, which for two terms is exact)

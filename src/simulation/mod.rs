@@ -764,6 +764,12 @@ fn help_until(done: &AtomicBool) {
     if STEPPING.with(|s| s.get()) > 0 {
         return;
     }
+    spin_until(done);
+}
+
+/// Take the pool's work as it appears until `done`, never sleeping (see [`help_until`]),
+/// offering the core to the system every 64 polls that found nothing.
+fn spin_until(done: &AtomicBool) {
     let mut idle = 0u32;
     while !done.load(Ordering::Acquire) {
         if let Some(rayon::Yield::Executed) = rayon::yield_now() {
@@ -776,6 +782,48 @@ fn help_until(done: &AtomicBool) {
                 std::hint::spin_loop();
             }
         }
+    }
+}
+
+/// `rayon::join(a, b)` whose caller waits for `b` without sleeping: `a` on this thread,
+/// `b` offered to the pool (this thread runs it itself if no other thread has taken it
+/// when `a` ends), and the wait for a `b` that another thread took spent taking work as
+/// [`help_until`] does. For the step's long two-range passes: a rayon thread that waits
+/// in a join goes to sleep after some thirty polls, and being woken when the other half
+/// ends cost it 32–38 µs (median; 86–92 µs one time in ten) on the 2-core VMs here,
+/// against under a microsecond when it is still awake (measured on the pair table's
+/// build, sph dam break to t = 1 s on two threads, 4,000 builds). On one thread `a`
+/// then `b`. A panic in either is passed on once both have ended.
+pub fn join_awake<RA: Send, RB: Send>(
+    a: impl FnOnce() -> RA + Send,
+    b: impl FnOnce() -> RB + Send,
+) -> (RA, RB) {
+    if rayon::current_num_threads() == 1 {
+        return (a(), b());
+    }
+    let done = AtomicBool::new(false);
+    let mut rb = None;
+    let ra = rayon::scope(|s| {
+        let (done, rb) = (&done, &mut rb);
+        s.spawn(move |_| {
+            // set however `b` ends (a panic too: the wait below must end for the scope
+            // to pass the panic on)
+            let _ended = Ended(done);
+            *rb = Some(b());
+        });
+        let ra = a();
+        spin_until(done);
+        ra
+    });
+    (ra, rb.expect("the scope ran b"))
+}
+
+/// Sets its flag when dropped.
+struct Ended<'a>(&'a AtomicBool);
+
+impl Drop for Ended<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
     }
 }
 
@@ -822,6 +870,65 @@ mod pool_tests {
                     .enumerate()
                     .all(|(k, &s)| s == k as u64 * 4095 * 4096 / 2)
             );
+        }
+    }
+
+    #[test]
+    fn joined_halves_give_their_results_on_any_pool() {
+        for threads in [1, 2, 3] {
+            let ok = without_hanging(move || {
+                pool(threads).install(|| {
+                    // many joins in a row, nested, with parallel loops inside, as a step's
+                    // passes are; each sum exact in any order
+                    (0..300u64).all(|k| {
+                        let sum = |a: usize, b: usize| {
+                            (a..b)
+                                .into_par_iter()
+                                .with_min_len(256)
+                                .map(|i| i as u64)
+                                .sum::<u64>()
+                        };
+                        let ((a, b), c) = join_awake(
+                            || join_awake(|| sum(0, 1000) + k, || sum(1000, 3000)),
+                            || sum(3000, 4096),
+                        );
+                        a - k + b + c == 4095 * 4096 / 2
+                    })
+                })
+            });
+            assert!(ok, "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn a_panic_in_either_half_is_passed_on_after_both_end() {
+        for threads in [1, 2] {
+            for second in [false, true] {
+                let (caught, other_ran) = without_hanging(move || {
+                    let ran = AtomicBool::new(false);
+                    let caught = pool(threads).install(|| {
+                        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                            let boom = |me: bool| {
+                                if me {
+                                    panic!("diverged");
+                                }
+                                std::thread::sleep(std::time::Duration::from_millis(20));
+                                ran.store(true, Ordering::Release);
+                            };
+                            join_awake(|| boom(!second), || boom(second))
+                        }))
+                        .is_err()
+                    });
+                    (caught, ran.load(Ordering::Acquire))
+                });
+                assert!(caught, "{threads} threads, panic in b: {second}");
+                // on one thread a panicking `a` ends the join before `b` (rayon::join
+                // does the same); otherwise the other half has ended when the panic
+                // arrives
+                if threads > 1 || second {
+                    assert!(other_ran, "{threads} threads, panic in b: {second}");
+                }
+            }
         }
     }
 
