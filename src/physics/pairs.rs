@@ -82,22 +82,28 @@ pub fn pack(f: &Fields<'_>, out: &mut Vec<Particle>) {
 
 /// Pack particles `first..` of `f` into `out[first..]`, in parallel.
 fn pack_from(f: &Fields<'_>, first: usize, out: &mut [Particle]) {
-    let c = crate::simulation::task_len(out.len() - first);
-    // the slices in locals and the closure `move`: the loop then reads them from
-    // registers instead of reloading them after every store (measured: 2× faster)
+    let n = out.len() - first;
     let (x, v, rho) = (&f.x[first..], &f.v[first..], &f.rho[first..]);
     let (p, mass, volume) = (&f.p[first..], &f.mass[first..], &f.volume[first..]);
-    out[first..]
-        .par_chunks_mut(c)
-        .enumerate()
-        .for_each(move |(t, out)| {
-            let r = t * c..t * c + out.len();
-            let fields = x[r.clone()].iter().zip(&v[r.clone()]).zip(&rho[r.clone()]);
-            let more = p[r.clone()].iter().zip(&mass[r.clone()]).zip(&volume[r]);
+    let fields = (
+        &x[..n],
+        &v[..n],
+        &rho[..n],
+        &p[..n],
+        &mass[..n],
+        &volume[..n],
+    );
+    crate::simulation::halves(
+        n,
+        (&mut out[first..], fields),
+        |_, (out, (x, v, rho, p, mass, volume))| {
+            let fields = x.iter().zip(v).zip(rho);
+            let more = p.iter().zip(mass).zip(volume);
             for (o, (((x, v), rho), ((p, mass), volume))) in out.iter_mut().zip(fields.zip(more)) {
                 *o = Particle::of(*x, *v, *rho, *p, *mass, *volume);
             }
-        });
+        },
+    );
 }
 
 /// Pack the fluid particles of `d` into `out` (resized to fit every particle), setting
@@ -109,27 +115,21 @@ fn pack_from(f: &Fields<'_>, first: usize, out: &mut [Particle]) {
 pub(crate) fn pack_fluid(d: &mut Particles, eos: Option<Tait>, out: &mut Vec<Particle>) {
     let nf = d.n_fluid;
     out.resize(d.x.len(), Particle::default());
-    let c = crate::simulation::task_len(nf);
     let (x, v, rho, mass) = (&d.x[..nf], &d.v[..nf], &d.rho[..nf], &d.mass[..nf]);
     let (p, volume) = (&mut d.p[..nf], &mut d.volume[..nf]);
-    (
-        (out[..nf].par_chunks_mut(c), p.par_chunks_mut(c)),
-        (volume.par_chunks_mut(c), x.par_chunks(c)),
-        (v.par_chunks(c), rho.par_chunks(c), mass.par_chunks(c)),
-    )
-        .into_par_iter()
-        .for_each(move |((out, p), (volume, x), (v, rho, mass))| {
-            let mine = out.iter_mut().zip(p).zip(volume);
-            let fields = x.iter().zip(v).zip(rho.iter().zip(mass));
-            for (((o, p), vol), ((x, v), (rho, mass))) in mine.zip(fields) {
-                // loop-invariant: the compiler unswitches the loop on it
-                if let Some(eos) = &eos {
-                    *p = eos.pressure(*rho);
-                }
-                *vol = mass / rho;
-                *o = Particle::of(*x, *v, *rho, *p, *mass, *vol);
+    let arrays = (&mut out[..nf], p, volume, (x, v, rho, mass));
+    crate::simulation::halves(nf, arrays, |_, (out, p, volume, (x, v, rho, mass))| {
+        let mine = out.iter_mut().zip(p).zip(volume);
+        let fields = x.iter().zip(v).zip(rho.iter().zip(mass));
+        for (((o, p), vol), ((x, v), (rho, mass))) in mine.zip(fields) {
+            // loop-invariant: the compiler unswitches the loop on it
+            if let Some(eos) = &eos {
+                *p = eos.pressure(*rho);
             }
-        });
+            *vol = mass / rho;
+            *o = Particle::of(*x, *v, *rho, *p, *mass, *vol);
+        }
+    });
 }
 
 /// Pack the wall particles of `f` (slots `n_fluid..`) into `out`, which holds every
@@ -789,19 +789,12 @@ impl Sweep {
             continuity_range(&c, packed, part, acc)
         });
         let sums = &sums.rate[..];
-        let k = crate::simulation::task_len(nf);
-        (
-            drho[..nf].par_chunks_mut(k),
-            packed.par_chunks(k),
-            f.h.par_chunks(k),
-        )
-            .into_par_iter()
-            .enumerate()
-            .for_each(move |(t, (drho, packed, h))| {
-                for (q, ((d, p), &h)) in drho.iter_mut().zip(packed).zip(h).enumerate() {
-                    *d = total(parts, sums, t * k + q).value(&c, p.rho, h);
-                }
-            });
+        let arrays = (&mut drho[..nf], &packed[..nf], &f.h[..nf]);
+        crate::simulation::halves(nf, arrays, |first, (drho, packed, h)| {
+            for (q, ((d, p), &h)) in drho.iter_mut().zip(packed).zip(h).enumerate() {
+                *d = total(parts, sums, first + q).value(&c, p.rho, h);
+            }
+        });
         "batched_continuity"
     }
 
@@ -869,26 +862,22 @@ impl Sweep {
             }
         });
         let sums = &sums.lean[..];
-        let k = crate::simulation::task_len(nf);
-        (
-            (
-                out.drho[..nf].par_chunks_mut(k),
-                out.acc[..nf].par_chunks_mut(k),
-            ),
-            (packed.par_chunks(k), f.h.par_chunks(k)),
-        )
-            .into_par_iter()
-            .enumerate()
-            .for_each(move |(t, ((drho, acc), (packed, h)))| {
-                let rest = packed.iter().zip(h);
-                for (q, ((d, a), (p, &h))) in drho.iter_mut().zip(acc).zip(rest).enumerate() {
-                    let r = total(parts, sums, t * k + q);
-                    if let Some(c) = &b.cont {
-                        *d = r.rate.value(c, p.rho, h);
-                    }
-                    *a += r.force;
+        let arrays = (
+            &mut out.drho[..nf],
+            &mut out.acc[..nf],
+            &packed[..nf],
+            &f.h[..nf],
+        );
+        crate::simulation::halves(nf, arrays, |first, (drho, acc, packed, h)| {
+            let rest = packed.iter().zip(h);
+            for (q, ((d, a), (p, &h))) in drho.iter_mut().zip(acc).zip(rest).enumerate() {
+                let r = total(parts, sums, first + q);
+                if let Some(c) = &b.cont {
+                    *d = r.rate.value(c, p.rho, h);
                 }
-            });
+                *a += r.force;
+            }
+        });
     }
 
     /// [`Sweep::batch_range`], on its AVX2 twin where the CPU has AVX2.

@@ -1,6 +1,6 @@
 //! Time integration: the stability limits and the two integrators.
 
-use super::{Limit, PARTICLES_PER_TASK as C, Simulation, StepInfo, task_len};
+use super::{Limit, PARTICLES_PER_TASK as C, Simulation, StepInfo, halves};
 use rayon::prelude::*;
 
 impl Simulation {
@@ -97,45 +97,27 @@ impl Simulation {
     pub(super) fn verlet(&mut self, dt: f64) {
         let nf = self.state.d.n_fluid;
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &mut self.ws);
-        let c = task_len(nf);
         self.times.time("integration", || {
             let (x, v, vh) = (&mut d.x[..nf], &mut d.v[..nf], &mut ws.v_half[..nf]);
-            (
-                x.par_chunks_mut(c),
-                v.par_chunks_mut(c),
-                vh.par_chunks_mut(c),
-                r.acc.par_chunks(c),
-            )
-                .into_par_iter()
-                .for_each(move |(x, v, vh, a)| {
-                    for (((x, v), vh), a) in x.iter_mut().zip(v).zip(vh).zip(a) {
-                        *vh = *v + a * (0.5 * dt);
-                        *x += *vh * dt;
-                        *v = *vh;
-                    }
-                });
+            halves(nf, (x, v, vh, &r.acc[..nf]), |_, (x, v, vh, a)| {
+                for (((x, v), vh), a) in x.iter_mut().zip(v).zip(vh).zip(a) {
+                    *vh = *v + a * (0.5 * dt);
+                    *x += *vh * dt;
+                    *v = *vh;
+                }
+            });
         });
         self.density_rate();
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
         self.times.time("integration", || {
             let (rho, v) = (&mut d.rho[..nf], &mut d.v[..nf]);
-            (
-                (rho.par_chunks_mut(c), v.par_chunks_mut(c)),
-                (
-                    r.drho.par_chunks(c),
-                    ws.v_half.par_chunks(c),
-                    r.acc.par_chunks(c),
-                ),
-            )
-                .into_par_iter()
-                .for_each(move |((rho, v), (drho, vh, a))| {
-                    for ((((rho, v), drho), vh), a) in
-                        rho.iter_mut().zip(v).zip(drho).zip(vh).zip(a)
-                    {
-                        *rho += drho * dt;
-                        *v = vh + a * (0.5 * dt);
-                    }
-                });
+            let rates = (&r.drho[..nf], &ws.v_half[..nf], &r.acc[..nf]);
+            halves(nf, (rho, v, rates), |_, (rho, v, (drho, vh, a))| {
+                for ((((rho, v), drho), vh), a) in rho.iter_mut().zip(v).zip(drho).zip(vh).zip(a) {
+                    *rho += drho * dt;
+                    *v = vh + a * (0.5 * dt);
+                }
+            });
         });
         self.evaluate();
         self.second_kick(dt, false);
@@ -147,7 +129,6 @@ impl Simulation {
         let nf = self.state.d.n_fluid;
         let eos = self.model.eos;
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
-        let c = task_len(nf);
         self.times.time("integration", || {
             if trapezoidal_density {
                 for i in 0..nf {
@@ -155,21 +136,13 @@ impl Simulation {
                 }
             }
             let (v, p) = (&mut d.v[..nf], &mut d.p[..nf]);
-            (
-                (v.par_chunks_mut(c), p.par_chunks_mut(c)),
-                (
-                    d.rho.par_chunks(c),
-                    ws.v_half.par_chunks(c),
-                    r.acc.par_chunks(c),
-                ),
-            )
-                .into_par_iter()
-                .for_each(move |((v, p), (rho, vh, a))| {
-                    for ((((v, p), rho), vh), a) in v.iter_mut().zip(p).zip(rho).zip(vh).zip(a) {
-                        *v = vh + a * (0.5 * dt);
-                        *p = eos.pressure(*rho);
-                    }
-                });
+            let rates = (&d.rho[..nf], &ws.v_half[..nf], &r.acc[..nf]);
+            halves(nf, (v, p, rates), |_, (v, p, (rho, vh, a))| {
+                for ((((v, p), rho), vh), a) in v.iter_mut().zip(p).zip(rho).zip(vh).zip(a) {
+                    *v = vh + a * (0.5 * dt);
+                    *p = eos.pressure(*rho);
+                }
+            });
         });
     }
 }

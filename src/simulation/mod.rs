@@ -61,34 +61,15 @@ const _: () = assert!(SKIN >= free_surface::BAND_REACH);
 pub const SORT_INTERVAL: u32 = 100;
 
 /// The fewest particles a thread takes of a per-particle loop (integration, equation of
-/// state, packing, the checks): below twice this a loop runs on one thread; above it the
-/// loop is split over the threads (results are the same either way: each particle's
-/// update is its own, and the reductions are maxima). At 8,192 the default dam break
+/// state, packing, the checks): a loop in [`halves`] over at most this many, or one with
+/// `with_min_len` of it over fewer than twice this, runs on one thread; a larger one is
+/// split over the threads (results are the same either way: each particle's update is
+/// its own, and the reductions are maxima). At 8,192 the default dam break
 /// (5,000 particles) ran every such loop on one thread while the other waited: two
 /// threads, eight interleaved rounds, sph median 1.06 s at 8,192, 1.07 at 2,048, 1.02 at
 /// 1,024; one thread and 200,000 particles unchanged within the noise (42.4 against
 /// 43.1 ms per step, three rounds).
 pub const PARTICLES_PER_TASK: usize = 1024;
-
-/// The chunk length of a per-particle loop over `n` particles split in chunks: about
-/// [`PARTICLES_PER_TASK`] (one chunk up to it), and a whole number of chunks in each
-/// half of the particles (to within a few particles: the length rounds up), so that the
-/// loop's first split falls where the pair table's two ranges meet. Each thread then
-/// updates the particles whose pairs it sums, and the other thread's cache holds none
-/// of them: on the 2-core VMs here a cache line went from one core to the other in
-/// about 150–240 ns (a ping-pong between two threads: 290–475 ns a round trip). Chunks
-/// of 1,024 split 5,000 particles at 2,048, where the ranges meet at 2,500; chunks of
-/// 1,250 split them there. Measured on the dam break on two threads, in a noisy hour
-/// (medians of interleaved rounds, ms a step): sph 1.394 → 1.289 (six rounds), 1.309 →
-/// 1.345 (six), 1.588 → 1.541 (ten); fpm 2.166 → 2.015 (six). Rayon splits a loop of m
-/// chunks at chunk m/2 (rayon's halving of an indexed loop; the arithmetic is tested).
-pub fn task_len(n: usize) -> usize {
-    if n <= PARTICLES_PER_TASK {
-        return n.max(1);
-    }
-    let half = n.div_ceil(crate::physics::pairs::RANGES);
-    half.div_ceil((half / PARTICLES_PER_TASK).max(1))
-}
 
 /// Which stability limit set the time step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -818,6 +799,57 @@ pub fn join_awake<RA: Send, RB: Send>(
     (ra, rb.expect("the scope ran b"))
 }
 
+/// The arrays of a per-particle loop, which [`halves`] splits at a particle: slices,
+/// shared or not, and tuples of them.
+pub trait Split: Sized + Send {
+    /// The first `at` particles and the rest.
+    fn split_at(self, at: usize) -> (Self, Self);
+}
+
+impl<T: Sync> Split for &[T] {
+    fn split_at(self, at: usize) -> (Self, Self) {
+        <[T]>::split_at(self, at)
+    }
+}
+
+impl<T: Send> Split for &mut [T] {
+    fn split_at(self, at: usize) -> (Self, Self) {
+        <[T]>::split_at_mut(self, at)
+    }
+}
+
+macro_rules! split_tuple {
+    ($($t:ident $v:ident),+) => {
+        impl<$($t: Split),+> Split for ($($t,)+) {
+            fn split_at(self, at: usize) -> (Self, Self) {
+                let ($($v,)+) = self;
+                $(let $v = $v.split_at(at);)+
+                (($($v.0,)+), ($($v.1,)+))
+            }
+        }
+    };
+}
+split_tuple!(A a, B b);
+split_tuple!(A a, B b, C c);
+split_tuple!(A a, B b, C c, D d);
+split_tuple!(A a, B b, C c, D d, E e);
+split_tuple!(A a, B b, C c, D d, E e, F g);
+
+/// `f(first, part)` for the two halves of a per-particle loop over `n` particles (every
+/// array in `arrays` holding them), side by side on [`join_awake`]; in one piece on one
+/// thread or at most [`PARTICLES_PER_TASK`] particles. The halves meet where the pair
+/// table's two ranges do, and the first half runs on the thread that starts the loop,
+/// as the first range does: each thread updates the particles whose pairs it sums.
+pub fn halves<A: Split>(n: usize, arrays: A, f: impl Fn(usize, A) + Sync) {
+    if n <= PARTICLES_PER_TASK || rayon::current_num_threads() == 1 {
+        return f(0, arrays);
+    }
+    let mid = n.div_ceil(crate::physics::pairs::RANGES);
+    let (a, b) = arrays.split_at(mid);
+    let f = &f;
+    join_awake(|| f(0, a), || f(mid, b));
+}
+
 /// Sets its flag when dropped.
 struct Ended<'a>(&'a AtomicBool);
 
@@ -933,28 +965,52 @@ mod pool_tests {
     }
 
     #[test]
-    fn chunks_split_where_the_ranges_meet() {
-        for n in (1..=12_000).chain((12_000..=400_000).step_by(997)) {
-            let c = task_len(n);
-            if n <= PARTICLES_PER_TASK {
-                assert_eq!(c, n, "n = {n}: one chunk");
-                continue;
+    fn halves_visit_every_particle_once_and_start_on_the_callers_thread() {
+        for threads in [1, 2, 3] {
+            for n in [0, 1, PARTICLES_PER_TASK, PARTICLES_PER_TASK + 1, 5000, 5001] {
+                let ok = without_hanging(move || {
+                    pool(threads).install(|| {
+                        let input: Vec<u64> = (0..n as u64).map(|i| 3 * i).collect();
+                        let (mut out, mut seen) = (vec![0u64; n], vec![0u32; n]);
+                        let caller = rayon::current_thread_index();
+                        let firsts = std::sync::Mutex::new(Vec::new());
+                        halves(
+                            n,
+                            (&mut out[..], (&input[..], &mut seen[..])),
+                            |first, (out, (input, seen))| {
+                                firsts.lock().unwrap().push((
+                                    first,
+                                    out.len(),
+                                    rayon::current_thread_index(),
+                                ));
+                                for (q, ((o, x), s)) in
+                                    out.iter_mut().zip(input).zip(seen).enumerate()
+                                {
+                                    // the global index is first + q
+                                    *o = x + (first + q) as u64;
+                                    *s += 1;
+                                }
+                            },
+                        );
+                        let mut firsts = firsts.into_inner().unwrap();
+                        firsts.sort();
+                        let split = n > PARTICLES_PER_TASK && threads > 1;
+                        let pieces: Vec<_> = firsts.iter().map(|&(f, l, _)| (f, l)).collect();
+                        let want = if split {
+                            vec![(0, n.div_ceil(2)), (n.div_ceil(2), n / 2)]
+                        } else {
+                            vec![(0, n)]
+                        };
+                        // the first half on the thread that started the loop, where the
+                        // first range of a pass runs (join_awake's `a`)
+                        pieces == want
+                            && firsts[0].2 == caller
+                            && out.iter().enumerate().all(|(i, &o)| o == 4 * i as u64)
+                            && seen.iter().all(|&s| s == 1)
+                    })
+                });
+                assert!(ok, "{threads} threads, {n} particles");
             }
-            let half = n.div_ceil(crate::physics::pairs::RANGES);
-            // a chunk is PARTICLES_PER_TASK to twice that (half of the particles, where
-            // half of them is less)
-            assert!(
-                c >= half.min(PARTICLES_PER_TASK) && c < 2 * PARTICLES_PER_TASK,
-                "n = {n}: {c}"
-            );
-            // the first split, at chunk m/2 of m, is where the ranges meet, to within the
-            // rounding of the length (under one particle per chunk of the half)
-            let split = n.div_ceil(c) / 2 * c;
-            let chunks = half.div_ceil(c);
-            assert!(
-                split >= half && split - half < chunks,
-                "n = {n}: split {split}, ranges meet at {half}"
-            );
         }
     }
 
