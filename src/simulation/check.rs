@@ -5,7 +5,6 @@ use super::state::Overstep;
 use super::{Limit, SKIN, Simulation};
 use crate::scene::{Integrator, Scene};
 use nalgebra::Vector2;
-use rayon::prelude::*;
 
 /// Largest accepted |ρ/ρ0 − 1| before a run is declared diverged.
 pub const DENSITY_LIMIT: f64 = 0.2;
@@ -79,11 +78,14 @@ impl Simulation {
                 & ((rho[i] / rho0 - 1.0).abs() <= DENSITY_LIMIT)
         };
         let nf = self.state.d.n_fluid;
-        if !(0..nf)
-            .into_par_iter()
-            .with_min_len(super::PARTICLES_PER_TASK)
-            .any(|i| !clear(i) && fails(i).is_some())
-        {
+        // on the threads that update each half (see `halves`)
+        let any = super::halves_reduce(
+            nf,
+            0..nf,
+            |_, mut slots| slots.any(|i| !clear(i) && fails(i).is_some()),
+            |a, b| a || b,
+        );
+        if !any {
             return self.check_energy();
         }
         // the offender with the smallest particle id (slots are in sorted order)

@@ -87,12 +87,16 @@ impl Simulation {
         let x = &self.state.d.x;
         let moved = test_moved
             && (ws.built_at.len() != nf || {
-                let b = x[..nf]
-                    .par_iter()
-                    .zip(&ws.built_at)
-                    .with_min_len(PARTICLES_PER_TASK)
-                    .fold(Moved::default, |b, (x, x0)| b.add(x - x0))
-                    .reduce(Moved::default, Moved::merge);
+                let b = super::halves_reduce(
+                    nf,
+                    (&x[..nf], &ws.built_at[..]),
+                    |_, (x, x0)| {
+                        x.iter()
+                            .zip(x0)
+                            .fold(Moved::default(), |b, (x, x0)| b.add(x - x0))
+                    },
+                    Moved::merge,
+                );
                 b.bound() > skin
             });
         let support = kernel.support(h);

@@ -1,7 +1,6 @@
 //! Time integration: the stability limits and the two integrators.
 
-use super::{Limit, PARTICLES_PER_TASK as C, Simulation, StepInfo, halves};
-use rayon::prelude::*;
+use super::{Limit, Simulation, StepInfo, halves, halves_reduce};
 
 impl Simulation {
     /// The time step the limits allow now, and which limit set it.
@@ -37,12 +36,18 @@ impl Simulation {
         let (v, acc) = (&self.state.d.v[..nf], &self.state.rates.acc);
         debug_assert_eq!(acc.len(), nf);
         let max2 = |a: (f64, f64), b: (f64, f64)| (a.0.max(b.0), a.1.max(b.1));
-        let (vmax, amax) = v
-            .par_iter()
-            .zip(acc)
-            .with_min_len(C)
-            .map(|(v, a)| (v.norm(), a.norm()))
-            .reduce(|| (0.0, 0.0), max2);
+        // on the threads that update each half (see `halves`)
+        let (vmax, amax) = halves_reduce(
+            nf,
+            (v, &acc[..nf]),
+            |_, (v, acc)| {
+                v.iter()
+                    .zip(acc)
+                    .map(|(v, a)| (v.norm(), a.norm()))
+                    .fold((0.0, 0.0), max2)
+            },
+            max2,
+        );
         let rho0 = self.model.eos.rho0;
         let mut l = vec![(
             Limit::Acoustic,

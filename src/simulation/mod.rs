@@ -800,7 +800,7 @@ pub fn join_awake<RA: Send, RB: Send>(
 }
 
 /// The arrays of a per-particle loop, which [`halves`] splits at a particle: slices,
-/// shared or not, and tuples of them.
+/// shared or not, index ranges, and tuples of them.
 pub trait Split: Sized + Send {
     /// The first `at` particles and the rest.
     fn split_at(self, at: usize) -> (Self, Self);
@@ -815,6 +815,15 @@ impl<T: Sync> Split for &[T] {
 impl<T: Send> Split for &mut [T] {
     fn split_at(self, at: usize) -> (Self, Self) {
         <[T]>::split_at_mut(self, at)
+    }
+}
+
+impl Split for std::ops::Range<usize> {
+    /// The first `at` indices and the rest.
+    fn split_at(self, at: usize) -> (Self, Self) {
+        let mid = self.start + at;
+        assert!(mid <= self.end, "split at {at} of {self:?}");
+        (self.start..mid, mid..self.end)
     }
 }
 
@@ -848,6 +857,24 @@ pub fn halves<A: Split>(n: usize, arrays: A, f: impl Fn(usize, A) + Sync) {
     let (a, b) = arrays.split_at(mid);
     let f = &f;
     join_awake(|| f(0, a), || f(mid, b));
+}
+
+/// [`halves`] for a loop that gives a result per half: the first half's and the
+/// second's combined by `combine` (in that order), or the one piece's.
+pub fn halves_reduce<A: Split, R: Send>(
+    n: usize,
+    arrays: A,
+    f: impl Fn(usize, A) -> R + Sync,
+    combine: impl FnOnce(R, R) -> R,
+) -> R {
+    if n <= PARTICLES_PER_TASK || rayon::current_num_threads() == 1 {
+        return f(0, arrays);
+    }
+    let mid = n.div_ceil(crate::physics::pairs::RANGES);
+    let (a, b) = arrays.split_at(mid);
+    let f = &f;
+    let (ra, rb) = join_awake(|| f(0, a), || f(mid, b));
+    combine(ra, rb)
 }
 
 /// Sets its flag when dropped.
@@ -902,6 +929,35 @@ mod pool_tests {
                     .enumerate()
                     .all(|(k, &s)| s == k as u64 * 4095 * 4096 / 2)
             );
+        }
+    }
+
+    #[test]
+    fn reduced_halves_combine_in_order() {
+        for threads in [1, 2, 3] {
+            for n in [0, 1, PARTICLES_PER_TASK, PARTICLES_PER_TASK + 1, 5001] {
+                let ok = without_hanging(move || {
+                    pool(threads).install(|| {
+                        let x: Vec<usize> = (0..n).map(|i| 7 * i).collect();
+                        // each half gives the slots it visited, with what it read there
+                        let visited = halves_reduce(
+                            n,
+                            (0..n, &x[..]),
+                            |_, (slots, x)| slots.zip(x).map(|(i, &x)| (i, x)).collect::<Vec<_>>(),
+                            |mut a, b| {
+                                a.extend(b);
+                                a
+                            },
+                        );
+                        visited.len() == n
+                            && visited
+                                .iter()
+                                .enumerate()
+                                .all(|(k, &(i, x))| i == k && x == 7 * k)
+                    })
+                });
+                assert!(ok, "{threads} threads, {n} particles");
+            }
         }
     }
 
