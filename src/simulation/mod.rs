@@ -850,13 +850,7 @@ split_tuple!(A a, B b, C c, D d, E e, F g);
 /// table's two ranges do, and the first half runs on the thread that starts the loop,
 /// as the first range does: each thread updates the particles whose pairs it sums.
 pub fn halves<A: Split>(n: usize, arrays: A, f: impl Fn(usize, A) + Sync) {
-    if n <= PARTICLES_PER_TASK || rayon::current_num_threads() == 1 {
-        return f(0, arrays);
-    }
-    let mid = n.div_ceil(crate::physics::pairs::RANGES);
-    let (a, b) = arrays.split_at(mid);
-    let f = &f;
-    join_awake(|| f(0, a), || f(mid, b));
+    halves_reduce(n, arrays, f, |(), ()| ());
 }
 
 /// [`halves`] for a loop that gives a result per half: the first half's and the
