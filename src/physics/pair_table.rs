@@ -13,7 +13,7 @@
 //! bit for bit.
 
 use super::Fields;
-use super::pairs::{BATCH, RANGES, Scale, Sums, each_range};
+use super::pairs::{BATCH, Scale, Sums, each_range, range_len};
 use crate::kernel::Kernel;
 use nalgebra::Vector2;
 
@@ -384,7 +384,7 @@ mod wide {
 }
 
 /// The pairs within the support of every fluid particle at one set of positions, in
-/// [`RANGES`] contiguous ranges (see the module docs). Whoever moves the particles
+/// [`super::pairs::RANGES`] contiguous ranges (see the module docs). Whoever moves the particles
 /// must [`PairTable::invalidate`] it; a batched pass builds it when it is not fresh.
 #[derive(Clone, Debug, Default)]
 pub struct PairTable {
@@ -472,7 +472,7 @@ impl PairTable {
         #[cfg(not(target_arch = "x86_64"))]
         let _ = wide;
         let nf = f.n_fluid;
-        let chunk = nf.div_ceil(RANGES).max(1);
+        let chunk = range_len(nf);
         let ranges: Vec<_> = (0..nf.div_ceil(chunk))
             .map(|t| t * chunk..((t + 1) * chunk).min(nf))
             .collect();

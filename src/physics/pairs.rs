@@ -82,19 +82,17 @@ pub fn pack(f: &Fields<'_>, out: &mut Vec<Particle>) {
 
 /// Pack particles `first..` of `f` into `out[first..]`, in parallel.
 fn pack_from(f: &Fields<'_>, first: usize, out: &mut [Particle]) {
-    let n = out.len() - first;
-    let (x, v, rho) = (&f.x[first..], &f.v[first..], &f.rho[first..]);
-    let (p, mass, volume) = (&f.p[first..], &f.mass[first..], &f.volume[first..]);
+    let r = first..out.len();
     let fields = (
-        &x[..n],
-        &v[..n],
-        &rho[..n],
-        &p[..n],
-        &mass[..n],
-        &volume[..n],
+        &f.x[r.clone()],
+        &f.v[r.clone()],
+        &f.rho[r.clone()],
+        &f.p[r.clone()],
+        &f.mass[r.clone()],
+        &f.volume[r.clone()],
     );
     crate::simulation::halves(
-        n,
+        r.len(),
         (&mut out[first..], fields),
         |_, (out, (x, v, rho, p, mass, volume))| {
             let fields = x.iter().zip(v).zip(rho);
@@ -260,6 +258,14 @@ pub fn pairs_from<const KERNEL_VALUE: bool>(
 /// and adding the arrays than they gain (measured, sph dam break to 0.5 s: 4 ranges
 /// 7.1–7.5 s in the sweep, 2 ranges 5.8–6.6 s, the gathering pass 7.7 s).
 pub(crate) const RANGES: usize = 2;
+
+/// The particles of each of the [`RANGES`] ranges over `n` particles (the last may be
+/// shorter): the pair table's and the fused passes' ranges, and where
+/// [`crate::simulation::halves`] splits the step's per-particle loops, so that each
+/// thread updates the particles whose pairs it sums.
+pub(crate) fn range_len(n: usize) -> usize {
+    n.div_ceil(RANGES).max(1)
+}
 
 /// Which pairwise terms a sweep evaluates.
 #[derive(Clone, Copy, Debug, Default)]
@@ -1057,22 +1063,27 @@ impl Sweep {
         per_range(&mut sums.mom, parts);
         // the moments of a range's own particles go straight into the output (no array
         // of all particles beside it), those of the particles beyond it into its fringe
+        // each range's sink beside its array of the other sums
         let mut sinks = Vec::with_capacity(parts.len());
         let (mut p_sym, mut m) = (&mut out.p_sym[..nf], &mut out.moments[..nf]);
-        for (part, fringe) in parts.iter().zip(sums.mom.iter_mut()) {
+        for ((part, fringe), acc) in parts
+            .iter()
+            .zip(sums.mom.iter_mut())
+            .zip(sums.acc.iter_mut())
+        {
             let (p_own, p_rest) = std::mem::take(&mut p_sym).split_at_mut(part.len());
             let (m_own, m_rest) = std::mem::take(&mut m).split_at_mut(part.len());
             (p_sym, m) = (p_rest, m_rest);
-            sinks.push(MomentSink {
+            let sink = MomentSink {
                 p_sym: p_own,
                 m: m_own,
                 fringe,
                 first: part.first(),
                 end: part.first() + part.len(),
                 reach: part.reach(),
-            });
+            };
+            sinks.push((acc, sink));
         }
-        let mut sinks: Vec<_> = sums.acc.iter_mut().zip(sinks).collect();
         each_range(parts, &mut sinks, &|part, (acc, m)| {
             let g = gradient_tests;
             if b.cont.is_some() {
@@ -1217,7 +1228,7 @@ impl Sweep {
         let n_moments = if MOMENTS { nf } else { 0 };
         // a fixed number of ranges, added in order: the result does not depend on the
         // number of threads (rounding included)
-        let chunk = nf.div_ceil(RANGES).max(1);
+        let chunk = range_len(nf);
         let parts: Vec<(Vec<Acc>, Vec<Corrected>)> = (0..nf.div_ceil(chunk))
             .into_par_iter()
             .map(|t| {

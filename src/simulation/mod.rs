@@ -864,7 +864,7 @@ pub fn halves_reduce<A: Split, R: Send>(
     if n <= PARTICLES_PER_TASK || rayon::current_num_threads() == 1 {
         return f(0, arrays);
     }
-    let mid = n.div_ceil(crate::physics::pairs::RANGES);
+    let mid = crate::physics::pairs::range_len(n);
     let (a, b) = arrays.split_at(mid);
     let f = &f;
     let (ra, rb) = join_awake(|| f(0, a), || f(mid, b));
