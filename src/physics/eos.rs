@@ -14,43 +14,41 @@ pub struct Tait {
     pub rho0: f64,
     /// Sound speed c0.
     pub c0: f64,
-    /// Exponent γ.
-    pub gamma: f64,
 }
 
 impl Tait {
-    /// γ = 7 (water).
+    /// The exponent γ (water's).
+    pub const GAMMA: f64 = 7.0;
+
+    /// The equation of state of rest density `rho0` and sound speed `c0`.
     pub fn new(rho0: f64, c0: f64) -> Self {
-        Tait {
-            rho0,
-            c0,
-            gamma: 7.0,
-        }
+        Tait { rho0, c0 }
     }
 
     /// B = ρ0 c0²/γ.
     #[inline]
     pub fn b(&self) -> f64 {
-        self.rho0 * self.c0 * self.c0 / self.gamma
+        self.rho0 * self.c0 * self.c0 / Self::GAMMA
     }
 
     /// p(ρ).
     #[inline]
     pub fn pressure(&self, rho: f64) -> f64 {
         let r = rho / self.rho0;
-        // γ = 7 is the common case: an integer power is several times cheaper than powf
-        let rg = if self.gamma == 7.0 {
-            r.powi(7)
-        } else {
-            r.powf(self.gamma)
-        };
+        // (ρ/ρ0)^7 in four multiplications, (r²)²·(r·r²) (the products of `powi(7)`'s
+        // expansion). With γ a field and `powf` for other values, LLVM vectorised the
+        // second kick's loop by evaluating both branches for every particle and keeping
+        // one: a `pow` call per particle (measured: the one-thread step 4% slower in one
+        // build, not in another)
+        let r2 = r * r;
+        let rg = (r2 * r2) * (r * r2);
         self.b() * (rg - 1.0)
     }
 
     /// ρ(p), the inverse; pressures below −B (tension beyond the model) give ρ → 0⁺.
     #[inline]
     pub fn density(&self, p: f64) -> f64 {
-        self.rho0 * (1.0 + p / self.b()).max(1e-12).powf(1.0 / self.gamma)
+        self.rho0 * (1.0 + p / self.b()).max(1e-12).powf(1.0 / Self::GAMMA)
     }
 }
 

@@ -2,6 +2,7 @@ use super::state::slot_of_id;
 use super::*;
 use crate::kernel::Kernel;
 use crate::neighbours::Neighbours;
+use crate::physics::eos::Tait;
 use crate::scene::Scene;
 use crate::scheme::Scheme;
 use crate::settings::Change;
@@ -99,7 +100,7 @@ fn a_fluid_gaining_more_energy_than_it_could_release_diverges() {
 /// e(ρ) = ∫ p/ρ² dρ from ρ0 = (B/ρ0)[(ρ/ρ0)^(γ−1)/(γ−1) + ρ0/ρ − γ/(γ−1)].
 fn acoustic_energy(sim: &Simulation) -> f64 {
     let eos = sim.model.eos;
-    let (b, g, r0) = (eos.b(), eos.gamma, eos.rho0);
+    let (b, g, r0) = (eos.b(), Tait::GAMMA, eos.rho0);
     let nf = sim.state.d.n_fluid;
     (0..nf)
         .map(|i| {
