@@ -78,15 +78,27 @@ impl Simulation {
                 & ((rho[i] / rho0 - 1.0).abs() <= DENSITY_LIMIT)
         };
         let nf = self.state.d.n_fluid;
-        // on the threads that update each half (see `halves`)
-        let any = super::halves_reduce(
+        let m = &self.state.d.mass;
+        // on the threads that update each half (see `halves`), with the fluid's kinetic
+        // energy for `check_energy`: summed in order within each of the two halves and
+        // the halves added, in one piece too, so the sum does not depend on the number
+        // of threads
+        let mid = crate::physics::pairs::range_len(nf);
+        let (any, first, second) = super::halves_reduce(
             nf,
             0..nf,
-            |_, mut slots| slots.any(|i| !clear(i) && fails(i).is_some()),
-            |a, b| a || b,
+            |_, slots| {
+                let (mut any, mut e) = (false, [0.0, 0.0]);
+                for i in slots {
+                    any |= !clear(i) && fails(i).is_some();
+                    e[usize::from(i >= mid)] += 0.5 * m[i] * v[i].norm_squared();
+                }
+                (any, e[0], e[1])
+            },
+            |a, b| (a.0 || b.0, a.1 + b.1, a.2 + b.2),
         );
         if !any {
-            return self.check_energy();
+            return self.check_energy(first + second);
         }
         // the offender with the smallest particle id (slots are in sorted order)
         let k = (0..nf)
@@ -118,19 +130,15 @@ impl Simulation {
 
     /// Energy is being created: the fluid's kinetic energy above [`ENERGY_FACTOR`] times
     /// the [`energy_budget`] (a drop can break up into spray, which holds ρ0, without any
-    /// particle failing [`Simulation::check`]'s tests). Names the fastest particle.
-    fn check_energy(&self) -> Result<(), Divergence> {
+    /// particle failing [`Simulation::check`]'s tests), `kinetic` summed by the check.
+    /// Names the fastest particle.
+    fn check_energy(&self, kinetic: f64) -> Result<(), Divergence> {
         let budget = self.energy_budget();
         if budget <= 0.0 {
             return Ok(());
         }
         let nf = self.state.d.n_fluid;
-        let (v, m) = (&self.state.d.v[..nf], &self.state.d.mass[..nf]);
-        let kinetic: f64 = v
-            .iter()
-            .zip(m)
-            .map(|(v, m)| 0.5 * m * v.norm_squared())
-            .sum();
+        let v = &self.state.d.v[..nf];
         if kinetic <= ENERGY_FACTOR * budget {
             return Ok(());
         }

@@ -53,18 +53,43 @@ impl Tank {
     pub fn track(&mut self, x: &[Vector2<f64>], id: &[u32], support: f64, skin: f64) -> bool {
         let (lo, hi) = (self.lo, self.hi);
         let reach = self.thickness + support + skin;
+        let (over_top, left) = (&self.over_top, &self.left);
+        // each half read on the thread that updates it (see `halves`); what changes (a
+        // few particles beside the walls, most steps none) is applied after, in slot
+        // order: each id appears once, so the order changes nothing
+        let changes = super::halves_reduce(
+            x.len(),
+            (x, id),
+            |_, (x, id)| {
+                let mut changes = Vec::new();
+                for (x, &id) in x.iter().zip(id) {
+                    let beside = x.x < lo.x || x.x > hi.x;
+                    let k = id as usize;
+                    let over = if beside && x.y > hi.y {
+                        true
+                    } else if !beside && x.y >= lo.y {
+                        false
+                    } else {
+                        over_top[k]
+                    };
+                    let away = x.x < lo.x - reach || x.x > hi.x + reach || x.y < lo.y - reach;
+                    let leaves = over && away && !left[k];
+                    if over != over_top[k] || leaves {
+                        changes.push((k, over, leaves));
+                    }
+                }
+                changes
+            },
+            |mut a, b| {
+                a.extend(b);
+                a
+            },
+        );
         let mut newly = false;
-        for (x, &id) in x.iter().zip(id) {
-            let beside = x.x < lo.x || x.x > hi.x;
-            let id = id as usize;
-            if beside && x.y > hi.y {
-                self.over_top[id] = true;
-            } else if !beside && x.y >= lo.y {
-                self.over_top[id] = false;
-            }
-            let away = x.x < lo.x - reach || x.x > hi.x + reach || x.y < lo.y - reach;
-            if self.over_top[id] && away && !self.left[id] {
-                self.left[id] = true;
+        for (k, over, leaves) in changes {
+            self.over_top[k] = over;
+            if leaves {
+                self.left[k] = true;
                 self.n_left += 1;
                 newly = true;
             }
