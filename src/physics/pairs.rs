@@ -1092,27 +1092,54 @@ impl Sweep {
                 self.batch_range_corrected_on_cpu::<false>(f, packed, &b, g, part, acc, m)
             }
         });
-        // the fringes added to the particles they reach: with two ranges each such sum is
-        // the one range's own sum and the other's fringe, the same two numbers the arrays
-        // of all particles added (in the other order, which for two terms is exact)
-        for (part, fringe) in parts.iter().zip(&sums.mom) {
-            let end = part.first() + part.len();
-            let k = crate::simulation::PARTICLES_PER_TASK;
-            (
-                out.p_sym[end..end + fringe.len()].par_chunks_mut(k),
-                out.moments[end..end + fringe.len()].par_chunks_mut(k),
-                fringe.par_chunks(k),
-            )
-                .into_par_iter()
-                .for_each(|(p, m, c)| {
-                    for ((p, m), c) in p.iter_mut().zip(m).zip(c) {
-                        *p += c.p_sym;
-                        *m += c.m;
+        // each particle's sums into the outputs, in halves on the threads that summed
+        // them (see `halves`), with the fringes added to the particles they reach: with
+        // two ranges each such sum is the one range's own sum and the other's fringe, the
+        // same two numbers the arrays of all particles added (in the other order, which
+        // for two terms is exact)
+        let (acc, fringes) = (&sums.acc[..], &sums.mom[..]);
+        let accelerates = self.pressure || self.viscosity.is_some();
+        let arrays = (
+            self.continuity.map(|_| &mut out.drho[..nf]),
+            accelerates.then(|| &mut out.acc[..nf]),
+            self.detect.then(|| {
+                (
+                    &mut out.grad_c[..nf],
+                    &mut out.div_r[..nf],
+                    &mut out.by_wall[..nf],
+                )
+            }),
+            (&mut out.p_sym[..nf], &mut out.moments[..nf]),
+            (&packed[..nf], &f.h[..nf]),
+        );
+        crate::simulation::halves(
+            nf,
+            arrays,
+            |first, (mut drho, mut accel, mut detect, (p_sym, m), (packed, h))| {
+                for q in 0..p_sym.len() {
+                    let i = first + q;
+                    let a = total(parts, acc, i);
+                    if let (Some(drho), Some(c)) = (drho.as_deref_mut(), &self.continuity) {
+                        drho[q] = a.rate.value(c, packed[q].rho, h[q]);
                     }
-                });
-        }
-        let acc = &sums.acc[..];
-        self.write(f, packed, |i| total(parts, acc, i), out);
+                    if let Some(accel) = accel.as_deref_mut() {
+                        accel[q] += a.force;
+                    }
+                    if let Some((grad_c, div_r, by_wall)) = detect.as_mut() {
+                        grad_c[q] = a.detect.grad_c;
+                        div_r[q] = a.detect.div_r;
+                        by_wall[q] = a.by_wall;
+                    }
+                    for (part, fringe) in parts.iter().zip(fringes) {
+                        let end = part.first() + part.len();
+                        if let Some(c) = i.checked_sub(end).and_then(|k| fringe.get(k)) {
+                            p_sym[q] += c.p_sym;
+                            m[q] += c.m;
+                        }
+                    }
+                }
+            },
+        );
     }
 
     /// [`Sweep::fused_batch_corrected`]'s work for one range of particles, into `acc`

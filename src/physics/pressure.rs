@@ -72,27 +72,41 @@ pub fn select(
 ) -> usize {
     let cloud = f.cloud();
     let w0 = approx.kernel.sigma(1.0, 2) * approx.kernel.shape(0.0, 2).0;
-    acc[..f.n_fluid]
-        .par_iter_mut()
-        .enumerate()
-        .map(|(i, a)| {
-            if symmetric[i] {
-                *a += p_sym[i];
-                return 0;
-            }
-            let h = f.h[i];
-            let mo = moments[i].finish(h, w0 / (h * h), packed[i].volume, f.p[i]);
-            let (grad, fell_back) = match approx.approximate_moments(&mo, f.p[i]) {
-                Some(r) => (r.grad, false),
-                None => {
-                    let r = approx.approximate(&cloud, i, f.p);
-                    (r.grad, r.used != approx.scheme)
+    let nf = f.n_fluid;
+    let arrays = (
+        &mut acc[..nf],
+        &symmetric[..nf],
+        &p_sym[..nf],
+        &moments[..nf],
+    );
+    // on the threads that summed each half's moments (see `halves`)
+    crate::simulation::halves_reduce(
+        nf,
+        arrays,
+        |first, (acc, symmetric, p_sym, moments)| {
+            let mut fallbacks = 0;
+            for (q, a) in acc.iter_mut().enumerate() {
+                if symmetric[q] {
+                    *a += p_sym[q];
+                    continue;
                 }
-            };
-            *a -= grad / f.rho[i];
-            usize::from(fell_back)
-        })
-        .sum()
+                let i = first + q;
+                let h = f.h[i];
+                let mo = moments[q].finish(h, w0 / (h * h), packed[i].volume, f.p[i]);
+                let (grad, fell_back) = match approx.approximate_moments(&mo, f.p[i]) {
+                    Some(r) => (r.grad, false),
+                    None => {
+                        let r = approx.approximate(&cloud, i, f.p);
+                        (r.grad, r.used != approx.scheme)
+                    }
+                };
+                *a -= grad / f.rho[i];
+                fallbacks += usize::from(fell_back);
+            }
+            fallbacks
+        },
+        |a, b| a + b,
+    )
 }
 
 /// The symmetric SPH pressure term of particle i, pair by pair:

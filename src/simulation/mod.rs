@@ -800,7 +800,7 @@ pub fn join_awake<RA: Send, RB: Send>(
 }
 
 /// The arrays of a per-particle loop, which [`halves`] splits at a particle: slices,
-/// shared or not, index ranges, and tuples of them.
+/// shared or not, index ranges, optional arrays, and tuples of them.
 pub trait Split: Sized + Send {
     /// The first `at` particles and the rest.
     fn split_at(self, at: usize) -> (Self, Self);
@@ -824,6 +824,19 @@ impl Split for std::ops::Range<usize> {
         let mid = self.start + at;
         assert!(mid <= self.end, "split at {at} of {self:?}");
         (self.start..mid, mid..self.end)
+    }
+}
+
+impl<T: Split> Split for Option<T> {
+    /// An array a loop writes only when its term is on: absent in both parts if absent.
+    fn split_at(self, at: usize) -> (Self, Self) {
+        match self {
+            Some(a) => {
+                let (a, b) = a.split_at(at);
+                (Some(a), Some(b))
+            }
+            None => (None, None),
+        }
     }
 }
 
