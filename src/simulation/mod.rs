@@ -1078,6 +1078,32 @@ mod pool_tests {
     }
 
     #[test]
+    fn optional_arrays_split_with_the_others_or_stay_absent() {
+        let n = 5001;
+        let ok = without_hanging(move || {
+            pool(2).install(|| {
+                let (mut on, mut plain) = (vec![0usize; n], vec![0usize; n]);
+                let absent: Option<&mut [usize]> = None;
+                halves(
+                    n,
+                    (Some(&mut on[..]), absent, &mut plain[..]),
+                    |first, (on, absent, plain)| {
+                        let on = on.expect("present in both halves");
+                        assert!(absent.is_none(), "absent in both halves");
+                        assert_eq!(on.len(), plain.len());
+                        for (q, (o, p)) in on.iter_mut().zip(plain).enumerate() {
+                            *o = first + q;
+                            *p += 1;
+                        }
+                    },
+                );
+                on.iter().enumerate().all(|(i, &o)| o == i) && plain.iter().all(|&p| p == 1)
+            })
+        });
+        assert!(ok);
+    }
+
+    #[test]
     fn works_kept_awake_side_by_side_end() {
         // two simulations stepping at once on one pool (the tests do, and so may a
         // driver): each one's helpers may land on the other's thread
