@@ -1116,7 +1116,19 @@ impl Sweep {
             nf,
             arrays,
             |first, (mut drho, mut accel, mut detect, (p_sym, m), (packed, h))| {
-                for q in 0..p_sym.len() {
+                let n = p_sym.len();
+                for (part, fringe) in parts.iter().zip(fringes) {
+                    // the fringe's particles (from the range's end on) in this half
+                    let end = part.first() + part.len();
+                    let lo = end.max(first);
+                    let hi = (end + fringe.len()).min(first + n).max(lo);
+                    for i in lo..hi {
+                        let c = &fringe[i - end];
+                        p_sym[i - first] += c.p_sym;
+                        m[i - first] += c.m;
+                    }
+                }
+                for q in 0..n {
                     let i = first + q;
                     let a = total(parts, acc, i);
                     if let (Some(drho), Some(c)) = (drho.as_deref_mut(), &self.continuity) {
@@ -1129,13 +1141,6 @@ impl Sweep {
                         grad_c[q] = a.detect.grad_c;
                         div_r[q] = a.detect.div_r;
                         by_wall[q] = a.by_wall;
-                    }
-                    for (part, fringe) in parts.iter().zip(fringes) {
-                        let end = part.first() + part.len();
-                        if let Some(c) = i.checked_sub(end).and_then(|k| fringe.get(k)) {
-                            p_sym[q] += c.p_sym;
-                            m[q] += c.m;
-                        }
                     }
                 }
             },

@@ -88,12 +88,16 @@ impl Simulation {
             nf,
             0..nf,
             |_, slots| {
-                let (mut any, mut e) = (false, [0.0, 0.0]);
-                for i in slots {
-                    any |= !clear(i) && fails(i).is_some();
-                    e[usize::from(i >= mid)] += 0.5 * m[i] * v[i].norm_squared();
-                }
-                (any, e[0], e[1])
+                let any = slots.clone().any(|i| !clear(i) && fails(i).is_some());
+                let kinetic = |r: std::ops::Range<usize>| -> f64 {
+                    r.map(|i| 0.5 * m[i] * v[i].norm_squared()).sum()
+                };
+                let (a, b) = (slots.start, slots.end);
+                (
+                    any,
+                    kinetic(a..mid.clamp(a, b)),
+                    kinetic(mid.clamp(a, b)..b),
+                )
             },
             |a, b| (a.0 || b.0, a.1 + b.1, a.2 + b.2),
         );
