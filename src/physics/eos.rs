@@ -36,10 +36,11 @@ impl Tait {
     pub fn pressure(&self, rho: f64) -> f64 {
         let r = rho / self.rho0;
         // (ρ/ρ0)^7 in four multiplications, (r²)²·(r·r²) (the products of `powi(7)`'s
-        // expansion). With γ a field and `powf` for other values, LLVM vectorised the
-        // second kick's loop by evaluating both branches for every particle and keeping
-        // one: a `pow` call per particle (measured: the one-thread step 4% slower in one
-        // build, not in another)
+        // expansion). With γ a field and `powf` for other values, LLVM vectorised loops
+        // that call this by evaluating both branches for every particle and keeping one:
+        // a `pow` call per particle (measured: the two-thread halves' second kick and
+        // fluid packing did, the sph step 6.6% more instructions than on one thread;
+        // after an unrelated change the one-thread loop did too, its step 4% slower)
         let r2 = r * r;
         let rg = (r2 * r2) * (r * r2);
         self.b() * (rg - 1.0)
