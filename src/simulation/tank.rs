@@ -65,13 +65,15 @@ impl Tank {
                 for (x, &id) in x.iter().zip(id) {
                     let beside = x.x < lo.x || x.x > hi.x;
                     let k = id as usize;
-                    let over = if beside && x.y > hi.y {
-                        true
-                    } else if !beside && x.y >= lo.y {
-                        false
-                    } else {
-                        over_top[k]
-                    };
+                    if !beside && x.y >= lo.y {
+                        // inside the tank (nearly every particle): back from over the
+                        // top if it was, and nobody leaves from here
+                        if over_top[k] {
+                            changes.push((k, false, false));
+                        }
+                        continue;
+                    }
+                    let over = (beside && x.y > hi.y) || over_top[k];
                     let away = x.x < lo.x - reach || x.x > hi.x + reach || x.y < lo.y - reach;
                     let leaves = over && away && !left[k];
                     if over != over_top[k] || leaves {
