@@ -1092,59 +1092,27 @@ impl Sweep {
                 self.batch_range_corrected_on_cpu::<false>(f, packed, &b, g, part, acc, m)
             }
         });
-        // each particle's sums into the outputs, in halves on the threads that summed
-        // them (see `halves`), with the fringes added to the particles they reach: with
-        // two ranges each such sum is the one range's own sum and the other's fringe, the
-        // same two numbers the arrays of all particles added (in the other order, which
-        // for two terms is exact)
-        let (acc, fringes) = (&sums.acc[..], &sums.mom[..]);
-        let accelerates = self.pressure || self.viscosity.is_some();
-        let arrays = (
-            self.continuity.map(|_| &mut out.drho[..nf]),
-            accelerates.then(|| &mut out.acc[..nf]),
-            self.detect.then(|| {
-                (
-                    &mut out.grad_c[..nf],
-                    &mut out.div_r[..nf],
-                    &mut out.by_wall[..nf],
-                )
-            }),
-            (&mut out.p_sym[..nf], &mut out.moments[..nf]),
-            (&packed[..nf], &f.h[..nf]),
-        );
-        crate::simulation::halves(
-            nf,
-            arrays,
-            |first, (mut drho, mut accel, mut detect, (p_sym, m), (packed, h))| {
-                let n = p_sym.len();
-                for (part, fringe) in parts.iter().zip(fringes) {
-                    // the fringe's particles (from the range's end on) in this half
-                    let end = part.first() + part.len();
-                    let lo = end.max(first);
-                    let hi = (end + fringe.len()).min(first + n).max(lo);
-                    for i in lo..hi {
-                        let c = &fringe[i - end];
-                        p_sym[i - first] += c.p_sym;
-                        m[i - first] += c.m;
-                    }
+        // the fringes added to the particles they reach, in halves on the threads that
+        // summed those particles (see `halves`): with two ranges each such sum is the one
+        // range's own sum and the other's fringe, the same two numbers the arrays of all
+        // particles added (in the other order, which for two terms is exact)
+        let fringes = &sums.mom[..];
+        let moments = (&mut out.p_sym[..nf], &mut out.moments[..nf]);
+        crate::simulation::halves(nf, moments, |first, (p_sym, m)| {
+            for (part, fringe) in parts.iter().zip(fringes) {
+                // the fringe's particles (from the range's end on) in this half
+                let end = part.first() + part.len();
+                let lo = end.max(first);
+                let hi = (end + fringe.len()).min(first + p_sym.len()).max(lo);
+                for i in lo..hi {
+                    let c = &fringe[i - end];
+                    p_sym[i - first] += c.p_sym;
+                    m[i - first] += c.m;
                 }
-                for q in 0..n {
-                    let i = first + q;
-                    let a = total(parts, acc, i);
-                    if let (Some(drho), Some(c)) = (drho.as_deref_mut(), &self.continuity) {
-                        drho[q] = a.rate.value(c, packed[q].rho, h[q]);
-                    }
-                    if let Some(accel) = accel.as_deref_mut() {
-                        accel[q] += a.force;
-                    }
-                    if let Some((grad_c, div_r, by_wall)) = detect.as_mut() {
-                        grad_c[q] = a.detect.grad_c;
-                        div_r[q] = a.detect.div_r;
-                        by_wall[q] = a.by_wall;
-                    }
-                }
-            },
-        );
+            }
+        });
+        let acc = &sums.acc[..];
+        self.write(f, packed, |i| total(parts, acc, i), out);
     }
 
     /// [`Sweep::fused_batch_corrected`]'s work for one range of particles, into `acc`
@@ -1426,28 +1394,49 @@ impl Sweep {
         self.write(f, packed, |i| res[i], out);
     }
 
-    /// Each fluid particle's sums `res(i)` into the outputs of this sweep's terms.
+    /// Each fluid particle's sums `res(i)` into the outputs of this sweep's terms, in
+    /// halves on the threads that summed them (see [`crate::simulation::halves`]).
     fn write(
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
-        res: impl Fn(usize) -> Acc,
+        res: impl Fn(usize) -> Acc + Sync,
         out: &mut Out<'_>,
     ) {
-        for (i, (p, &h)) in packed.iter().zip(f.h).enumerate().take(f.n_fluid) {
-            let a = res(i);
-            if let Some(c) = &self.continuity {
-                out.drho[i] = a.rate.value(c, p.rho, h);
-            }
-            if self.pressure || self.viscosity.is_some() {
-                out.acc[i] += a.force;
-            }
-            if self.detect {
-                out.grad_c[i] = a.detect.grad_c;
-                out.div_r[i] = a.detect.div_r;
-                out.by_wall[i] = a.by_wall;
-            }
-        }
+        let nf = f.n_fluid;
+        let accelerates = self.pressure || self.viscosity.is_some();
+        let arrays = (
+            self.continuity.map(|_| &mut out.drho[..nf]),
+            accelerates.then(|| &mut out.acc[..nf]),
+            self.detect.then(|| {
+                (
+                    &mut out.grad_c[..nf],
+                    &mut out.div_r[..nf],
+                    &mut out.by_wall[..nf],
+                )
+            }),
+            (&packed[..nf], &f.h[..nf]),
+        );
+        crate::simulation::halves(
+            nf,
+            arrays,
+            |first, (mut drho, mut accel, mut detect, (packed, h))| {
+                for (q, (p, &h)) in packed.iter().zip(h).enumerate() {
+                    let a = res(first + q);
+                    if let (Some(drho), Some(c)) = (drho.as_deref_mut(), &self.continuity) {
+                        drho[q] = a.rate.value(c, p.rho, h);
+                    }
+                    if let Some(accel) = accel.as_deref_mut() {
+                        accel[q] += a.force;
+                    }
+                    if let Some((grad_c, div_r, by_wall)) = detect.as_mut() {
+                        grad_c[q] = a.detect.grad_c;
+                        div_r[q] = a.detect.div_r;
+                        by_wall[q] = a.by_wall;
+                    }
+                }
+            },
+        );
     }
 }
 
