@@ -131,6 +131,12 @@ impl Rate {
         Rate { div, diff }
     }
 
+    /// The two sums (divergence, diffusion): [`Rate::from_sums`]'s inverse.
+    #[inline(always)]
+    pub fn sums(&self) -> (f64, f64) {
+        (self.div, self.diff)
+    }
+
     /// dρ_i/dt from the sums, with ρ_i and h_i.
     #[inline]
     pub fn value(&self, c: &Params, rho: f64, h: f64) -> f64 {

@@ -32,7 +32,7 @@
 //! same as over the full lists.
 
 use super::eos::Tait;
-use super::pair_table::{PairTable, Part};
+use super::pair_table::{FluidPairs, PairTable, Part};
 use super::{Fields, Particles, continuity, free_surface, pressure, viscosity};
 use crate::kernel::Kernel;
 use crate::scheme::{PairMoments, Tests};
@@ -322,45 +322,44 @@ struct Batch {
 
 /// [`Sweep::fused_batch_corrected`]'s per-pair arrays, one per quantity.
 struct Soa {
-    j: [u32; BATCH],
-    dx: [f64; BATCH],
-    dy: [f64; BATCH],
-    r2: [f64; BATCH],
-    dvx: [f64; BATCH],
-    dvy: [f64; BATCH],
-    rho: [f64; BATCH],
-    prho2: [f64; BATCH],
-    mass: [f64; BATCH],
-    vol: [f64; BATCH],
-    div_i: [f64; BATCH],
-    div_j: [f64; BATCH],
-    diff_i: [f64; BATCH],
-    diff_j: [f64; BATCH],
-    wx: [f64; BATCH],
-    wy: [f64; BATCH],
-    gw_r: [f64; BATCH],
+    j: [u32; CHUNK],
+    dx: [f64; CHUNK],
+    dy: [f64; CHUNK],
+    r2: [f64; CHUNK],
+    dvx: [f64; CHUNK],
+    dvy: [f64; CHUNK],
+    rho: [f64; CHUNK],
+    prho2: [f64; CHUNK],
+    mass: [f64; CHUNK],
+    vol: [f64; CHUNK],
+    div_i: [f64; CHUNK],
+    div_j: [f64; CHUNK],
+    diff_i: [f64; CHUNK],
+    diff_j: [f64; CHUNK],
+    gw_r: [f64; CHUNK],
+    /// W_ij.
+    w: [f64; CHUNK],
 }
 
 impl Default for Soa {
     fn default() -> Self {
         Soa {
-            j: [0; BATCH],
-            dx: [0.0; BATCH],
-            dy: [0.0; BATCH],
-            r2: [0.0; BATCH],
-            dvx: [0.0; BATCH],
-            dvy: [0.0; BATCH],
-            rho: [0.0; BATCH],
-            prho2: [0.0; BATCH],
-            mass: [0.0; BATCH],
-            vol: [0.0; BATCH],
-            div_i: [0.0; BATCH],
-            div_j: [0.0; BATCH],
-            diff_i: [0.0; BATCH],
-            diff_j: [0.0; BATCH],
-            wx: [0.0; BATCH],
-            wy: [0.0; BATCH],
-            gw_r: [0.0; BATCH],
+            j: [0; CHUNK],
+            dx: [0.0; CHUNK],
+            dy: [0.0; CHUNK],
+            r2: [0.0; CHUNK],
+            dvx: [0.0; CHUNK],
+            dvy: [0.0; CHUNK],
+            rho: [0.0; CHUNK],
+            prho2: [0.0; CHUNK],
+            mass: [0.0; CHUNK],
+            vol: [0.0; CHUNK],
+            div_i: [0.0; CHUNK],
+            div_j: [0.0; CHUNK],
+            diff_i: [0.0; CHUNK],
+            diff_j: [0.0; CHUNK],
+            gw_r: [0.0; CHUNK],
+            w: [0.0; CHUNK],
         }
     }
 }
@@ -397,11 +396,20 @@ impl PerI {
 
 impl Soa {
     /// (1) of a batched pass: gather what the pairs of one block of i's table entries
-    /// (fluid neighbours j > i within the support, with their W′(r)/r) need into the
-    /// arrays. Returns the number of pairs.
+    /// (fluid neighbours j > i within the support, with their W′(r)/r and W) need into
+    /// the arrays, then pad them to a whole number of fours (see [`Soa::pad`]).
+    /// Returns the number of pairs and the padded length.
     #[inline(always)]
-    fn gather(&mut self, js: &[u32], gw_r: &[f64], me: &Particle, packed: &[Particle]) -> usize {
+    fn gather(
+        &mut self,
+        js: &[u32],
+        gw_r: &[f64],
+        w: &[f64],
+        me: &Particle,
+        packed: &[Particle],
+    ) -> (usize, usize) {
         let n = js.len();
+        self.w[..n].copy_from_slice(w);
         for k in 0..n {
             let j = js[k];
             let pj = &packed[j as usize];
@@ -418,7 +426,33 @@ impl Soa {
             self.mass[k] = pj.mass;
             self.vol[k] = pj.volume;
         }
-        n
+        (n, self.pad(n, me))
+    }
+
+    /// The arrays past the `n` pairs up to the next multiple of four filled with a pair
+    /// whose every increment is a zero (no mass, volume, kernel or distance; j's density
+    /// i's, so that every quotient is finite), so that the vector loop of step (2) takes
+    /// whole fours, with no scalar iterations after it. [`fused_avx2`] pads its last four
+    /// the same way and adds it to i whole: a ±0 added to a sum that started at +0.0
+    /// changes no bit of it (such a sum is never −0.0). Returns the padded length.
+    #[inline(always)]
+    fn pad(&mut self, n: usize, me: &Particle) -> usize {
+        let n4 = n.next_multiple_of(4);
+        for k in n..n4 {
+            self.j[k] = 0;
+            self.dx[k] = 0.0;
+            self.dy[k] = 0.0;
+            self.r2[k] = 0.0;
+            self.gw_r[k] = 0.0;
+            self.w[k] = 0.0;
+            self.dvx[k] = 0.0;
+            self.dvy[k] = 0.0;
+            self.rho[k] = me.rho;
+            self.prho2[k] = 0.0;
+            self.mass[k] = 0.0;
+            self.vol[k] = 0.0;
+        }
+        n4
     }
 
     /// Pair k's continuity sums (δ-SPH included; into `div_*`, `diff_*`) and its
@@ -445,25 +479,400 @@ impl Soa {
     }
 }
 
-/// [`Sweep::fused_batch_corrected`]'s per-pair arrays beside [`Soa`]'s (kept apart
-/// from the time scheme sph's sweep used [`Soa`] too, which with them measured 15%
-/// slower).
-struct SoaCorrected {
-    /// W_ij.
-    w: [f64; BATCH],
-    /// The moments' test scalar s (t = s ξ).
-    test: [f64; BATCH],
-    /// (p_i/ρ_i² + p_j/ρ_j²) W′(r)/r: the symmetric pressure along x_ij.
-    sym: [f64; BATCH],
+/// The corrected sweep's sums of one particle in one record: the 20 that a pair adds to
+/// i and to j (moments, symmetric pressure, detection, force, continuity), in five
+/// blocks of four, so that where the CPU has AVX2 a pair's increments add to i's
+/// record and to j's as five vectors ([`fused_avx2`]) — the same additions, field
+/// by field, in the same order, as one at a time ([`add_pairs`]).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+struct Rec([f64; REC]);
+
+/// Sums in a [`Rec`].
+const REC: usize = 20;
+
+/// Where each sum lies in a [`Rec`]: the moments in [`PairMoments::from_array`]'s order
+/// first (m00, row, b0, col, low, bg), then ∇·r, ∇c, the force, the symmetric pressure
+/// and the continuity sums (divergence, diffusion).
+mod slot {
+    pub const MOMENTS: usize = 0;
+    pub const M00: usize = 0;
+    pub const ROW: usize = 1;
+    pub const B0: usize = 3;
+    pub const COL: usize = 4;
+    pub const LOW: usize = 6;
+    pub const BG: usize = 9;
+    pub const DIV_R: usize = 11;
+    pub const GRAD_C: usize = 12;
+    pub const FORCE: usize = 14;
+    pub const P_SYM: usize = 16;
+    pub const CONT: usize = 18;
 }
 
-impl Default for SoaCorrected {
-    fn default() -> Self {
-        SoaCorrected {
-            w: [0.0; BATCH],
-            test: [0.0; BATCH],
-            sym: [0.0; BATCH],
+impl std::ops::AddAssign for Rec {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Rec) {
+        for (a, b) in self.0.iter_mut().zip(o.0) {
+            *a += b;
         }
+    }
+}
+
+impl Rec {
+    /// The record of i's wall sums (`ai`: continuity, detection; `p_sym`).
+    #[inline(always)]
+    fn of(ai: &Acc, p_sym: Vector2<f64>) -> Rec {
+        use slot::*;
+        let mut r = Rec::default();
+        let (div, diff) = ai.rate.sums();
+        r.0[CONT] = div;
+        r.0[CONT + 1] = diff;
+        r.0[FORCE] = ai.force.x;
+        r.0[FORCE + 1] = ai.force.y;
+        r.0[GRAD_C] = ai.detect.grad_c.x;
+        r.0[GRAD_C + 1] = ai.detect.grad_c.y;
+        r.0[DIV_R] = ai.detect.div_r;
+        r.0[P_SYM] = p_sym.x;
+        r.0[P_SYM + 1] = p_sym.y;
+        r
+    }
+
+    /// The sums other than the moments, as [`Sweep::write`] takes them.
+    #[inline(always)]
+    fn acc(&self, by_wall: bool) -> Acc {
+        use slot::*;
+        let v = &self.0;
+        Acc {
+            rate: continuity::Rate::from_sums(v[CONT], v[CONT + 1]),
+            force: Vector2::new(v[FORCE], v[FORCE + 1]),
+            detect: free_surface::Sums {
+                grad_c: Vector2::new(v[GRAD_C], v[GRAD_C + 1]),
+                div_r: v[DIV_R],
+            },
+            by_wall,
+        }
+    }
+
+    /// The symmetric pressure and the moments.
+    #[inline(always)]
+    fn moments(&self) -> (Vector2<f64>, PairMoments) {
+        use slot::*;
+        let v = &self.0;
+        let mut m = [0.0; 11];
+        m.copy_from_slice(&v[MOMENTS..MOMENTS + 11]);
+        (
+            Vector2::new(v[P_SYM], v[P_SYM + 1]),
+            PairMoments::from_array(m),
+        )
+    }
+}
+
+/// [`Sweep::fused_batch_corrected`]'s increments of one block of i's pairs, one array
+/// per sum of a [`Rec`]: i's (`i`) and j's (`j`), pair k at index k.
+#[repr(C)]
+struct Incs {
+    i: [[f64; CHUNK]; REC],
+    j: [[f64; CHUNK]; REC],
+}
+
+impl Default for Incs {
+    fn default() -> Self {
+        Incs {
+            i: [[0.0; CHUNK]; REC],
+            j: [[0.0; CHUNK]; REC],
+        }
+    }
+}
+
+/// Pairs of i's table entries that the corrected sweep's plain path (no AVX2) takes at
+/// a time. Its per-pair arrays ([`Soa`], [`Incs`]: 56 of them) then fit in 4 KiB
+/// together ([`Work`]): with 64 pairs each (32 KiB) a load from one array often met an
+/// earlier store to another at the same address modulo 4 KiB and waited for it (measured
+/// with the AVX2 path built the same way: the sweep 1.2× slower than with the sums in
+/// registers, 1.0× with the arrays in 4 KiB).
+const CHUNK: usize = 8;
+
+/// [`Soa`] and [`Incs`] in one 4 KiB block (see [`CHUNK`]).
+#[derive(Default)]
+#[repr(C, align(4096))]
+struct Work {
+    s: Soa,
+    inc: Incs,
+}
+
+const _: () = assert!(std::mem::size_of::<Work>() == 4096 && CHUNK.is_multiple_of(4));
+
+/// (3) of the corrected sweep, one sum at a time: pairs `0..n` of `inc` (j from `js`)
+/// added in order to i's record `ri` and to j's in `rec` (covering `part`'s
+/// `first..reach`).
+///
+/// # Safety
+/// Every `js[k]`, k < n, is a fluid neighbour in `part`'s table, and
+/// `rec.len() == part.reach() - part.first()`.
+#[inline(always)]
+unsafe fn add_pairs(
+    inc: &Incs,
+    js: &[u32; CHUNK],
+    n: usize,
+    ri: &mut Rec,
+    rec: &mut [Rec],
+    part: &Part,
+) {
+    for (k, &j) in js.iter().enumerate().take(n) {
+        // SAFETY: js[k] is a fluid neighbour in part's table and rec covers
+        // first..reach (the contract)
+        let rj = unsafe { entry(rec, part, j as usize) };
+        for f in 0..REC {
+            ri.0[f] += inc.i[f][k];
+            rj.0[f] += inc.j[f][k];
+        }
+    }
+}
+
+/// What [`fused_avx2`] needs of particle i and of the sweep: the scalars that the
+/// scalar step (2) of [`Sweep::batch_range_corrected`] uses, some of them formed once
+/// here as that step forms them first in every pair (−h·h, 2δ_on, 4·2μ/ρ_i).
+#[derive(Clone, Copy, Debug)]
+struct PerIWide {
+    rho: f64,
+    mass: f64,
+    vol: f64,
+    /// p_i.
+    p_own: f64,
+    /// p_i/ρ_i².
+    p_rho2: f64,
+    inv_h: f64,
+    /// −h·h: the ∇W tests' factor of W′(r)/r; None for the ξW tests (s = W).
+    gradient: Option<f64>,
+    /// 2 δ_on (continuity's diffusion factor).
+    delta2: f64,
+    hydrostatic: Vector2<f64>,
+    eta2: f64,
+    /// 4 · 2μ/ρ_i.
+    mu4: f64,
+    ah: f64,
+}
+
+/// Steps (2) and (3) of the corrected sweep with AVX2 for pairs `0..n` of `s` (gathered
+/// and padded, [`Soa::pad`]): four pairs at a time, every increment of
+/// [`Sweep::batch_range_corrected`]'s scalar step (2) formed as the same IEEE operations
+/// on four pairs in the vector lanes, turned from four pairs per vector into four sums
+/// per vector (4×4 transposes) and added to i's record `ri` and to j's in `rec` a block
+/// of four sums at a time, pair by pair in order — each lane's addition the one that
+/// [`add_pairs`] makes, so the sums are the same bit for bit (this module's tests
+/// compare them). The increments never go through memory. The last four is added to i
+/// whole: its padding pairs' increments are zeros, which change no sum.
+///
+/// # Safety
+/// The CPU has AVX2, and [`add_pairs`]'s contract for `s.j[..n]`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn fused_avx2<const RATE: bool>(
+    me: &Particle,
+    packed: &[Particle],
+    fl: &FluidPairs<'_>,
+    c: &PerIWide,
+    ri: &mut Rec,
+    rec: &mut [Rec],
+    part: &Part,
+) {
+    use std::arch::x86_64::*;
+    let n = fl.j.len();
+    assert!(fl.gw_r.len() == n && fl.w.len() == n);
+    let v = _mm256_set1_pd;
+    let (mul, add) = (_mm256_mul_pd, _mm256_add_pd);
+    let sign = v(-0.0);
+    // −a, exactly (the sign bit flipped)
+    let neg = |a: __m256d| _mm256_xor_pd(a, sign);
+    let (rho_i, mass_i, vol_i, p_own, p_rho2) =
+        (v(c.rho), v(c.mass), v(c.vol), v(c.p_own), v(c.p_rho2));
+    let (inv_h, delta2, eta2, mu4, ah) = (v(c.inv_h), v(c.delta2), v(c.eta2), v(c.mu4), v(c.ah));
+    let (hx, hy) = (v(c.hydrostatic.x), v(c.hydrostatic.y));
+    let (zero, one) = (_mm256_setzero_pd(), v(1.0));
+    // SAFETY: a Rec is 20 f64 aligned to 32 bytes: its blocks b < 5 at offsets 4b
+    // are aligned 32-byte reads and writes inside it
+    let load = |r: &Rec, b: usize| unsafe { _mm256_load_pd(r.0.as_ptr().add(4 * b)) };
+    let mut acc = [_mm256_setzero_pd(); REC / 4];
+    for (b, a) in acc.iter_mut().enumerate() {
+        *a = load(ri, b);
+    }
+    // (a0 a1 a2 a3) of four sums -> (s0 s1 s2 s3) of four pairs
+    let transpose = |r: [__m256d; 4]| {
+        let (t0, t1) = (
+            _mm256_unpacklo_pd(r[0], r[1]),
+            _mm256_unpackhi_pd(r[0], r[1]),
+        );
+        let (t2, t3) = (
+            _mm256_unpacklo_pd(r[2], r[3]),
+            _mm256_unpackhi_pd(r[2], r[3]),
+        );
+        [
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+            _mm256_permute2f128_pd::<0x31>(t1, t3),
+        ]
+    };
+    // the four pairs from 4q, of which the first `pairs` are real (all four if `full`;
+    // the last four may hold fewer: the rest is padding, whose zeros are added to i
+    // whole and to no j)
+    macro_rules! four {
+        ($q:expr, $pairs:expr, $full:literal) => {{
+            let (q, pairs): (usize, usize) = ($q, $pairs);
+            // the four neighbours' packed records, (x v) and (ρ p/ρ² m V), turned into one
+            // vector per field; a padding lane reads i's own (x v) and (ρ_i 0 0 0): no
+            // distance, no velocity difference, no mass or volume, as `Soa::pad` pads
+            let pad = _mm256_set_pd(0.0, 0.0, 0.0, me.rho);
+            let (mut a, mut b) = ([_mm256_setzero_pd(); 4], [pad; 4]);
+            for l in 0..4 {
+                let pj = if $full || l < pairs {
+                    &packed[fl.j[4 * q + l] as usize]
+                } else {
+                    me
+                };
+                // SAFETY: a Particle is 8 f64 aligned to 64 bytes (repr(C)): x, v, then ρ,
+                // p/ρ², m, V, two aligned 32-byte reads inside it
+                a[l] = unsafe { _mm256_load_pd(pj.x.as_ptr()) };
+                if $full || l < pairs {
+                    b[l] = unsafe { _mm256_load_pd(&pj.rho) };
+                }
+            }
+            let [xj, yj, vxj, vyj] = transpose(a);
+            let [rho, prho2, mass, vol] = transpose(b);
+            let (dx, dy) = (_mm256_sub_pd(v(me.x.x), xj), _mm256_sub_pd(v(me.x.y), yj));
+            let r2 = add(mul(dx, dx), mul(dy, dy));
+            let (dvx, dvy) = (_mm256_sub_pd(v(me.v.x), vxj), _mm256_sub_pd(v(me.v.y), vyj));
+            // W′(r)/r and W (zeros in the padding lanes)
+            let (gw_r, w) = if $full {
+                // SAFETY: 4q + 4 <= n, the slices' length: each load reads [4q..4q + 4]
+                unsafe {
+                    (
+                        _mm256_loadu_pd(fl.gw_r.as_ptr().add(4 * q)),
+                        _mm256_loadu_pd(fl.w.as_ptr().add(4 * q)),
+                    )
+                }
+            } else {
+                let (mut g, mut k) = ([0.0; 4], [0.0; 4]);
+                g[..pairs].copy_from_slice(&fl.gw_r[4 * q..4 * q + pairs]);
+                k[..pairs].copy_from_slice(&fl.w[4 * q..4 * q + pairs]);
+                (
+                    _mm256_set_pd(g[3], g[2], g[1], g[0]),
+                    _mm256_set_pd(k[3], k[2], k[1], k[0]),
+                )
+            };
+            // continuity (continuity::fluid_pair) and the viscosity (viscosity::central)
+            let vx = add(mul(dvx, dx), mul(dvy, dy));
+            let (div_i, diff_i, div_j, diff_j) = if RATE {
+                let drho = add(add(_mm256_sub_pd(rho, rho_i), mul(hx, dx)), mul(hy, dy));
+                let d = mul(vx, gw_r);
+                let kd = mul(mul(delta2, drho), gw_r);
+                (
+                    mul(d, vol),
+                    mul(neg(kd), vol),
+                    mul(d, vol_i),
+                    mul(kd, vol_i),
+                )
+            } else {
+                (zero, zero, zero, zero)
+            };
+            let rr = add(rho_i, rho);
+            let qv = _mm256_div_pd(one, mul(mul(add(r2, eta2), rr), rho));
+            let visc = add(
+                mul(mul(mul(mu4, rr), qv), vx),
+                mul(mul(mul(ah, _mm256_min_pd(vx, zero)), rho), qv),
+            );
+            let wv = mul(visc, gw_r);
+            let (fx, fy) = (mul(wv, dx), mul(wv, dy));
+            // detection
+            let (gx, gy, dd) = (mul(dx, gw_r), mul(dy, gw_r), mul(r2, gw_r));
+            // symmetric pressure
+            let sym = mul(add(p_rho2, prho2), gw_r);
+            let (spx, spy) = (mul(dx, sym), mul(dy, sym));
+            // moments
+            let test = match c.gradient {
+                Some(nh2) => mul(v(nh2), gw_r),
+                None => w,
+            };
+            let (x, y) = (mul(neg(dx), inv_h), mul(neg(dy), inv_h));
+            let fj = mul(mul(prho2, rho), rho);
+            let (xx0, xx1, xx2) = (mul(x, x), mul(x, y), mul(y, y));
+            let (wi, si, wj, sj) = (mul(w, vol), mul(test, vol), mul(w, vol_i), mul(test, vol_i));
+            let (sfj, sfi) = (mul(si, fj), mul(sj, p_own));
+            // SAFETY: fl.j[4q + l], l < pairs, is a fluid neighbour in part's table and rec
+            // covers first..reach (the contract); the four are distinct (i's neighbours),
+            // so their records are
+            let rj: [*mut f64; 4] = std::array::from_fn(|l| {
+                if l < pairs {
+                    unsafe { entry(rec, part, fl.j[4 * q + l] as usize).0.as_mut_ptr() }
+                } else {
+                    std::ptr::null_mut()
+                }
+            });
+            // block b of a Rec (see `slot`): i's four sums' increments and j's, added pair
+            // by pair (one block at a time, each formed where it is added)
+            macro_rules! block {
+                ($b:literal, $i:expr, $j:expr) => {{
+                    let (ti, tj) = (transpose($i), transpose($j));
+                    for l in 0..4 {
+                        acc[$b] = add(acc[$b], ti[l]);
+                        if $full || l < pairs {
+                            // SAFETY: rj[l] (l < pairs) points at a Rec (20 f64 aligned to
+                            // 32 bytes), block b at offset 4b inside it
+                            unsafe {
+                                let p = rj[l].add(4 * $b);
+                                _mm256_store_pd(p, add(_mm256_load_pd(p), tj[l]));
+                            }
+                        }
+                    }
+                }};
+            }
+            block!(
+                0,
+                [wi, mul(x, wi), mul(y, wi), mul(fj, wi)],
+                [wj, neg(mul(x, wj)), neg(mul(y, wj)), mul(p_own, wj)]
+            );
+            block!(
+                1,
+                [mul(x, si), mul(y, si), mul(si, xx0), mul(si, xx1)],
+                [neg(mul(x, sj)), neg(mul(y, sj)), mul(sj, xx0), mul(sj, xx1)]
+            );
+            block!(
+                2,
+                [mul(si, xx2), mul(x, sfj), mul(y, sfj), mul(neg(dd), vol)],
+                [
+                    mul(sj, xx2),
+                    neg(mul(x, sfi)),
+                    neg(mul(y, sfi)),
+                    mul(neg(dd), vol_i)
+                ]
+            );
+            block!(
+                3,
+                [mul(gx, vol), mul(gy, vol), mul(fx, mass), mul(fy, mass)],
+                [
+                    mul(neg(gx), vol_i),
+                    mul(neg(gy), vol_i),
+                    neg(mul(fx, mass_i)),
+                    neg(mul(fy, mass_i))
+                ]
+            );
+            block!(
+                4,
+                [neg(mul(spx, mass)), neg(mul(spy, mass)), div_i, diff_i],
+                [mul(spx, mass_i), mul(spy, mass_i), div_j, diff_j]
+            );
+        }};
+    }
+    for q in 0..n / 4 {
+        four!(q, 4, true);
+    }
+    if !n.is_multiple_of(4) {
+        four!(n / 4, n % 4, false);
+    }
+    for (b, a) in acc.iter().enumerate() {
+        // SAFETY: as `load`'s
+        unsafe { _mm256_store_pd(ri.0.as_mut_ptr().add(4 * b), *a) };
     }
 }
 
@@ -520,67 +929,13 @@ impl std::ops::AddAssign for Corrected {
 /// The batched passes' per-range sum arrays (kept in the [`PairTable`] from step to
 /// step): one array per range and kind of sum, each covering its range's
 /// [`Part::first`]`..`[`Part::reach`] (a range scatters only to its own particles and
-/// their neighbours j > i); the moments' only the fringe beyond the range (see
-/// [`MomentSink`]).
+/// their neighbours j > i); the corrected sweep's by-wall flags only the range's own.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Sums {
     lean: Vec<Vec<Lean>>,
-    acc: Vec<Vec<Acc>>,
-    mom: Vec<Vec<Corrected>>,
+    rec: Vec<Vec<Rec>>,
+    wall: Vec<Vec<bool>>,
     rate: Vec<Vec<continuity::Rate>>,
-}
-
-/// Where one range's moment sums go (see [`Sweep::fused_batch_corrected`]): its own
-/// particles' (`first..end`) into the output, the others' it reaches into its fringe
-/// (particles `end..reach`).
-struct MomentSink<'a> {
-    p_sym: &'a mut [Vector2<f64>],
-    m: &'a mut [PairMoments],
-    fringe: &'a mut Vec<Corrected>,
-    first: usize,
-    end: usize,
-    reach: usize,
-}
-
-impl MomentSink<'_> {
-    /// All sums zeroed, the fringe sized to reach `reach`. Asserts the lengths that
-    /// [`MomentSink::at`] relies on.
-    fn zero(&mut self) {
-        assert!(self.first <= self.end && self.end <= self.reach);
-        assert!(self.p_sym.len() == self.end - self.first && self.m.len() == self.p_sym.len());
-        self.p_sym.fill(Vector2::zeros());
-        self.m.fill(PairMoments::default());
-        self.fringe.clear();
-        self.fringe
-            .resize(self.reach - self.end, Corrected::default());
-    }
-
-    /// Particle i's sums, i one of the range's own particles (`first..end`).
-    #[inline(always)]
-    fn own(&mut self, i: usize) -> (&mut Vector2<f64>, &mut PairMoments) {
-        let k = i - self.first;
-        (&mut self.p_sym[k], &mut self.m[k])
-    }
-
-    /// Particle j's sums, without a bounds check (the corrected sweep scatters to j at
-    /// every pair: the checks were about a tenth of its instructions).
-    ///
-    /// # Safety
-    /// `first <= j < reach`, and [`MomentSink::zero`] has run since the sink was made.
-    #[inline(always)]
-    unsafe fn at(&mut self, j: usize) -> (&mut Vector2<f64>, &mut PairMoments) {
-        debug_assert!(self.first <= j && j < self.reach);
-        if j < self.end {
-            let k = j - self.first;
-            // SAFETY: first <= j < end, and `zero` asserted p_sym.len() == m.len() ==
-            // end - first, so k < len
-            unsafe { (self.p_sym.get_unchecked_mut(k), self.m.get_unchecked_mut(k)) }
-        } else {
-            // SAFETY: end <= j < reach, and `zero` sized the fringe to reach - end
-            let c = unsafe { self.fringe.get_unchecked_mut(j - self.end) };
-            (&mut c.p_sym, &mut c.m)
-        }
-    }
 }
 
 /// Particle j's entry of a range's sum array `sums` (covering `part`'s particles
@@ -915,8 +1270,8 @@ impl Sweep {
         b: &Batch,
         gradient_tests: bool,
         part: &Part,
-        acc: &mut Vec<Acc>,
-        mom: &mut MomentSink<'_>,
+        rec: &mut Vec<Rec>,
+        wall: &mut Vec<bool>,
     ) {
         #[cfg(target_arch = "x86_64")]
         if crate::simd::avx2() {
@@ -929,12 +1284,12 @@ impl Sweep {
                     b,
                     gradient_tests,
                     part,
-                    acc,
-                    mom,
+                    rec,
+                    wall,
                 )
             };
         }
-        self.batch_range_corrected::<RATE>(f, packed, b, gradient_tests, part, acc, mom)
+        self.batch_range_corrected::<RATE, false>(f, packed, b, gradient_tests, part, rec, wall)
     }
 
     /// [`Sweep::batch_range`] compiled for AVX2 (see [`crate::simd`]).
@@ -962,10 +1317,10 @@ impl Sweep {
         b: &Batch,
         gradient_tests: bool,
         part: &Part,
-        acc: &mut Vec<Acc>,
-        mom: &mut MomentSink<'_>,
+        rec: &mut Vec<Rec>,
+        wall: &mut Vec<bool>,
     ) {
-        self.batch_range_corrected::<RATE>(f, packed, b, gradient_tests, part, acc, mom)
+        self.batch_range_corrected::<RATE, true>(f, packed, b, gradient_tests, part, rec, wall)
     }
 
     /// [`Sweep::fused_batch`]'s work for one range of particles, into `acc` (zeroed
@@ -1041,13 +1396,15 @@ impl Sweep {
     }
 
     /// The fused pass of a corrected scheme ([`Sweep::batch_corrected`]), laid out like
-    /// [`Sweep::fused_batch`]: per block of a particle's table entries, (1) its fluid
-    /// pairs' quantities gathered, (2) continuity with δ-SPH, the viscosity and the
-    /// symmetric pressure's factor in a straight-line loop, (3) i's sums in pair order
-    /// and j's scattered: detection, the symmetric pressure into `p_sym` and the
-    /// pressure's moments ([`PairMoments::pair_both`]). Wall pairs take
+    /// [`Sweep::fused_batch`]: per block of a particle's table entries ([`CHUNK`]), (1)
+    /// its fluid pairs' quantities gathered, (2) in a straight-line loop continuity with
+    /// δ-SPH, the viscosity, the symmetric pressure and every increment of i's sums and
+    /// of j's (detection, the symmetric pressure, the pressure's moments as
+    /// [`PairMoments::pair_both`] forms them), (3) the increments added in pair order to
+    /// i's [`Rec`] and j's ([`add_pairs`]); with AVX2 all three per four pairs in the
+    /// vector registers ([`fused_avx2`]), the same bits. Wall pairs take
     /// [`Sweep::fused`]'s per-pair terms. Checked against [`Sweep::fused`] in this
-    /// module's tests.
+    /// module's tests, the AVX2 path against the plain one bit for bit.
     fn fused_batch_corrected(
         &self,
         f: &Fields<'_>,
@@ -1059,81 +1416,59 @@ impl Sweep {
         let gradient_tests = self.moments == Some(Tests::Gradient);
         let nf = f.n_fluid;
         let (parts, sums) = table.parts_and_sums();
-        per_range(&mut sums.acc, parts);
-        per_range(&mut sums.mom, parts);
-        // the moments of a range's own particles go straight into the output (no array
-        // of all particles beside it), those of the particles beyond it into its fringe
-        // each range's sink beside its array of the other sums
-        let mut sinks = Vec::with_capacity(parts.len());
-        let (mut p_sym, mut m) = (&mut out.p_sym[..nf], &mut out.moments[..nf]);
-        for ((part, fringe), acc) in parts
-            .iter()
-            .zip(sums.mom.iter_mut())
-            .zip(sums.acc.iter_mut())
-        {
-            let (p_own, p_rest) = std::mem::take(&mut p_sym).split_at_mut(part.len());
-            let (m_own, m_rest) = std::mem::take(&mut m).split_at_mut(part.len());
-            (p_sym, m) = (p_rest, m_rest);
-            let sink = MomentSink {
-                p_sym: p_own,
-                m: m_own,
-                fringe,
-                first: part.first(),
-                end: part.first() + part.len(),
-                reach: part.reach(),
-            };
-            sinks.push((acc, sink));
-        }
-        each_range(parts, &mut sinks, &|part, (acc, m)| {
+        per_range(&mut sums.rec, parts);
+        per_range(&mut sums.wall, parts);
+        let mut state: Vec<_> = sums.rec.iter_mut().zip(sums.wall.iter_mut()).collect();
+        each_range(parts, &mut state, &|part, (rec, wall)| {
             let g = gradient_tests;
             if b.cont.is_some() {
-                self.batch_range_corrected_on_cpu::<true>(f, packed, &b, g, part, acc, m)
+                self.batch_range_corrected_on_cpu::<true>(f, packed, &b, g, part, rec, wall)
             } else {
-                self.batch_range_corrected_on_cpu::<false>(f, packed, &b, g, part, acc, m)
+                self.batch_range_corrected_on_cpu::<false>(f, packed, &b, g, part, rec, wall)
             }
         });
-        // the fringes added to the particles they reach, in halves on the threads that
-        // summed those particles (see `halves`): with two ranges each such sum is the one
-        // range's own sum and the other's fringe, the same two numbers the arrays of all
-        // particles added (in the other order, which for two terms is exact)
-        let fringes = &sums.mom[..];
+        // each particle's sums: the records of the ranges that reach it, in range order
+        // (its own range's and, with two ranges, the other's), in halves on the threads
+        // that summed them (see `halves`)
+        let recs = &sums.rec[..];
         let moments = (&mut out.p_sym[..nf], &mut out.moments[..nf]);
         crate::simulation::halves(nf, moments, |first, (p_sym, m)| {
-            for (part, fringe) in parts.iter().zip(fringes) {
-                // the fringe's particles (from the range's end on) in this half
-                let end = part.first() + part.len();
-                let lo = end.max(first);
-                let hi = (end + fringe.len()).min(first + p_sym.len()).max(lo);
-                for i in lo..hi {
-                    let c = &fringe[i - end];
-                    p_sym[i - first] += c.p_sym;
-                    m[i - first] += c.m;
-                }
+            for (q, (p, m)) in p_sym.iter_mut().zip(m.iter_mut()).enumerate() {
+                (*p, *m) = total(parts, recs, first + q).moments();
             }
         });
-        let acc = &sums.acc[..];
-        self.write(f, packed, |i| total(parts, acc, i), out);
+        let walls = &sums.wall[..];
+        let by_wall = |i: usize| {
+            parts
+                .iter()
+                .zip(walls)
+                .any(|(p, w)| i.checked_sub(p.first()).and_then(|k| w.get(k)) == Some(&true))
+        };
+        self.write(f, packed, |i| total(parts, recs, i).acc(by_wall(i)), out);
     }
 
-    /// [`Sweep::fused_batch_corrected`]'s work for one range of particles, into `acc`
-    /// (zeroed here to cover the range's `first..reach`) and `mom` (zeroed here); the
-    /// continuity sums only with `RATE`.
+    /// [`Sweep::fused_batch_corrected`]'s work for one range of particles, into `rec`
+    /// (zeroed here to cover the range's `first..reach`) and `wall` (its own particles'
+    /// by-wall flags); the continuity sums only with `RATE`. `AVX2`: the fluid pairs
+    /// by [`fused_avx2`] (only from [`Sweep::batch_range_corrected_avx2`]).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn batch_range_corrected<const RATE: bool>(
+    fn batch_range_corrected<const RATE: bool, const AVX2: bool>(
         &self,
         f: &Fields<'_>,
         packed: &[Particle],
         b: &Batch,
         gradient_tests: bool,
         part: &Part,
-        acc: &mut Vec<Acc>,
-        mom: &mut MomentSink<'_>,
+        rec: &mut Vec<Rec>,
+        wall: &mut Vec<bool>,
     ) {
-        zeroed(acc, part);
-        mom.zero();
-        let mut s = Soa::default();
-        let mut e = SoaCorrected::default();
+        use slot::*;
+        zeroed(rec, part);
+        wall.clear();
+        wall.resize(part.len(), false);
+        let mut work = Work::default();
+        let Work { s, inc } = &mut work;
         for k in 0..part.len() {
             let i = part.first() + k;
             let me = &packed[i];
@@ -1143,80 +1478,130 @@ impl Sweep {
             let per_i = PerI::new(b, me, h);
             let cont = b.cont.as_ref();
             let p_own = me.p_rho2 * me.rho * me.rho;
+            let (mass_i, vol_i) = (me.mass, me.volume);
             let mut ai = Acc::default();
-            let mut mi = Corrected::default();
+            let mut p_sym = Vector2::zeros();
             // walls per pair, as in `fused`
             for (j, gw_r) in wall_pairs(part, k) {
                 let p = wall_pair(me, packed, j, gw_r);
                 if let (true, Some(c)) = (RATE, cont) {
                     ai.rate.add(c, me, &p);
                 }
-                mi.p_sym -= pi.pair(&p);
+                p_sym -= pi.pair(&p);
                 ai.detect.add(&p);
-                ai.by_wall = true;
+                wall[k] = true;
             }
+            let mut ri = Rec::of(&ai, p_sym);
+            let wide = PerIWide {
+                rho: me.rho,
+                mass: mass_i,
+                vol: vol_i,
+                p_own,
+                p_rho2: me.p_rho2,
+                inv_h,
+                gradient: gradient_tests.then(|| -h * h),
+                delta2: per_i.delta * 2.0,
+                hydrostatic: per_i.hydrostatic,
+                eta2: per_i.eta2,
+                mu4: 4.0 * per_i.two_mu_rho,
+                ah: per_i.ah,
+            };
             let fl = part.fluid(k);
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 {
+                // SAFETY: AVX2 is set only by the AVX2 twin, which runs only on a CPU with
+                // AVX2; fl's js are part's fluid neighbours and `zeroed` sized rec to cover
+                // first..reach
+                unsafe { fused_avx2::<RATE>(me, packed, &fl, &wide, &mut ri, rec, part) };
+                rec[k] += ri;
+                continue;
+            }
             for ((js, gws), ws) in
-                fl.j.chunks(BATCH)
-                    .zip(fl.gw_r.chunks(BATCH))
-                    .zip(fl.w.chunks(BATCH))
+                fl.j.chunks(CHUNK)
+                    .zip(fl.gw_r.chunks(CHUNK))
+                    .zip(fl.w.chunks(CHUNK))
             {
                 // (1) gather
-                let n = s.gather(js, gws, me, packed);
-                // (2) straight-line per pair
-                for (k, &w) in ws.iter().enumerate().take(n) {
-                    let gw_r = s.gw_r[k];
+                let (n, n4) = s.gather(js, gws, ws, me, packed);
+                // (2) straight-line per pair: every increment, each the expression that
+                // the per-pair terms form (a subtraction from a sum as the addition of
+                // the negated increment, which is the same IEEE operation)
+                // (the bound lets the compiler drop the arrays' checks, and with them
+                // the scalar iterations it would keep after the vector loop)
+                let n4 = n4.min(CHUNK);
+                for k in 0..n4 {
+                    let (gw_r, w) = (s.gw_r[k], s.w[k]);
                     let wv = s.continuity_and_viscosity::<RATE>(k, gw_r, me, &per_i) * gw_r;
-                    s.wx[k] = wv * s.dx[k];
-                    s.wy[k] = wv * s.dy[k];
-                    e.w[k] = w;
-                    e.test[k] = if gradient_tests { -h * h * gw_r } else { w };
-                    e.sym[k] = pi.factor_of(s.prho2[k]) * gw_r;
+                    let (dx, dy) = (s.dx[k], s.dy[k]);
+                    let (vol_j, mass_j) = (s.vol[k], s.mass[k]);
+                    let (ii, jj) = (&mut inc.i, &mut inc.j);
+                    // viscous force
+                    let (fx, fy) = (wv * dx, wv * dy);
+                    ii[FORCE][k] = fx * mass_j;
+                    ii[FORCE + 1][k] = fy * mass_j;
+                    jj[FORCE][k] = -(fx * mass_i);
+                    jj[FORCE + 1][k] = -(fy * mass_i);
+                    // detection (free_surface::Sums::of_pair)
+                    let (gx, gy) = (dx * gw_r, dy * gw_r);
+                    let dd = s.r2[k] * gw_r;
+                    ii[GRAD_C][k] = gx * vol_j;
+                    ii[GRAD_C + 1][k] = gy * vol_j;
+                    ii[DIV_R][k] = -dd * vol_j;
+                    jj[GRAD_C][k] = -gx * vol_i;
+                    jj[GRAD_C + 1][k] = -gy * vol_i;
+                    jj[DIV_R][k] = -dd * vol_i;
+                    // symmetric pressure
+                    let sym = pi.factor_of(s.prho2[k]) * gw_r;
+                    let (spx, spy) = (dx * sym, dy * sym);
+                    ii[P_SYM][k] = -(spx * mass_j);
+                    ii[P_SYM + 1][k] = -(spy * mass_j);
+                    jj[P_SYM][k] = spx * mass_i;
+                    jj[P_SYM + 1][k] = spy * mass_i;
+                    // continuity
+                    let (di, fi_, dj, fj_) = if RATE {
+                        (s.div_i[k], s.diff_i[k], s.div_j[k], s.diff_j[k])
+                    } else {
+                        (0.0, 0.0, 0.0, 0.0)
+                    };
+                    ii[CONT][k] = di;
+                    ii[CONT + 1][k] = fi_;
+                    jj[CONT][k] = dj;
+                    jj[CONT + 1][k] = fj_;
+                    // the pressure's moments (PairMoments::pair_both)
+                    let test = if gradient_tests { -h * h * gw_r } else { w };
+                    let (x, y) = (-dx * inv_h, -dy * inv_h);
+                    let fj = s.prho2[k] * s.rho[k] * s.rho[k];
+                    let xx = [x * x, x * y, y * y];
+                    let (wi, si) = (w * vol_j, test * vol_j);
+                    let (wj, sj) = (w * vol_i, test * vol_i);
+                    let (sfj, sfi) = (si * fj, sj * p_own);
+                    ii[M00][k] = wi;
+                    ii[ROW][k] = x * wi;
+                    ii[ROW + 1][k] = y * wi;
+                    ii[B0][k] = fj * wi;
+                    ii[COL][k] = x * si;
+                    ii[COL + 1][k] = y * si;
+                    ii[BG][k] = x * sfj;
+                    ii[BG + 1][k] = y * sfj;
+                    jj[M00][k] = wj;
+                    jj[ROW][k] = -(x * wj);
+                    jj[ROW + 1][k] = -(y * wj);
+                    jj[B0][k] = p_own * wj;
+                    jj[COL][k] = -(x * sj);
+                    jj[COL + 1][k] = -(y * sj);
+                    jj[BG][k] = -(x * sfi);
+                    jj[BG + 1][k] = -(y * sfi);
+                    for (m, x2) in xx.into_iter().enumerate() {
+                        ii[LOW + m][k] = si * x2;
+                        jj[LOW + m][k] = sj * x2;
+                    }
                 }
                 // (3) i's sums in order, j's increments
-                for k in 0..n {
-                    let j = s.j[k] as usize;
-                    let (dx, dy, gw_r) = (s.dx[k], s.dy[k], s.gw_r[k]);
-                    let (vol_j, mass_j) = (s.vol[k], s.mass[k]);
-                    let force = Vector2::new(s.wx[k], s.wy[k]);
-                    let gw = Vector2::new(dx, dy) * gw_r;
-                    let dd = s.r2[k] * gw_r;
-                    let sp = Vector2::new(dx, dy) * e.sym[k];
-                    if RATE {
-                        ai.rate += continuity::Rate::from_sums(s.div_i[k], s.diff_i[k]);
-                    }
-                    ai.force += force * mass_j;
-                    let (di, dj) = free_surface::Sums::of_pair(gw, dd, me.volume, vol_j);
-                    ai.detect += di;
-                    mi.p_sym -= sp * mass_j;
-                    // SAFETY: j is a fluid neighbour in part's table, and `zeroed` sized
-                    // acc to cover first..reach
-                    let aj = unsafe { entry(acc, part, j) };
-                    if RATE {
-                        aj.rate += continuity::Rate::from_sums(s.div_j[k], s.diff_j[k]);
-                    }
-                    aj.force -= force * me.mass;
-                    aj.detect += dj;
-                    // SAFETY: first < j < reach (part's invariant: j is its fluid
-                    // neighbour), and the sink was zeroed above
-                    let (pj, mj) = unsafe { mom.at(j) };
-                    *pj += sp * me.mass;
-                    mi.m.pair_both(
-                        mj,
-                        Vector2::new(-dx * inv_h, -dy * inv_h),
-                        e.w[k],
-                        e.test[k],
-                        p_own,
-                        s.prho2[k] * s.rho[k] * s.rho[k],
-                        me.volume,
-                        vol_j,
-                    );
-                }
+                // SAFETY: the js are part's fluid neighbours and `zeroed` sized rec to
+                // cover first..reach
+                unsafe { add_pairs(inc, &s.j, n, &mut ri, rec, part) };
             }
-            acc[k] += ai;
-            let (p, m) = mom.own(i);
-            *p += mi.p_sym;
-            *m += mi.m;
+            rec[k] += ri;
         }
     }
 
@@ -1813,6 +2198,53 @@ mod tests {
                         && a.force.y.to_bits() == b.force.y.to_bits()),
                     "{kernel}: sph sweep"
                 );
+                // the corrected sweep's AVX2 path (every increment in the vector lanes,
+                // four pairs transposed into four sums) against its plain path, with and
+                // without continuity, both test families
+                for (cont, gradient) in [(true, true), (true, false), (false, true)] {
+                    let b = Batch {
+                        cont: cont.then_some(c),
+                        ..b
+                    };
+                    let run = |wide: bool| {
+                        let (mut rec, mut wall) = (vec![], vec![]);
+                        match (wide, cont) {
+                            // SAFETY: the CPU has AVX2 (checked at the top of the test)
+                            (true, true) => unsafe {
+                                sweep.batch_range_corrected_avx2::<true>(
+                                    f, packed, &b, gradient, part, &mut rec, &mut wall,
+                                )
+                            },
+                            (true, false) => unsafe {
+                                sweep.batch_range_corrected_avx2::<false>(
+                                    f, packed, &b, gradient, part, &mut rec, &mut wall,
+                                )
+                            },
+                            (false, true) => sweep.batch_range_corrected::<true, false>(
+                                f, packed, &b, gradient, part, &mut rec, &mut wall,
+                            ),
+                            (false, false) => sweep.batch_range_corrected::<false, false>(
+                                f, packed, &b, gradient, part, &mut rec, &mut wall,
+                            ),
+                        }
+                        let bits: Vec<[u64; REC]> =
+                            rec.iter().map(|r| r.0.map(f64::to_bits)).collect();
+                        (bits, wall)
+                    };
+                    let (wide, plain) = (run(true), run(false));
+                    // every sum is somewhere nonzero (the continuity sums with it)
+                    let summed = if cont { REC } else { slot::CONT };
+                    for k in 0..summed {
+                        assert!(
+                            plain.0.iter().any(|r| f64::from_bits(r[k]) != 0.0),
+                            "{kernel}: sum {k} zero everywhere"
+                        );
+                    }
+                    assert!(
+                        wide == plain,
+                        "{kernel}: corrected sweep, continuity {cont}, ∇W tests {gradient}"
+                    );
+                }
             }
         });
     }

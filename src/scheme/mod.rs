@@ -425,6 +425,20 @@ impl PairMoments {
         }
     }
 
+    /// The moments from their 11 sums in the order m00, row, b0, col, low, bg (the
+    /// corrected sweep's record, see `physics::pairs`).
+    #[inline(always)]
+    pub(crate) fn from_array(a: [f64; 11]) -> Self {
+        PairMoments {
+            m00: a[0],
+            row: Vector2::new(a[1], a[2]),
+            b0: a[3],
+            col: Vector2::new(a[4], a[5]),
+            low: [a[6], a[7], a[8]],
+            bg: Vector2::new(a[9], a[10]),
+        }
+    }
+
     /// The sums as one array (m00, row, col, low, b0, bg), for comparisons in tests.
     #[cfg(test)]
     pub(crate) fn sums(&self) -> [f64; 12] {
