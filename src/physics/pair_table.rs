@@ -496,6 +496,11 @@ impl PairTable {
         &self.parts
     }
 
+    /// The sum arrays the batched passes fill for the ranges.
+    pub(crate) fn sums(&self) -> &Sums {
+        &self.sums
+    }
+
     /// The ranges and the sum arrays the batched passes fill for them.
     pub(crate) fn parts_and_sums(&mut self) -> (&[Part], &mut Sums) {
         (&self.parts, &mut self.sums)

@@ -300,10 +300,21 @@ pub struct Out<'a> {
     pub div_r: &'a mut [f64],
     /// A wall particle lies within the kernel support.
     pub by_wall: &'a mut [bool],
-    /// With [`Sweep::moments`]: the symmetric pressure acceleration.
+    /// With [`Sweep::moments`]: the symmetric pressure acceleration. The batched
+    /// corrected sweep ([`Sweep::batches_corrected`]) writes it only if it holds every
+    /// fluid particle: its sums stay in the pair table ([`moments_in`]).
     pub p_sym: &'a mut [Vector2<f64>],
-    /// With [`Sweep::moments`]: the pressure's moment sums over the fluid neighbours.
+    /// With [`Sweep::moments`]: the pressure's moment sums over the fluid neighbours
+    /// (as `p_sym`).
     pub moments: &'a mut [PairMoments],
+}
+
+/// Fluid particle i's symmetric pressure acceleration and pressure moments from the
+/// batched corrected sweep's sums in `table` (the ranges' records added in range
+/// order, as the sweep adds them for its outputs): valid after that sweep until the
+/// table is built again.
+pub(crate) fn moments_in(table: &PairTable, i: usize) -> (Vector2<f64>, PairMoments) {
+    total(table.parts(), &table.sums().rec, i).moments()
 }
 
 /// List entries compacted at a time by [`Sweep::fused_batch`] and the pair table.
@@ -982,11 +993,18 @@ fn per_range<T>(v: &mut Vec<Vec<T>>, parts: &[Part]) {
     v.resize_with(parts.len(), Vec::new);
 }
 
-/// `a` zeroed to cover `part`'s particles `first..reach`.
+/// `a` zeroed to cover `part`'s particles `first..reach`. A kept array that must grow
+/// grows to the length and a sixty-fourth more, not to twice its capacity (`resize`'s
+/// doubling): the ranges' reaches creep up by a few particles as the flow moves, and
+/// with 160-byte records a doubled array cost some 50 bytes per particle at the peak.
 #[inline(always)]
 fn zeroed<T: Clone + Default>(a: &mut Vec<T>, part: &Part) {
+    let len = part.reach() - part.first();
     a.clear();
-    a.resize(part.reach() - part.first(), T::default());
+    if a.capacity() < len {
+        a.reserve_exact(len + len / 64);
+    }
+    a.resize(len, T::default());
 }
 
 /// Particle i's sums: the ranges' arrays that cover it, added in range order (so the
@@ -1168,6 +1186,16 @@ impl Sweep {
             return None;
         }
         self.batch_coefficients()
+    }
+
+    /// Does this sweep take the batched corrected pass (whose moments stay in the pair
+    /// table, see [`Out::p_sym`])?
+    pub fn batches_corrected(&self) -> bool {
+        let terms = usize::from(self.continuity.is_some())
+            + usize::from(self.pressure || self.moments.is_some())
+            + usize::from(self.viscosity.is_some())
+            + usize::from(self.detect);
+        !(terms <= 1 && self.moments.is_none()) && self.batch_corrected().is_some()
     }
 
     /// The coefficients of [`Sweep::fused_batch_corrected`], if this sweep is one it
@@ -1431,12 +1459,14 @@ impl Sweep {
         // (its own range's and, with two ranges, the other's), in halves on the threads
         // that summed them (see `halves`)
         let recs = &sums.rec[..];
-        let moments = (&mut out.p_sym[..nf], &mut out.moments[..nf]);
-        crate::simulation::halves(nf, moments, |first, (p_sym, m)| {
-            for (q, (p, m)) in p_sym.iter_mut().zip(m.iter_mut()).enumerate() {
-                (*p, *m) = total(parts, recs, first + q).moments();
-            }
-        });
+        if out.p_sym.len() >= nf && out.moments.len() >= nf {
+            let moments = (&mut out.p_sym[..nf], &mut out.moments[..nf]);
+            crate::simulation::halves(nf, moments, |first, (p_sym, m)| {
+                for (q, (p, m)) in p_sym.iter_mut().zip(m.iter_mut()).enumerate() {
+                    (*p, *m) = total(parts, recs, first + q).moments();
+                }
+            });
+        }
         let walls = &sums.wall[..];
         let by_wall = |i: usize| {
             parts

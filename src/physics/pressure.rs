@@ -57,7 +57,7 @@ pub fn accelerate(
 }
 
 /// [`accelerate`] from the fused pair sweep's sums (see [`super::pairs::Sweep::moments`]):
-/// `p_sym` the symmetric acceleration, `moments` the pressure's moment sums. Where the
+/// `sums(i)` particle i's symmetric acceleration and pressure moment sums. Where the
 /// scheme would fall back, the particle is recomputed by [`accelerate`]'s own path (the
 /// generic scheme code, which falls back). Same forces as [`accelerate`] to rounding
 /// (tested: the engine's fused and split passes agree).
@@ -66,33 +66,28 @@ pub fn select(
     packed: &[Particle],
     approx: &Approximation,
     symmetric: &[bool],
-    p_sym: &[Vector2<f64>],
-    moments: &[PairMoments],
+    sums: &(impl Fn(usize) -> (Vector2<f64>, PairMoments) + Sync),
     acc: &mut [Vector2<f64>],
 ) -> usize {
     let cloud = f.cloud();
     let w0 = approx.kernel.sigma(1.0, 2) * approx.kernel.shape(0.0, 2).0;
     let nf = f.n_fluid;
-    let arrays = (
-        &mut acc[..nf],
-        &symmetric[..nf],
-        &p_sym[..nf],
-        &moments[..nf],
-    );
+    let arrays = (&mut acc[..nf], &symmetric[..nf]);
     // on the threads that summed each half's moments (see `halves`)
     crate::simulation::halves_reduce(
         nf,
         arrays,
-        |first, (acc, symmetric, p_sym, moments)| {
+        |first, (acc, symmetric)| {
             let mut fallbacks = 0;
             for (q, a) in acc.iter_mut().enumerate() {
+                let i = first + q;
+                let (p_sym, moments) = sums(i);
                 if symmetric[q] {
-                    *a += p_sym[q];
+                    *a += p_sym;
                     continue;
                 }
-                let i = first + q;
                 let h = f.h[i];
-                let mo = moments[q].finish(h, w0 / (h * h), packed[i].volume, f.p[i]);
+                let mo = moments.finish(h, w0 / (h * h), packed[i].volume, f.p[i]);
                 let (grad, fell_back) = match approx.approximate_moments(&mo, f.p[i]) {
                     Some(r) => (r.grad, false),
                     None => {

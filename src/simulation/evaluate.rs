@@ -227,9 +227,14 @@ impl Simulation {
             split,
         };
         let ws = &mut self.ws;
-        if sweep.moments.is_some() {
+        if sweep.moments.is_some() && !sweep.batches_corrected() {
             ws.p_sym.resize(nf, Vector2::zeros());
             ws.moments.resize(nf, PairMoments::default());
+        } else {
+            // the batched corrected sweep's moments stay in the pair table (no arrays
+            // of them beside it: 104 bytes per particle less at the peak)
+            ws.p_sym = Vec::new();
+            ws.moments = Vec::new();
         }
         let f = self.state.d.fields(self.settings.kernel, &ws.nb);
         let mut by_wall = vec![false; nf];
@@ -300,15 +305,13 @@ impl Simulation {
         let fused = !self.settings.split_terms;
         let fallbacks = self.times.time("pressure", || {
             if fused {
-                pressure::select(
-                    &f,
-                    &ws.packed,
-                    &approx,
-                    &symmetric,
-                    &ws.p_sym,
-                    &ws.moments,
-                    acc,
-                )
+                if ws.p_sym.is_empty() {
+                    let sums = |i: usize| pairs::moments_in(&ws.table, i);
+                    pressure::select(&f, &ws.packed, &approx, &symmetric, &sums, acc)
+                } else {
+                    let sums = |i: usize| (ws.p_sym[i], ws.moments[i]);
+                    pressure::select(&f, &ws.packed, &approx, &symmetric, &sums, acc)
+                }
             } else {
                 pressure::accelerate(&f, &ws.packed, &approx, &symmetric, acc)
             }
