@@ -86,6 +86,7 @@ pub fn fluid_pair_of(
 
 /// The sums of dρ_i/dt over i's pairs.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
 pub struct Rate {
     div: f64,
     diff: f64,

@@ -640,6 +640,81 @@ unsafe fn add_pairs(
     }
 }
 
+/// The AVX2 passes' shared steps: four pairs' neighbours read from their packed
+/// records, and 4×4 transposes.
+#[cfg(target_arch = "x86_64")]
+mod wide {
+    use super::Particle;
+    use std::arch::x86_64::*;
+
+    /// Four vectors of four lanes transposed: (a0 a1 a2 a3) of four quantities into
+    /// one vector per lane (or the other way round).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
+        let (t0, t1) = (
+            _mm256_unpacklo_pd(r[0], r[1]),
+            _mm256_unpackhi_pd(r[0], r[1]),
+        );
+        let (t2, t3) = (
+            _mm256_unpacklo_pd(r[2], r[3]),
+            _mm256_unpackhi_pd(r[2], r[3]),
+        );
+        [
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+            _mm256_permute2f128_pd::<0x31>(t1, t3),
+        ]
+    }
+
+    /// The packed records of particle `me`'s neighbours `js[..pairs]` (pairs ≤ 4) as
+    /// one vector per field, a lane per neighbour: (x, y, vx, vy) and (ρ, p/ρ², m, V).
+    /// A lane past `pairs` is padding: `me`'s own (x v) and (ρ_i 0 0 0), so no distance,
+    /// no velocity difference, no mass or volume (as `Soa::pad` pads).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn neighbours(
+        me: &Particle,
+        packed: &[Particle],
+        js: &[u32],
+        pairs: usize,
+    ) -> ([__m256d; 4], [__m256d; 4]) {
+        let pad = _mm256_set_pd(0.0, 0.0, 0.0, me.rho);
+        let (mut a, mut b) = ([_mm256_setzero_pd(); 4], [pad; 4]);
+        for l in 0..4 {
+            let pj = if l < pairs {
+                &packed[js[l] as usize]
+            } else {
+                me
+            };
+            // SAFETY: a Particle is 8 f64 aligned to 64 bytes (repr(C)): x, v, then ρ,
+            // p/ρ², m, V; two aligned 32-byte reads inside it
+            a[l] = unsafe { _mm256_load_pd(pj.x.as_ptr()) };
+            if l < pairs {
+                b[l] = unsafe { _mm256_load_pd(&pj.rho) };
+            }
+        }
+        (transpose(a), transpose(b))
+    }
+
+    /// `a[4q..4q + pairs]` in the lanes, zeros past `pairs` (pairs ≤ 4).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn four_of(a: &[f64], q: usize, pairs: usize) -> __m256d {
+        if pairs == 4 {
+            let v = &a[4 * q..4 * q + 4];
+            _mm256_set_pd(v[3], v[2], v[1], v[0])
+        } else {
+            let mut v = [0.0; 4];
+            for (l, x) in v.iter_mut().enumerate().take(pairs) {
+                *x = a[4 * q + l];
+            }
+            _mm256_set_pd(v[3], v[2], v[1], v[0])
+        }
+    }
+}
+
 /// What [`fused_avx2`] needs of particle i and of the sweep: the scalars that the
 /// scalar step (2) of [`Sweep::batch_range_corrected`] uses, some of them formed once
 /// here as that step forms them first in every pair (−h·h, 2δ_on, 4·2μ/ρ_i).
@@ -708,70 +783,24 @@ unsafe fn fused_avx2<const RATE: bool>(
     for (b, a) in acc.iter_mut().enumerate() {
         *a = load(ri, b);
     }
-    // (a0 a1 a2 a3) of four sums -> (s0 s1 s2 s3) of four pairs
-    let transpose = |r: [__m256d; 4]| {
-        let (t0, t1) = (
-            _mm256_unpacklo_pd(r[0], r[1]),
-            _mm256_unpackhi_pd(r[0], r[1]),
-        );
-        let (t2, t3) = (
-            _mm256_unpacklo_pd(r[2], r[3]),
-            _mm256_unpackhi_pd(r[2], r[3]),
-        );
-        [
-            _mm256_permute2f128_pd::<0x20>(t0, t2),
-            _mm256_permute2f128_pd::<0x20>(t1, t3),
-            _mm256_permute2f128_pd::<0x31>(t0, t2),
-            _mm256_permute2f128_pd::<0x31>(t1, t3),
-        ]
-    };
+    use wide::transpose;
     // the four pairs from 4q, of which the first `pairs` are real (all four if `full`;
     // the last four may hold fewer: the rest is padding, whose zeros are added to i
     // whole and to no j)
     macro_rules! four {
         ($q:expr, $pairs:expr, $full:literal) => {{
             let (q, pairs): (usize, usize) = ($q, $pairs);
-            // the four neighbours' packed records, (x v) and (ρ p/ρ² m V), turned into one
-            // vector per field; a padding lane reads i's own (x v) and (ρ_i 0 0 0): no
-            // distance, no velocity difference, no mass or volume, as `Soa::pad` pads
-            let pad = _mm256_set_pd(0.0, 0.0, 0.0, me.rho);
-            let (mut a, mut b) = ([_mm256_setzero_pd(); 4], [pad; 4]);
-            for l in 0..4 {
-                let pj = if $full || l < pairs {
-                    &packed[fl.j[4 * q + l] as usize]
-                } else {
-                    me
-                };
-                // SAFETY: a Particle is 8 f64 aligned to 64 bytes (repr(C)): x, v, then ρ,
-                // p/ρ², m, V, two aligned 32-byte reads inside it
-                a[l] = unsafe { _mm256_load_pd(pj.x.as_ptr()) };
-                if $full || l < pairs {
-                    b[l] = unsafe { _mm256_load_pd(&pj.rho) };
-                }
-            }
-            let [xj, yj, vxj, vyj] = transpose(a);
-            let [rho, prho2, mass, vol] = transpose(b);
+            let pairs = if $full { 4 } else { pairs };
+            let ([xj, yj, vxj, vyj], [rho, prho2, mass, vol]) =
+                wide::neighbours(me, packed, &fl.j[4 * q..], pairs);
             let (dx, dy) = (_mm256_sub_pd(v(me.x.x), xj), _mm256_sub_pd(v(me.x.y), yj));
             let r2 = add(mul(dx, dx), mul(dy, dy));
             let (dvx, dvy) = (_mm256_sub_pd(v(me.v.x), vxj), _mm256_sub_pd(v(me.v.y), vyj));
             // W′(r)/r and W (zeros in the padding lanes)
-            let (gw_r, w) = if $full {
-                // SAFETY: 4q + 4 <= n, the slices' length: each load reads [4q..4q + 4]
-                unsafe {
-                    (
-                        _mm256_loadu_pd(fl.gw_r.as_ptr().add(4 * q)),
-                        _mm256_loadu_pd(fl.w.as_ptr().add(4 * q)),
-                    )
-                }
-            } else {
-                let (mut g, mut k) = ([0.0; 4], [0.0; 4]);
-                g[..pairs].copy_from_slice(&fl.gw_r[4 * q..4 * q + pairs]);
-                k[..pairs].copy_from_slice(&fl.w[4 * q..4 * q + pairs]);
-                (
-                    _mm256_set_pd(g[3], g[2], g[1], g[0]),
-                    _mm256_set_pd(k[3], k[2], k[1], k[0]),
-                )
-            };
+            let (gw_r, w) = (
+                wide::four_of(fl.gw_r, q, pairs),
+                wide::four_of(fl.w, q, pairs),
+            );
             // continuity (continuity::fluid_pair) and the viscosity (viscosity::central)
             let vx = add(mul(dvx, dx), mul(dvy, dy));
             let (div_i, diff_i, div_j, diff_j) = if RATE {
@@ -1891,7 +1920,12 @@ fn wall_pair<'p>(me: &Particle, packed: &'p [Particle], j: usize, gw_r: f64) -> 
     }
 }
 
-/// [`continuity_range`] compiled for AVX2 (see [`crate::simd`]).
+/// [`continuity_range`] with AVX2: the fluid pairs four at a time, each pair's terms
+/// the same IEEE operations in the vector lanes ([`continuity::fluid_pair_of`]'s), the
+/// neighbours read from their packed records ([`wide::neighbours`]), and each pair's
+/// two sums added to i's and to j's in pair order as one 128-bit vector: the same bits
+/// as [`continuity_range`] (this module's tests compare them). The last four is added
+/// to i whole: its padding pairs' terms are zeros, which change no sum.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn continuity_range_avx2(
@@ -1900,7 +1934,88 @@ fn continuity_range_avx2(
     part: &Part,
     acc: &mut Vec<continuity::Rate>,
 ) {
-    continuity_range(c, packed, part, acc)
+    use std::arch::x86_64::*;
+    zeroed(acc, part);
+    let v = _mm256_set1_pd;
+    let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
+    let delta2 = v(c.delta_on() * 2.0);
+    let (hx, hy) = (v(c.hydrostatic.x), v(c.hydrostatic.y));
+    let sign = v(-0.0);
+    for k in 0..part.len() {
+        let i = part.first() + k;
+        let me = &packed[i];
+        let mut ai = continuity::Rate::default();
+        for (j, gw_r) in wall_pairs(part, k) {
+            ai.add(c, me, &wall_pair(me, packed, j, gw_r));
+        }
+        let (rho_i, vol_i) = (v(me.rho), v(me.volume));
+        let (div, diff) = ai.sums();
+        // i's two sums (divergence, diffusion)
+        let mut si = _mm_set_pd(diff, div);
+        let fl = part.fluid(k);
+        let n = fl.j.len();
+        // the four pairs from 4q, of which the first `pairs` are real (a literal 4 for
+        // the whole fours, so that the lanes' tests fold away)
+        macro_rules! four {
+            ($q:expr, $pairs:expr) => {{
+                let (q, pairs): (usize, usize) = ($q, $pairs);
+                let ([xj, yj, vxj, vyj], [rho, _, _, vol]) =
+                    wide::neighbours(me, packed, &fl.j[4 * q..], pairs);
+                let gw_r = wide::four_of(fl.gw_r, q, pairs);
+                let (dx, dy) = (sub(v(me.x.x), xj), sub(v(me.x.y), yj));
+                let (dvx, dvy) = (sub(v(me.v.x), vxj), sub(v(me.v.y), vyj));
+                let vx = add(mul(dvx, dx), mul(dvy, dy));
+                let drho = add(add(sub(rho, rho_i), mul(hx, dx)), mul(hy, dy));
+                let d = mul(vx, gw_r);
+                let kd = mul(mul(delta2, drho), gw_r);
+                let (div_i, diff_i) = (mul(d, vol), mul(_mm256_xor_pd(kd, sign), vol));
+                let (div_j, diff_j) = (mul(d, vol_i), mul(kd, vol_i));
+                // (d0 f0 d2 f2), (d1 f1 d3 f3): pair l's (divergence, diffusion) in one half
+                let (ilo, ihi) = (
+                    _mm256_unpacklo_pd(div_i, diff_i),
+                    _mm256_unpackhi_pd(div_i, diff_i),
+                );
+                let (jlo, jhi) = (
+                    _mm256_unpacklo_pd(div_j, diff_j),
+                    _mm256_unpackhi_pd(div_j, diff_j),
+                );
+                let of_i = [
+                    _mm256_castpd256_pd128(ilo),
+                    _mm256_castpd256_pd128(ihi),
+                    _mm256_extractf128_pd::<1>(ilo),
+                    _mm256_extractf128_pd::<1>(ihi),
+                ];
+                let of_j = [
+                    _mm256_castpd256_pd128(jlo),
+                    _mm256_castpd256_pd128(jhi),
+                    _mm256_extractf128_pd::<1>(jlo),
+                    _mm256_extractf128_pd::<1>(jhi),
+                ];
+                for l in 0..4 {
+                    si = _mm_add_pd(si, of_i[l]);
+                    if l < pairs {
+                        // SAFETY: j is a fluid neighbour in part's table, and `zeroed` sized
+                        // acc to cover first..reach
+                        let r = unsafe { entry(acc, part, fl.j[4 * q + l] as usize) };
+                        let p: *mut f64 = (r as *mut continuity::Rate).cast();
+                        // SAFETY: a Rate is two f64 (repr(C): divergence, diffusion), a
+                        // 16-byte read and write inside it
+                        unsafe { _mm_storeu_pd(p, _mm_add_pd(_mm_loadu_pd(p), of_j[l])) };
+                    }
+                }
+            }};
+        }
+        for q in 0..n / 4 {
+            four!(q, 4);
+        }
+        if !n.is_multiple_of(4) {
+            four!(n / 4, n % 4);
+        }
+        let mut out = [0.0; 2];
+        // SAFETY: a 16-byte write into a two-f64 array
+        unsafe { _mm_storeu_pd(out.as_mut_ptr(), si) };
+        acc[k] += continuity::Rate::from_sums(out[0], out[1]);
+    }
 }
 
 /// [`Sweep::continuity`]'s work for one range of particles (its table part), into `acc`
@@ -2220,7 +2335,14 @@ mod tests {
                     sweep.batch_range_avx2::<true>(f, packed, &b, part, &mut w2);
                 }
                 continuity_range(&c, packed, part, &mut p1);
-                assert!(w1 == p1, "{kernel}: continuity");
+                let bits = |r: &continuity::Rate| {
+                    let (a, b) = r.sums();
+                    (a.to_bits(), b.to_bits())
+                };
+                assert!(
+                    w1.iter().map(bits).eq(p1.iter().map(bits)),
+                    "{kernel}: continuity"
+                );
                 sweep.batch_range::<true>(f, packed, &b, part, &mut p2);
                 assert!(
                     w2.iter().zip(&p2).all(|(a, b)| a.rate == b.rate
