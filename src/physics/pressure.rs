@@ -72,6 +72,8 @@ pub fn select(
     let cloud = f.cloud();
     let w0 = approx.kernel.sigma(1.0, 2) * approx.kernel.shape(0.0, 2).0;
     let nf = f.n_fluid;
+    // fpm and kgf solve their 3×3 systems in straight-line code (the same bits)
+    let straight = matches!(approx.scheme, Scheme::Fpm | Scheme::Kgf);
     let arrays = (&mut acc[..nf], &symmetric[..nf]);
     // on the threads that summed each half's moments (see `halves`)
     crate::simulation::halves_reduce(
@@ -86,10 +88,16 @@ pub fn select(
                     *a += p_sym;
                     continue;
                 }
-                let h = f.h[i];
-                let mo = moments.finish(h, w0 / (h * h), packed[i].volume, f.p[i]);
-                let (grad, fell_back) = match approx.approximate_moments(&mo, f.p[i]) {
-                    Some(r) => (r.grad, false),
+                let (h, vi, fi) = (f.h[i], packed[i].volume, f.p[i]);
+                let w0h = w0 / (h * h);
+                let grad = if straight {
+                    moments.gradient_fpm_kgf(h, w0h, vi, fi, approx.cond_limit)
+                } else {
+                    let mo = moments.finish(h, w0h, vi, fi);
+                    approx.approximate_moments(&mo, fi).map(|r| r.grad)
+                };
+                let (grad, fell_back) = match grad {
+                    Some(g) => (g, false),
                     None => {
                         let r = approx.approximate(&cloud, i, f.p);
                         (r.grad, r.used != approx.scheme)

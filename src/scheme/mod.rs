@@ -458,6 +458,76 @@ impl PairMoments {
         ]
     }
 
+    /// The gradient that [`Approximation::approximate_moments`] finds from
+    /// [`PairMoments::finish`]`(h, w0, vi, fi)` for fpm or kgf (whose solve is
+    /// [`solve_system`]), in straight-line 3×3 arithmetic: the same operations in the
+    /// same order (the finite test, `SmallMat`'s 3×3 inverse and 1-norms, the condition
+    /// test, the product with the right-hand side, the scaling by 1/h), so the same
+    /// bits (tested), without the n×n matrix's loops and copies — the engine solves one
+    /// per particle and step. `None` where the scheme falls back.
+    #[inline]
+    pub(crate) fn gradient_fpm_kgf(
+        &self,
+        h: f64,
+        w0: f64,
+        vi: f64,
+        fi: f64,
+        cond_limit: f64,
+    ) -> Option<Vector2<f64>> {
+        let a = [
+            [self.m00 + w0 * vi, self.row.x, self.row.y],
+            [self.col.x, self.low[0], self.low[1]],
+            [self.col.y, self.low[1], self.low[2]],
+        ];
+        let b = [self.b0 + fi * w0 * vi, self.bg.x, self.bg.y];
+        if !a.iter().flatten().all(|x| x.is_finite()) {
+            return None;
+        }
+        let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
+        let c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
+        let c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
+        let det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        let d = 1.0 / det;
+        let inv = [
+            [
+                c00 * d,
+                (a[0][2] * a[2][1] - a[0][1] * a[2][2]) * d,
+                (a[0][1] * a[1][2] - a[0][2] * a[1][1]) * d,
+            ],
+            [
+                c01 * d,
+                (a[0][0] * a[2][2] - a[0][2] * a[2][0]) * d,
+                (a[0][2] * a[1][0] - a[0][0] * a[1][2]) * d,
+            ],
+            [
+                c02 * d,
+                (a[0][1] * a[2][0] - a[0][0] * a[2][1]) * d,
+                (a[0][0] * a[1][1] - a[0][1] * a[1][0]) * d,
+            ],
+        ];
+        let norm1 = |m: &[[f64; 3]; 3]| {
+            (0..3)
+                .map(|c| (0..3).map(|r| m[r][c].abs()).sum::<f64>())
+                .fold(0.0, f64::max)
+        };
+        let cond = norm1(&a) * norm1(&inv);
+        if !cond.is_finite() || cond > cond_limit {
+            return None;
+        }
+        let row = |r: usize| {
+            let mut s = 0.0;
+            for (x, y) in inv[r].iter().zip(&b) {
+                s += x * y;
+            }
+            s
+        };
+        let inv_h = 1.0 / h;
+        Some(Vector2::new(row(1) * inv_h, row(2) * inv_h))
+    }
+
     /// The moments, with i's own term W(0) V_i f_i (`w0` = W(0)).
     pub(crate) fn finish(&self, h: f64, w0: f64, vi: f64, fi: f64) -> Moments<1> {
         let mut m = SmallMat::zeros(3);

@@ -284,3 +284,64 @@ fn pair_moments_from_both_ends_equal_the_gathered_moments() {
         }
     }
 }
+
+#[test]
+fn straight_line_3x3_solve_gives_the_general_solves_bits() {
+    // The engine's fpm/kgf pressure solve (PairMoments::gradient_fpm_kgf) must give
+    // what the general path (finish, approximate_moments: SmallMat's inverse, condition
+    // and product) gives, bit for bit, and fall back where it falls back: moment sums
+    // of well-posed stencils (a dominant diagonal), of ill-conditioned ones (nearly
+    // dependent rows, condition above the limit), singular ones (det = 0) and
+    // non-finite ones.
+    let mut rng = SplitMix64::new(7);
+    // solved per kind of sums
+    let mut solved = [0; 4];
+    for case in 0..4000 {
+        let mut a: [f64; 11] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0));
+        match case % 4 {
+            // m00, low0, low2 dominant
+            0 => {
+                a[0] += 3.0;
+                a[6] += 2.0;
+                a[8] += 2.0;
+            }
+            // the third row (col.y, low1, low2) nearly the second (col.x, low0, low1)
+            // times 1 + 1e-9: cond far above 1e6
+            1 => {
+                let e = 1.0 + 1e-9;
+                (a[5], a[7]) = (a[4] * e, a[6] * e);
+                a[8] = a[7] * e;
+            }
+            // exactly singular: col and low rows proportional
+            2 => {
+                (a[4], a[6], a[7]) = (0.0, 1.0, 2.0);
+                (a[5], a[8]) = (0.0, 4.0);
+            }
+            _ => a[rng.next_u64() as usize % 11] = f64::INFINITY,
+        }
+        let m = PairMoments::from_array(a);
+        let (h, w0, vi, fi) = (
+            rng.uniform(0.5, 2.0),
+            rng.uniform(0.0, 1.0),
+            rng.uniform(0.1, 1.0),
+            rng.uniform(-1e3, 1e3),
+        );
+        for scheme in [Scheme::Fpm, Scheme::Kgf] {
+            let approx = Approximation::new(scheme, Kernel::CubicSpline);
+            let general = approx
+                .approximate_moments(&m.finish(h, w0, vi, fi), fi)
+                .map(|r| (r.grad.x.to_bits(), r.grad.y.to_bits()));
+            let straight = m
+                .gradient_fpm_kgf(h, w0, vi, fi, approx.cond_limit)
+                .map(|g| (g.x.to_bits(), g.y.to_bits()));
+            assert_eq!(straight, general, "case {case} {scheme:?}: {a:?}");
+            solved[case % 4] += usize::from(general.is_some());
+        }
+    }
+    // each kind took the path it was built for (of 2,000 each): the dominant sums all
+    // solve, the nearly dependent and the singular ones none (the condition test, the
+    // zero determinant), the non-finite ones only where the infinity is in the
+    // right-hand side (3 of the 11 sums: 572 here) and not in the matrix
+    assert_eq!(solved[..3], [2000, 0, 0], "{solved:?}");
+    assert!((400..800).contains(&solved[3]), "{solved:?}");
+}
