@@ -927,6 +927,7 @@ struct Corrected {
 /// What the batched pass sums per particle: half of [`Acc`]'s 64 bytes, so its arrays
 /// (zeroed, scattered into and added every step) move half the memory.
 #[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
 struct Lean {
     rate: continuity::Rate,
     force: Vector2<f64>,
@@ -1349,7 +1350,12 @@ impl Sweep {
         self.batch_range_corrected::<RATE, false>(f, packed, b, gradient_tests, part, rec, wall)
     }
 
-    /// [`Sweep::batch_range`] compiled for AVX2 (see [`crate::simd`]).
+    /// [`Sweep::batch_range`] with AVX2: the fluid pairs four at a time, each pair's
+    /// terms the same IEEE operations in the vector lanes, the neighbours read from
+    /// their packed records ([`wide::neighbours`]), and each pair's four sums (a
+    /// [`Lean`]) added to i's and to j's in pair order as one vector: the same bits as
+    /// [`Sweep::batch_range`] (this module's tests compare them). The last four is added
+    /// to i whole: its padding pairs' terms are zeros, which change no sum.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn batch_range_avx2<const RATE: bool>(
@@ -1360,7 +1366,104 @@ impl Sweep {
         part: &Part,
         acc: &mut Vec<Lean>,
     ) {
-        self.batch_range::<RATE>(f, packed, b, part, acc)
+        use std::arch::x86_64::*;
+        zeroed(acc, part);
+        let v = _mm256_set1_pd;
+        let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
+        let (zero, one, sign) = (_mm256_setzero_pd(), v(1.0), v(-0.0));
+        // SAFETY: a Lean is four f64 (repr(C): divergence, diffusion, force) aligned
+        // to 32 bytes: an aligned 32-byte read or write of all of it
+        let load = |l: &Lean| unsafe { _mm256_load_pd((l as *const Lean).cast()) };
+        let store = |l: &mut Lean, x| unsafe { _mm256_store_pd((l as *mut Lean).cast(), x) };
+        for k in 0..part.len() {
+            let i = part.first() + k;
+            let me = &packed[i];
+            let h = f.h[i];
+            let pi = pressure::Symmetric::new(me);
+            let per_i = PerI::new(b, me, h);
+            let cont = b.cont.as_ref();
+            let mut ai = Lean::default();
+            // walls per pair, as in `fused`
+            for (j, gw_r) in wall_pairs(part, k) {
+                let p = wall_pair(me, packed, j, gw_r);
+                if let (true, Some(c)) = (RATE, cont) {
+                    ai.rate.add(c, me, &p);
+                }
+                ai.force -= pi.pair(&p);
+            }
+            let (rho_i, mass_i, vol_i, p_rho2) =
+                (v(me.rho), v(me.mass), v(me.volume), v(me.p_rho2));
+            let (delta2, hx, hy) = (
+                v(per_i.delta * 2.0),
+                v(per_i.hydrostatic.x),
+                v(per_i.hydrostatic.y),
+            );
+            let (eta2, mu4, ah) = (v(per_i.eta2), v(4.0 * per_i.two_mu_rho), v(per_i.ah));
+            let mut si = load(&ai);
+            let fl = part.fluid(k);
+            let n = fl.j.len();
+            // the four pairs from 4q, of which the first `pairs` are real (a literal 4
+            // for the whole fours, so that the lanes' tests fold away)
+            macro_rules! four {
+                ($q:expr, $pairs:expr) => {{
+                    let (q, pairs): (usize, usize) = ($q, $pairs);
+                    let ([xj, yj, vxj, vyj], [rho, prho2, mass, vol]) =
+                        wide::neighbours(me, packed, &fl.j[4 * q..], pairs);
+                    let gw_r = wide::four_of(fl.gw_r, q, pairs);
+                    let (dx, dy) = (sub(v(me.x.x), xj), sub(v(me.x.y), yj));
+                    let r2 = add(mul(dx, dx), mul(dy, dy));
+                    let (dvx, dvy) = (sub(v(me.v.x), vxj), sub(v(me.v.y), vyj));
+                    let vx = add(mul(dvx, dx), mul(dvy, dy));
+                    // continuity (continuity::fluid_pair_of)
+                    let (div_i, diff_i, div_j, diff_j) = if RATE {
+                        let drho = add(add(sub(rho, rho_i), mul(hx, dx)), mul(hy, dy));
+                        let d = mul(vx, gw_r);
+                        let kd = mul(mul(delta2, drho), gw_r);
+                        (
+                            mul(d, vol),
+                            mul(_mm256_xor_pd(kd, sign), vol),
+                            mul(d, vol_i),
+                            mul(kd, vol_i),
+                        )
+                    } else {
+                        (zero, zero, zero, zero)
+                    };
+                    // the viscosity (viscosity::central) less the symmetric pressure
+                    let rr = add(rho_i, rho);
+                    let qv = _mm256_div_pd(one, mul(mul(add(r2, eta2), rr), rho));
+                    let visc = add(
+                        mul(mul(mul(mu4, rr), qv), vx),
+                        mul(mul(mul(ah, _mm256_min_pd(vx, zero)), rho), qv),
+                    );
+                    let w = mul(sub(visc, add(p_rho2, prho2)), gw_r);
+                    let (wx, wy) = (mul(w, dx), mul(w, dy));
+                    let ti = wide::transpose([div_i, diff_i, mul(wx, mass), mul(wy, mass)]);
+                    let tj = wide::transpose([
+                        div_j,
+                        diff_j,
+                        _mm256_xor_pd(mul(wx, mass_i), sign),
+                        _mm256_xor_pd(mul(wy, mass_i), sign),
+                    ]);
+                    for l in 0..4 {
+                        si = add(si, ti[l]);
+                        if l < pairs {
+                            // SAFETY: j is a fluid neighbour in part's table, and
+                            // `zeroed` sized acc to cover first..reach
+                            let aj = unsafe { entry(acc, part, fl.j[4 * q + l] as usize) };
+                            store(aj, add(load(aj), tj[l]));
+                        }
+                    }
+                }};
+            }
+            for q in 0..n / 4 {
+                four!(q, 4);
+            }
+            if !n.is_multiple_of(4) {
+                four!(n / 4, n % 4);
+            }
+            store(&mut ai, si);
+            acc[k] += ai;
+        }
     }
 
     /// [`Sweep::batch_range_corrected`] compiled for AVX2 (see [`crate::simd`]).
@@ -2345,10 +2448,26 @@ mod tests {
                 );
                 sweep.batch_range::<true>(f, packed, &b, part, &mut p2);
                 assert!(
-                    w2.iter().zip(&p2).all(|(a, b)| a.rate == b.rate
-                        && a.force.x.to_bits() == b.force.x.to_bits()
-                        && a.force.y.to_bits() == b.force.y.to_bits()),
+                    w2.iter()
+                        .zip(&p2)
+                        .all(|(a, b)| bits(&a.rate) == bits(&b.rate)
+                            && a.force.x.to_bits() == b.force.x.to_bits()
+                            && a.force.y.to_bits() == b.force.y.to_bits()),
                     "{kernel}: sph sweep"
+                );
+                // and without continuity (the Verlet force sweep)
+                let (mut w3, mut p3) = (vec![], vec![]);
+                let b0 = Batch { cont: None, ..b };
+                // SAFETY: the CPU has AVX2 (checked at the top of the test)
+                unsafe { sweep.batch_range_avx2::<false>(f, packed, &b0, part, &mut w3) };
+                sweep.batch_range::<false>(f, packed, &b0, part, &mut p3);
+                assert!(
+                    w3.iter()
+                        .zip(&p3)
+                        .all(|(a, b)| bits(&a.rate) == bits(&b.rate)
+                            && a.force.x.to_bits() == b.force.x.to_bits()
+                            && a.force.y.to_bits() == b.force.y.to_bits()),
+                    "{kernel}: sph sweep without continuity"
                 );
                 // the corrected sweep's AVX2 path (every increment in the vector lanes,
                 // four pairs transposed into four sums) against its plain path, with and
