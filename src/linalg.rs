@@ -125,45 +125,59 @@ impl SmallMat {
 
 impl SmallMat {
     /// The 3×3 inverse by cofactors (the 2D correction matrices, once per particle and
-    /// step in the engine): A⁻¹ = adj(A)/det A, with the same contract as the pivoted
-    /// elimination: `None` when det A is 0 or the result is not finite. For the
-    /// conditions accepted here (κ₁ ≤ 1e6) its error is of the same order, κ·ε.
+    /// step in the engine): [`inverse3`] of the leading 3×3 block.
     fn inverse3(&self) -> Option<(SmallMat, f64)> {
         let a = &self.a;
-        let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
-        let c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
-        let c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
-        let det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
-        if det == 0.0 || !det.is_finite() {
-            return None;
-        }
-        let d = 1.0 / det;
+        let block = [0, 1, 2].map(|r| [a[r][0], a[r][1], a[r][2]]);
+        let (inv3, cond) = inverse3(&block)?;
         let mut inv = SmallMat::zeros(3);
-        inv.a[0] = [
+        for (row, r3) in inv.a.iter_mut().zip(inv3) {
+            row[..3].copy_from_slice(&r3);
+        }
+        Some((inv, cond))
+    }
+}
+
+/// The inverse of a 3×3 matrix (finite entries) by cofactors, A⁻¹ = adj(A)/det A, and
+/// its 1-norm condition number κ₁ = ‖A‖₁ ‖A⁻¹‖₁, with the pivoted elimination's
+/// contract: `None` when det A is 0 or the result is not finite. For the conditions
+/// accepted here (κ₁ ≤ 1e6) its error is of the same order, κ·ε. (The same operations
+/// as [`SmallMat::norm1`] for the norms, so [`SmallMat::inverse_with_condition`] and the
+/// engine's straight-line solve give the same bits.)
+#[inline]
+pub fn inverse3(a: &[[f64; 3]; 3]) -> Option<([[f64; 3]; 3], f64)> {
+    let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
+    let c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
+    let c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
+    let det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    let d = 1.0 / det;
+    let inv = [
+        [
             c00 * d,
             (a[0][2] * a[2][1] - a[0][1] * a[2][2]) * d,
             (a[0][1] * a[1][2] - a[0][2] * a[1][1]) * d,
-            0.0,
-        ];
-        inv.a[1] = [
+        ],
+        [
             c01 * d,
             (a[0][0] * a[2][2] - a[0][2] * a[2][0]) * d,
             (a[0][2] * a[1][0] - a[0][0] * a[1][2]) * d,
-            0.0,
-        ];
-        inv.a[2] = [
+        ],
+        [
             c02 * d,
             (a[0][1] * a[2][0] - a[0][0] * a[2][1]) * d,
             (a[0][0] * a[1][1] - a[0][1] * a[1][0]) * d,
-            0.0,
-        ];
-        let cond = self.norm1() * inv.norm1();
-        if cond.is_finite() {
-            Some((inv, cond))
-        } else {
-            None
-        }
-    }
+        ],
+    ];
+    let norm1 = |m: &[[f64; 3]; 3]| {
+        (0..3)
+            .map(|c| (0..3).map(|r| m[r][c].abs()).sum::<f64>())
+            .fold(0.0, f64::max)
+    };
+    let cond = norm1(a) * norm1(&inv);
+    cond.is_finite().then_some((inv, cond))
 }
 
 #[cfg(test)]

@@ -698,6 +698,53 @@ mod wide {
         (transpose(a), transpose(b))
     }
 
+    /// Four pairs' continuity terms ([`super::continuity::fluid_pair_of`]'s operations):
+    /// (divergence, diffusion) for i and for j, from the separations `dx`, `dy`,
+    /// v_ij·x_ij `vx`, W′(r)/r, j's density and volume and i's (`rho_i`, `vol_i`), 2δ_on
+    /// (`delta2`) and ρ0 g/c0² (`hx`, `hy`).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn fluid_pair(
+        (dx, dy, vx, gw_r): (__m256d, __m256d, __m256d, __m256d),
+        (rho, vol, rho_i, vol_i): (__m256d, __m256d, __m256d, __m256d),
+        delta2: __m256d,
+        (hx, hy): (__m256d, __m256d),
+    ) -> [__m256d; 4] {
+        let (mul, add) = (_mm256_mul_pd, _mm256_add_pd);
+        let drho = add(add(_mm256_sub_pd(rho, rho_i), mul(hx, dx)), mul(hy, dy));
+        let d = mul(vx, gw_r);
+        let kd = mul(mul(delta2, drho), gw_r);
+        let minus_kd = _mm256_xor_pd(kd, _mm256_set1_pd(-0.0));
+        [
+            mul(d, vol),
+            mul(minus_kd, vol),
+            mul(d, vol_i),
+            mul(kd, vol_i),
+        ]
+    }
+
+    /// Four pairs' viscous factor ([`super::viscosity::central`]'s operations) from
+    /// 4·2μ/ρ_i (`mu4`), 2αc0h (`ah`), 0.01h² (`eta2`), v_ij·x_ij, r², ρ_i and ρ_j.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn central(
+        (mu4, ah, eta2): (__m256d, __m256d, __m256d),
+        vx: __m256d,
+        r2: __m256d,
+        rho_i: __m256d,
+        rho: __m256d,
+    ) -> __m256d {
+        let (mul, add) = (_mm256_mul_pd, _mm256_add_pd);
+        let zero = _mm256_setzero_pd();
+        let rr = add(rho_i, rho);
+        let qv = _mm256_div_pd(_mm256_set1_pd(1.0), mul(mul(add(r2, eta2), rr), rho));
+        add(
+            mul(mul(mul(mu4, rr), qv), vx),
+            mul(mul(mul(ah, _mm256_min_pd(vx, zero)), rho), qv),
+        )
+    }
+
     /// `a[4q..4q + pairs]` in the lanes, zeros past `pairs` (pairs ≤ 4).
     #[target_feature(enable = "avx2")]
     #[inline]
@@ -775,7 +822,7 @@ unsafe fn fused_avx2<const RATE: bool>(
         (v(c.rho), v(c.mass), v(c.vol), v(c.p_own), v(c.p_rho2));
     let (inv_h, delta2, eta2, mu4, ah) = (v(c.inv_h), v(c.delta2), v(c.eta2), v(c.mu4), v(c.ah));
     let (hx, hy) = (v(c.hydrostatic.x), v(c.hydrostatic.y));
-    let (zero, one) = (_mm256_setzero_pd(), v(1.0));
+    let zero = _mm256_setzero_pd();
     // SAFETY: a Rec is 20 f64 aligned to 32 bytes: its blocks b < 5 at offsets 4b
     // are aligned 32-byte reads and writes inside it
     let load = |r: &Rec, b: usize| unsafe { _mm256_load_pd(r.0.as_ptr().add(4 * b)) };
@@ -796,32 +843,24 @@ unsafe fn fused_avx2<const RATE: bool>(
             let (dx, dy) = (_mm256_sub_pd(v(me.x.x), xj), _mm256_sub_pd(v(me.x.y), yj));
             let r2 = add(mul(dx, dx), mul(dy, dy));
             let (dvx, dvy) = (_mm256_sub_pd(v(me.v.x), vxj), _mm256_sub_pd(v(me.v.y), vyj));
+            let vx = add(mul(dvx, dx), mul(dvy, dy));
             // W′(r)/r and W (zeros in the padding lanes)
             let (gw_r, w) = (
                 wide::four_of(fl.gw_r, q, pairs),
                 wide::four_of(fl.w, q, pairs),
             );
             // continuity (continuity::fluid_pair) and the viscosity (viscosity::central)
-            let vx = add(mul(dvx, dx), mul(dvy, dy));
-            let (div_i, diff_i, div_j, diff_j) = if RATE {
-                let drho = add(add(_mm256_sub_pd(rho, rho_i), mul(hx, dx)), mul(hy, dy));
-                let d = mul(vx, gw_r);
-                let kd = mul(mul(delta2, drho), gw_r);
-                (
-                    mul(d, vol),
-                    mul(neg(kd), vol),
-                    mul(d, vol_i),
-                    mul(kd, vol_i),
+            let [div_i, diff_i, div_j, diff_j] = if RATE {
+                wide::fluid_pair(
+                    (dx, dy, vx, gw_r),
+                    (rho, vol, rho_i, vol_i),
+                    delta2,
+                    (hx, hy),
                 )
             } else {
-                (zero, zero, zero, zero)
+                [zero; 4]
             };
-            let rr = add(rho_i, rho);
-            let qv = _mm256_div_pd(one, mul(mul(add(r2, eta2), rr), rho));
-            let visc = add(
-                mul(mul(mul(mu4, rr), qv), vx),
-                mul(mul(mul(ah, _mm256_min_pd(vx, zero)), rho), qv),
-            );
+            let visc = wide::central((mu4, ah, eta2), vx, r2, rho_i, rho);
             let wv = mul(visc, gw_r);
             let (fx, fy) = (mul(wv, dx), mul(wv, dy));
             // detection
@@ -1370,7 +1409,7 @@ impl Sweep {
         zeroed(acc, part);
         let v = _mm256_set1_pd;
         let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
-        let (zero, one, sign) = (_mm256_setzero_pd(), v(1.0), v(-0.0));
+        let (zero, sign) = (_mm256_setzero_pd(), v(-0.0));
         // SAFETY: a Lean is four f64 (repr(C): divergence, diffusion, force) aligned
         // to 32 bytes: an aligned 32-byte read or write of all of it
         let load = |l: &Lean| unsafe { _mm256_load_pd((l as *const Lean).cast()) };
@@ -1382,15 +1421,7 @@ impl Sweep {
             let pi = pressure::Symmetric::new(me);
             let per_i = PerI::new(b, me, h);
             let cont = b.cont.as_ref();
-            let mut ai = Lean::default();
-            // walls per pair, as in `fused`
-            for (j, gw_r) in wall_pairs(part, k) {
-                let p = wall_pair(me, packed, j, gw_r);
-                if let (true, Some(c)) = (RATE, cont) {
-                    ai.rate.add(c, me, &p);
-                }
-                ai.force -= pi.pair(&p);
-            }
+            let mut ai = lean_walls::<RATE>(cont, me, packed, part, k, &pi);
             let (rho_i, mass_i, vol_i, p_rho2) =
                 (v(me.rho), v(me.mass), v(me.volume), v(me.p_rho2));
             let (delta2, hx, hy) = (
@@ -1415,26 +1446,14 @@ impl Sweep {
                     let (dvx, dvy) = (sub(v(me.v.x), vxj), sub(v(me.v.y), vyj));
                     let vx = add(mul(dvx, dx), mul(dvy, dy));
                     // continuity (continuity::fluid_pair_of)
-                    let (div_i, diff_i, div_j, diff_j) = if RATE {
-                        let drho = add(add(sub(rho, rho_i), mul(hx, dx)), mul(hy, dy));
-                        let d = mul(vx, gw_r);
-                        let kd = mul(mul(delta2, drho), gw_r);
-                        (
-                            mul(d, vol),
-                            mul(_mm256_xor_pd(kd, sign), vol),
-                            mul(d, vol_i),
-                            mul(kd, vol_i),
-                        )
+                    let [div_i, diff_i, div_j, diff_j] = if RATE {
+                        let (ij, h) = ((rho, vol, rho_i, vol_i), (hx, hy));
+                        wide::fluid_pair((dx, dy, vx, gw_r), ij, delta2, h)
                     } else {
-                        (zero, zero, zero, zero)
+                        [zero; 4]
                     };
-                    // the viscosity (viscosity::central) less the symmetric pressure
-                    let rr = add(rho_i, rho);
-                    let qv = _mm256_div_pd(one, mul(mul(add(r2, eta2), rr), rho));
-                    let visc = add(
-                        mul(mul(mul(mu4, rr), qv), vx),
-                        mul(mul(mul(ah, _mm256_min_pd(vx, zero)), rho), qv),
-                    );
+                    // the viscosity less the symmetric pressure
+                    let visc = wide::central((mu4, ah, eta2), vx, r2, rho_i, rho);
                     let w = mul(sub(visc, add(p_rho2, prho2)), gw_r);
                     let (wx, wy) = (mul(w, dx), mul(w, dy));
                     let ti = wide::transpose([div_i, diff_i, mul(wx, mass), mul(wy, mass)]);
@@ -1502,15 +1521,7 @@ impl Sweep {
             let pi = pressure::Symmetric::new(me);
             let per_i = PerI::new(b, me, h);
             let cont = b.cont.as_ref();
-            let mut ai = Lean::default();
-            // walls per pair, as in `fused`
-            for (j, gw_r) in wall_pairs(part, k) {
-                let p = wall_pair(me, packed, j, gw_r);
-                if let (true, Some(c)) = (RATE, cont) {
-                    ai.rate.add(c, me, &p);
-                }
-                ai.force -= pi.pair(&p);
-            }
+            let mut ai = lean_walls::<RATE>(cont, me, packed, part, k, &pi);
             let fl = part.fluid(k);
             // one scalar loop over the table's pairs, the same terms in the same order
             // as `fused_batch`'s three loops (whose gathered arrays the compiler
@@ -1999,6 +2010,28 @@ fn merge(parts: Vec<(Vec<Acc>, Vec<Corrected>)>) -> (Vec<Acc>, Vec<Corrected>) {
     (res, mom)
 }
 
+/// Particle i's (`me`, entry k of `part`) sums over its wall pairs, per pair as in
+/// [`Sweep::fused`]: continuity (with `RATE`) and the symmetric pressure `pi`.
+#[inline(always)]
+fn lean_walls<const RATE: bool>(
+    cont: Option<&continuity::Params>,
+    me: &Particle,
+    packed: &[Particle],
+    part: &Part,
+    k: usize,
+    pi: &pressure::Symmetric,
+) -> Lean {
+    let mut ai = Lean::default();
+    for (j, gw_r) in wall_pairs(part, k) {
+        let p = wall_pair(me, packed, j, gw_r);
+        if let (true, Some(c)) = (RATE, cont) {
+            ai.rate.add(c, me, &p);
+        }
+        ai.force -= pi.pair(&p);
+    }
+    ai
+}
+
 /// Particle `part.first() + k`'s wall pairs from the table: (index, W′(r)/r).
 #[inline(always)]
 fn wall_pairs(part: &Part, k: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
@@ -2043,7 +2076,6 @@ fn continuity_range_avx2(
     let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
     let delta2 = v(c.delta_on() * 2.0);
     let (hx, hy) = (v(c.hydrostatic.x), v(c.hydrostatic.y));
-    let sign = v(-0.0);
     for k in 0..part.len() {
         let i = part.first() + k;
         let me = &packed[i];
@@ -2068,11 +2100,12 @@ fn continuity_range_avx2(
                 let (dx, dy) = (sub(v(me.x.x), xj), sub(v(me.x.y), yj));
                 let (dvx, dvy) = (sub(v(me.v.x), vxj), sub(v(me.v.y), vyj));
                 let vx = add(mul(dvx, dx), mul(dvy, dy));
-                let drho = add(add(sub(rho, rho_i), mul(hx, dx)), mul(hy, dy));
-                let d = mul(vx, gw_r);
-                let kd = mul(mul(delta2, drho), gw_r);
-                let (div_i, diff_i) = (mul(d, vol), mul(_mm256_xor_pd(kd, sign), vol));
-                let (div_j, diff_j) = (mul(d, vol_i), mul(kd, vol_i));
+                let [div_i, diff_i, div_j, diff_j] = wide::fluid_pair(
+                    (dx, dy, vx, gw_r),
+                    (rho, vol, rho_i, vol_i),
+                    delta2,
+                    (hx, hy),
+                );
                 // (d0 f0 d2 f2), (d1 f1 d3 f3): pair l's (divergence, diffusion) in one half
                 let (ilo, ihi) = (
                     _mm256_unpacklo_pd(div_i, diff_i),

@@ -461,10 +461,11 @@ impl PairMoments {
     /// The gradient that [`Approximation::approximate_moments`] finds from
     /// [`PairMoments::finish`]`(h, w0, vi, fi)` for fpm or kgf (whose solve is
     /// [`solve_system`]), in straight-line 3×3 arithmetic: the same operations in the
-    /// same order (the finite test, `SmallMat`'s 3×3 inverse and 1-norms, the condition
-    /// test, the product with the right-hand side, the scaling by 1/h), so the same
-    /// bits (tested), without the n×n matrix's loops and copies — the engine solves one
-    /// per particle and step. `None` where the scheme falls back.
+    /// same order (the finite test, the 3×3 inverse and condition of
+    /// [`crate::linalg::inverse3`], the condition test, the product with the right-hand
+    /// side, the scaling by 1/h), so the same bits (tested), without the n×n matrix's
+    /// loops and copies — the engine solves one per particle and step. `None` where the
+    /// scheme falls back.
     #[inline]
     pub(crate) fn gradient_fpm_kgf(
         &self,
@@ -483,38 +484,8 @@ impl PairMoments {
         if !a.iter().flatten().all(|x| x.is_finite()) {
             return None;
         }
-        let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
-        let c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
-        let c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
-        let det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
-        if det == 0.0 || !det.is_finite() {
-            return None;
-        }
-        let d = 1.0 / det;
-        let inv = [
-            [
-                c00 * d,
-                (a[0][2] * a[2][1] - a[0][1] * a[2][2]) * d,
-                (a[0][1] * a[1][2] - a[0][2] * a[1][1]) * d,
-            ],
-            [
-                c01 * d,
-                (a[0][0] * a[2][2] - a[0][2] * a[2][0]) * d,
-                (a[0][2] * a[1][0] - a[0][0] * a[1][2]) * d,
-            ],
-            [
-                c02 * d,
-                (a[0][1] * a[2][0] - a[0][0] * a[2][1]) * d,
-                (a[0][0] * a[1][1] - a[0][1] * a[1][0]) * d,
-            ],
-        ];
-        let norm1 = |m: &[[f64; 3]; 3]| {
-            (0..3)
-                .map(|c| (0..3).map(|r| m[r][c].abs()).sum::<f64>())
-                .fold(0.0, f64::max)
-        };
-        let cond = norm1(&a) * norm1(&inv);
-        if !cond.is_finite() || cond > cond_limit {
+        let (inv, cond) = crate::linalg::inverse3(&a)?;
+        if cond > cond_limit {
             return None;
         }
         let row = |r: usize| {
