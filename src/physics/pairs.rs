@@ -302,7 +302,7 @@ pub struct Out<'a> {
     pub by_wall: &'a mut [bool],
     /// With [`Sweep::moments`]: the symmetric pressure acceleration. The batched
     /// corrected sweep ([`Sweep::batches_corrected`]) writes it only if it holds every
-    /// fluid particle: its sums stay in the pair table ([`moments_in`]).
+    /// fluid particle: its sums stay in the pair table (`moments_in`).
     pub p_sym: &'a mut [Vector2<f64>],
     /// With [`Sweep::moments`]: the pressure's moment sums over the fluid neighbours
     /// (as `p_sym`).
