@@ -1184,11 +1184,7 @@ impl Sweep {
         table: &mut PairTable,
         out: &mut Out<'_>,
     ) -> &'static str {
-        let terms = usize::from(self.continuity.is_some())
-            + usize::from(self.pressure || self.moments.is_some())
-            + usize::from(self.viscosity.is_some())
-            + usize::from(self.detect);
-        if terms <= 1 && self.moments.is_none() {
+        if self.gathers() {
             self.run_gather(f, packed, out);
             return "gather";
         }
@@ -1260,11 +1256,16 @@ impl Sweep {
     /// Does this sweep take the batched corrected pass (whose moments stay in the pair
     /// table, see [`Out::p_sym`])?
     pub fn batches_corrected(&self) -> bool {
+        !self.gathers() && self.batch_corrected().is_some()
+    }
+
+    /// Does [`Sweep::run`] take the gathering pass (one term, no moments)?
+    fn gathers(&self) -> bool {
         let terms = usize::from(self.continuity.is_some())
             + usize::from(self.pressure || self.moments.is_some())
             + usize::from(self.viscosity.is_some())
             + usize::from(self.detect);
-        !(terms <= 1 && self.moments.is_none()) && self.batch_corrected().is_some()
+        terms <= 1 && self.moments.is_none()
     }
 
     /// The coefficients of [`Sweep::fused_batch_corrected`], if this sweep is one it
@@ -1665,23 +1666,23 @@ impl Sweep {
                 wall[k] = true;
             }
             let mut ri = Rec::of(&ai, p_sym);
-            let wide = PerIWide {
-                rho: me.rho,
-                mass: mass_i,
-                vol: vol_i,
-                p_own,
-                p_rho2: me.p_rho2,
-                inv_h,
-                gradient: gradient_tests.then(|| -h * h),
-                delta2: per_i.delta * 2.0,
-                hydrostatic: per_i.hydrostatic,
-                eta2: per_i.eta2,
-                mu4: 4.0 * per_i.two_mu_rho,
-                ah: per_i.ah,
-            };
             let fl = part.fluid(k);
             #[cfg(target_arch = "x86_64")]
             if AVX2 {
+                let wide = PerIWide {
+                    rho: me.rho,
+                    mass: mass_i,
+                    vol: vol_i,
+                    p_own,
+                    p_rho2: me.p_rho2,
+                    inv_h,
+                    gradient: gradient_tests.then(|| -h * h),
+                    delta2: per_i.delta * 2.0,
+                    hydrostatic: per_i.hydrostatic,
+                    eta2: per_i.eta2,
+                    mu4: 4.0 * per_i.two_mu_rho,
+                    ah: per_i.ah,
+                };
                 // SAFETY: AVX2 is set only by the AVX2 twin, which runs only on a CPU with
                 // AVX2; fl's js are part's fluid neighbours and `zeroed` sized rec to cover
                 // first..reach
