@@ -72,8 +72,10 @@ pub fn select(
     let cloud = f.cloud();
     let w0 = approx.kernel.sigma(1.0, 2) * approx.kernel.shape(0.0, 2).0;
     let nf = f.n_fluid;
-    // fpm and kgf solve their 3×3 systems in straight-line code (the same bits)
+    // fpm and kgf solve their 3×3 systems in straight-line code (the same bits), four
+    // particles at a time where the CPU has AVX2
     let straight = matches!(approx.scheme, Scheme::Fpm | Scheme::Kgf);
+    let four = straight && crate::simd::avx2();
     let arrays = (&mut acc[..nf], &symmetric[..nf]);
     // on the threads that summed each half's moments (see `halves`)
     crate::simulation::halves_reduce(
@@ -81,21 +83,9 @@ pub fn select(
         arrays,
         |first, (acc, symmetric)| {
             let mut fallbacks = 0;
-            for (q, a) in acc.iter_mut().enumerate() {
+            // particle `first + q`'s gradient (None: the scheme falls back) applied
+            let mut apply = |acc: &mut [Vector2<f64>], q: usize, grad: Option<Vector2<f64>>| {
                 let i = first + q;
-                let (p_sym, moments) = sums(i);
-                if symmetric[q] {
-                    *a += p_sym;
-                    continue;
-                }
-                let (h, vi, fi) = (f.h[i], packed[i].volume, f.p[i]);
-                let w0h = w0 / (h * h);
-                let grad = if straight {
-                    moments.gradient_fpm_kgf(h, w0h, vi, fi, approx.cond_limit)
-                } else {
-                    let mo = moments.finish(h, w0h, vi, fi);
-                    approx.approximate_moments(&mo, fi).map(|r| r.grad)
-                };
                 let (grad, fell_back) = match grad {
                     Some(g) => (g, false),
                     None => {
@@ -103,8 +93,62 @@ pub fn select(
                         (r.grad, r.used != approx.scheme)
                     }
                 };
-                *a -= grad / f.rho[i];
+                acc[q] -= grad / f.rho[i];
                 fallbacks += usize::from(fell_back);
+            };
+            // the corrected particles waiting for a four: q, moments, h, W(0)/h², V, p
+            let mut waiting = [(0, PairMoments::default(), 0.0, 0.0, 0.0, 0.0); 4];
+            let mut k = 0;
+            for q in 0..acc.len() {
+                let i = first + q;
+                let (p_sym, moments) = sums(i);
+                if symmetric[q] {
+                    acc[q] += p_sym;
+                    continue;
+                }
+                let (h, vi, fi) = (f.h[i], packed[i].volume, f.p[i]);
+                let w0h = w0 / (h * h);
+                if four {
+                    waiting[k] = (q, moments, h, w0h, vi, fi);
+                    k += 1;
+                    if k == 4 {
+                        k = 0;
+                        #[cfg(target_arch = "x86_64")]
+                        {
+                            let w = &waiting;
+                            // SAFETY: `four` only where the CPU has AVX2
+                            let grads = unsafe {
+                                PairMoments::gradient4_fpm_kgf(
+                                    std::array::from_fn(|l| &w[l].1),
+                                    std::array::from_fn(|l| w[l].2),
+                                    std::array::from_fn(|l| w[l].3),
+                                    std::array::from_fn(|l| w[l].4),
+                                    std::array::from_fn(|l| w[l].5),
+                                    approx.cond_limit,
+                                )
+                            };
+                            for (w, g) in w.iter().zip(grads) {
+                                apply(acc, w.0, g);
+                            }
+                        }
+                    }
+                    continue;
+                }
+                let grad = if straight {
+                    moments.gradient_fpm_kgf(h, w0h, vi, fi, approx.cond_limit)
+                } else {
+                    let mo = moments.finish(h, w0h, vi, fi);
+                    approx.approximate_moments(&mo, fi).map(|r| r.grad)
+                };
+                apply(acc, q, grad);
+            }
+            // the last fewer than four one at a time
+            for &(q, moments, h, w0h, vi, fi) in &waiting[..k] {
+                apply(
+                    acc,
+                    q,
+                    moments.gradient_fpm_kgf(h, w0h, vi, fi, approx.cond_limit),
+                );
             }
             fallbacks
         },

@@ -499,6 +499,126 @@ impl PairMoments {
         Some(Vector2::new(row(1) * inv_h, row(2) * inv_h))
     }
 
+    /// [`Self::gradient_fpm_kgf`] of four particles at once in AVX2 registers: `m[l]`
+    /// with `h[l]`, `w0[l]`, `vi[l]`, `fi[l]` in lane l. Every lane takes the scalar
+    /// path's IEEE operations in its order (the 3×3 inverse, the norms, the product with
+    /// the right-hand side; no fused multiply-add), so a lane that the vector code
+    /// accepts — matrix, determinant, inverse's column sums and condition all finite, the
+    /// condition within `cond_limit` — has the scalar path's bits (where everything is
+    /// finite `vmaxpd` is `f64::max`); any other lane (rare: where the scheme falls back)
+    /// is given to the scalar path itself, which decides it. Tested against it lane by
+    /// lane.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(crate) unsafe fn gradient4_fpm_kgf(
+        m: [&PairMoments; 4],
+        h: [f64; 4],
+        w0: [f64; 4],
+        vi: [f64; 4],
+        fi: [f64; 4],
+        cond_limit: f64,
+    ) -> [Option<Vector2<f64>>; 4] {
+        use std::arch::x86_64::*;
+        // one vector of a quantity of the four (`$e` of lane `l`)
+        macro_rules! lanes {
+            (|$l:ident| $e:expr) => {{
+                let f = |$l: usize| $e;
+                _mm256_setr_pd(f(0), f(1), f(2), f(3))
+            }};
+        }
+        let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
+        let (w0v, viv, fiv) = (lanes!(|l| w0[l]), lanes!(|l| vi[l]), lanes!(|l| fi[l]));
+        let w0vi = mul(w0v, viv);
+        let a00 = add(lanes!(|l| m[l].m00), w0vi);
+        let (a01, a02) = (lanes!(|l| m[l].row.x), lanes!(|l| m[l].row.y));
+        let (a10, a11, a12) = (
+            lanes!(|l| m[l].col.x),
+            lanes!(|l| m[l].low[0]),
+            lanes!(|l| m[l].low[1]),
+        );
+        let (a20, a21, a22) = (lanes!(|l| m[l].col.y), a12, lanes!(|l| m[l].low[2]));
+        // b0 + fi·w0·vi, as (fi·w0)·vi
+        let b0 = add(lanes!(|l| m[l].b0), mul(mul(fiv, w0v), viv));
+        let (b1, b2) = (lanes!(|l| m[l].bg.x), lanes!(|l| m[l].bg.y));
+        let abs = |x: __m256d| _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
+        let inf = _mm256_set1_pd(f64::INFINITY);
+        // all-ones where |x| < ∞ (false for ±∞ and NaN)
+        let finite = |x: __m256d| _mm256_cmp_pd::<_CMP_LT_OQ>(abs(x), inf);
+        let all = |xs: &[__m256d]| {
+            xs.iter()
+                .fold(finite(xs[0]), |k, &x| _mm256_and_pd(k, finite(x)))
+        };
+        let mut ok = all(&[a00, a01, a02, a10, a11, a12, a20, a22]);
+        // inverse3's operations
+        let c00 = sub(mul(a11, a22), mul(a12, a21));
+        let c01 = sub(mul(a12, a20), mul(a10, a22));
+        let c02 = sub(mul(a10, a21), mul(a11, a20));
+        let det = add(add(mul(a00, c00), mul(a01, c01)), mul(a02, c02));
+        let zero = _mm256_setzero_pd();
+        ok = _mm256_and_pd(
+            ok,
+            _mm256_and_pd(finite(det), _mm256_cmp_pd::<_CMP_NEQ_UQ>(det, zero)),
+        );
+        let d = _mm256_div_pd(_mm256_set1_pd(1.0), det);
+        let inv = [
+            [
+                mul(c00, d),
+                mul(sub(mul(a02, a21), mul(a01, a22)), d),
+                mul(sub(mul(a01, a12), mul(a02, a11)), d),
+            ],
+            [
+                mul(c01, d),
+                mul(sub(mul(a00, a22), mul(a02, a20)), d),
+                mul(sub(mul(a02, a10), mul(a00, a12)), d),
+            ],
+            [
+                mul(c02, d),
+                mul(sub(mul(a01, a20), mul(a00, a21)), d),
+                mul(sub(mul(a00, a11), mul(a01, a10)), d),
+            ],
+        ];
+        let a = [[a00, a01, a02], [a10, a11, a12], [a20, a21, a22]];
+        // norm1's column sums (|m0c| + |m1c| + |m2c|: the scalar sum's first addition,
+        // of a zero and |m0c|, gives |m0c|) and their maximum from 0
+        let col =
+            |m: &[[__m256d; 3]; 3], c: usize| add(add(abs(m[0][c]), abs(m[1][c])), abs(m[2][c]));
+        let norm1 = |m: &[[__m256d; 3]; 3], ok: &mut __m256d| {
+            (0..3).fold(zero, |n, c| {
+                let s = col(m, c);
+                *ok = _mm256_and_pd(*ok, finite(s));
+                _mm256_max_pd(n, s)
+            })
+        };
+        let cond = mul(norm1(&a, &mut ok), norm1(&inv, &mut ok));
+        ok = _mm256_and_pd(ok, finite(cond));
+        ok = _mm256_and_pd(
+            ok,
+            _mm256_cmp_pd::<_CMP_LE_OQ>(cond, _mm256_set1_pd(cond_limit)),
+        );
+        let b = [b0, b1, b2];
+        let row = |r: usize| (0..3).fold(zero, |s, k| add(s, mul(inv[r][k], b[k])));
+        let inv_h = _mm256_div_pd(_mm256_set1_pd(1.0), lanes!(|l| h[l]));
+        let (gx, gy) = (mul(row(1), inv_h), mul(row(2), inv_h));
+        let (mut x, mut y) = ([0.0; 4], [0.0; 4]);
+        // SAFETY: four f64 each, unaligned stores
+        unsafe {
+            _mm256_storeu_pd(x.as_mut_ptr(), gx);
+            _mm256_storeu_pd(y.as_mut_ptr(), gy);
+        }
+        let ok = _mm256_movemask_pd(ok);
+        std::array::from_fn(|l| {
+            if ok & (1 << l) != 0 {
+                Some(Vector2::new(x[l], y[l]))
+            } else {
+                m[l].gradient_fpm_kgf(h[l], w0[l], vi[l], fi[l], cond_limit)
+            }
+        })
+    }
+
     /// The moments, with i's own term W(0) V_i f_i (`w0` = W(0)).
     pub(crate) fn finish(&self, h: f64, w0: f64, vi: f64, fi: f64) -> Moments<1> {
         let mut m = SmallMat::zeros(3);

@@ -296,6 +296,8 @@ fn straight_line_3x3_solve_gives_the_general_solves_bits() {
     let mut rng = SplitMix64::new(7);
     // solved per kind of sums
     let mut solved = [0; 4];
+    // each case's inputs and its straight-line result per scheme's condition limit
+    let mut cases = Vec::new();
     for case in 0..4000 {
         let mut a: [f64; 11] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0));
         match case % 4 {
@@ -336,6 +338,37 @@ fn straight_line_3x3_solve_gives_the_general_solves_bits() {
                 .map(|g| (g.x.to_bits(), g.y.to_bits()));
             assert_eq!(straight, general, "case {case} {scheme:?}: {a:?}");
             solved[case % 4] += usize::from(general.is_some());
+            cases.push((case % 4, m, [h, w0, vi, fi], approx.cond_limit, straight));
+        }
+    }
+    // the same solve four particles at a time (AVX2), lane by lane: in fours of mixed
+    // kinds (lanes the vector code accepts beside lanes it gives to the scalar path), then
+    // in fours of one kind (the dominant ones all in the vector code)
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::avx2() {
+        let mut by_kind = cases.clone();
+        by_kind.sort_by_key(|c| c.0);
+        for group in [&cases, &by_kind] {
+            for four in group.chunks_exact(4) {
+                let inputs = |k: usize| -> [f64; 4] { std::array::from_fn(|l| four[l].2[k]) };
+                // one condition limit per call, as the engine's: fpm's and kgf's are equal
+                assert!(four.iter().all(|c| c.3 == four[0].3));
+                // SAFETY: the CPU has AVX2 (checked above)
+                let wide = unsafe {
+                    PairMoments::gradient4_fpm_kgf(
+                        std::array::from_fn(|l| &four[l].1),
+                        inputs(0),
+                        inputs(1),
+                        inputs(2),
+                        inputs(3),
+                        four[0].3,
+                    )
+                };
+                for (c, g) in four.iter().zip(wide) {
+                    let g = g.map(|g| (g.x.to_bits(), g.y.to_bits()));
+                    assert_eq!(g, c.4, "kind {} {:?}", c.0, c.1);
+                }
+            }
         }
     }
     // each kind took the path it was built for (of 2,000 each): the dominant sums all
