@@ -672,19 +672,28 @@ mod wide {
     /// one vector per field, a lane per neighbour: (x, y, vx, vy) and (ρ, p/ρ², m, V).
     /// A lane past `pairs` is padding: `me`'s own (x v) and (ρ_i 0 0 0), so no distance,
     /// no velocity difference, no mass or volume (as `Soa::pad` pads).
+    ///
+    /// # Safety
+    /// Every `js[l]`, l < pairs, indexes `packed` (for a range's fluid neighbours:
+    /// `part.reach() <= packed.len()`, which each pass asserts once per range). The
+    /// callers' sums are the pair passes' innermost work, where a bounds check per lane
+    /// cost some 8 instructions a pair (counted).
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(super) fn neighbours(
+    pub(super) unsafe fn neighbours(
         me: &Particle,
         packed: &[Particle],
         js: &[u32],
         pairs: usize,
     ) -> ([__m256d; 4], [__m256d; 4]) {
+        assert!(pairs <= js.len().min(4));
         let pad = _mm256_set_pd(0.0, 0.0, 0.0, me.rho);
         let (mut a, mut b) = ([_mm256_setzero_pd(); 4], [pad; 4]);
         for l in 0..4 {
             let pj = if l < pairs {
-                &packed[js[l] as usize]
+                // SAFETY: l < pairs <= js.len() (asserted), and js[l] indexes packed
+                // (the contract)
+                unsafe { packed.get_unchecked(*js.get_unchecked(l) as usize) }
             } else {
                 me
             };
@@ -839,7 +848,8 @@ unsafe fn fused_avx2<const RATE: bool>(
             let (q, pairs): (usize, usize) = ($q, $pairs);
             let pairs = if $full { 4 } else { pairs };
             let ([xj, yj, vxj, vyj], [rho, prho2, mass, vol]) =
-                wide::neighbours(me, packed, &fl.j[4 * q..], pairs);
+                // SAFETY: fl.j are part's fluid neighbours, below part.reach() <= packed.len()
+                    unsafe { wide::neighbours(me, packed, &fl.j[4 * q..], pairs) };
             let (dx, dy) = (_mm256_sub_pd(v(me.x.x), xj), _mm256_sub_pd(v(me.x.y), yj));
             let r2 = add(mul(dx, dx), mul(dy, dy));
             let (dvx, dvy) = (_mm256_sub_pd(v(me.v.x), vxj), _mm256_sub_pd(v(me.v.y), vyj));
@@ -1408,6 +1418,8 @@ impl Sweep {
     ) {
         use std::arch::x86_64::*;
         zeroed(acc, part);
+        // the fluid neighbours (below reach) index packed: wide::neighbours' contract
+        assert!(part.reach() <= packed.len());
         let v = _mm256_set1_pd;
         let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
         let (zero, sign) = (_mm256_setzero_pd(), v(-0.0));
@@ -1440,7 +1452,8 @@ impl Sweep {
                 ($q:expr, $pairs:expr) => {{
                     let (q, pairs): (usize, usize) = ($q, $pairs);
                     let ([xj, yj, vxj, vyj], [rho, prho2, mass, vol]) =
-                        wide::neighbours(me, packed, &fl.j[4 * q..], pairs);
+                        // SAFETY: fl.j are part's fluid neighbours, below part.reach() <= packed.len()
+                    unsafe { wide::neighbours(me, packed, &fl.j[4 * q..], pairs) };
                     let gw_r = wide::four_of(fl.gw_r, q, pairs);
                     let (dx, dy) = (sub(v(me.x.x), xj), sub(v(me.x.y), yj));
                     let r2 = add(mul(dx, dx), mul(dy, dy));
@@ -1639,6 +1652,8 @@ impl Sweep {
     ) {
         use slot::*;
         zeroed(rec, part);
+        // the fluid neighbours (below reach) index packed: wide::neighbours' contract
+        assert!(part.reach() <= packed.len());
         wall.clear();
         wall.resize(part.len(), false);
         let mut work = Work::default();
@@ -2073,6 +2088,8 @@ fn continuity_range_avx2(
 ) {
     use std::arch::x86_64::*;
     zeroed(acc, part);
+    // the fluid neighbours (below reach) index packed: wide::neighbours' contract
+    assert!(part.reach() <= packed.len());
     let v = _mm256_set1_pd;
     let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
     let delta2 = v(c.delta_on() * 2.0);
@@ -2096,7 +2113,8 @@ fn continuity_range_avx2(
             ($q:expr, $pairs:expr) => {{
                 let (q, pairs): (usize, usize) = ($q, $pairs);
                 let ([xj, yj, vxj, vyj], [rho, _, _, vol]) =
-                    wide::neighbours(me, packed, &fl.j[4 * q..], pairs);
+                    // SAFETY: fl.j are part's fluid neighbours, below part.reach() <= packed.len()
+                    unsafe { wide::neighbours(me, packed, &fl.j[4 * q..], pairs) };
                 let gw_r = wide::four_of(fl.gw_r, q, pairs);
                 let (dx, dy) = (sub(v(me.x.x), xj), sub(v(me.x.y), yj));
                 let (dvx, dvy) = (sub(v(me.v.x), vxj), sub(v(me.v.y), vyj));
