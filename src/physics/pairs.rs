@@ -758,15 +758,19 @@ mod wide {
     #[target_feature(enable = "avx2")]
     #[inline]
     pub(super) fn four_of(a: &[f64], q: usize, pairs: usize) -> __m256d {
+        let v = &a[4 * q..4 * q + pairs];
         if pairs == 4 {
-            let v = &a[4 * q..4 * q + 4];
             _mm256_set_pd(v[3], v[2], v[1], v[0])
         } else {
-            let mut v = [0.0; 4];
-            for (l, x) in v.iter_mut().enumerate().take(pairs) {
-                *x = a[4 * q + l];
+            // lanes below `pairs` read (a masked load: the others are zeros and read
+            // nothing)
+            const MASK: [[i64; 4]; 4] = [[0; 4], [-1, 0, 0, 0], [-1, -1, 0, 0], [-1, -1, -1, 0]];
+            // SAFETY: the mask's set lanes are v's, below pairs <= 3 (v's bounds
+            // checked by the slicing above); a masked-off lane reads no memory
+            unsafe {
+                let m = _mm256_loadu_si256(MASK[pairs].as_ptr().cast());
+                _mm256_maskload_pd(v.as_ptr(), m)
             }
-            _mm256_set_pd(v[3], v[2], v[1], v[0])
         }
     }
 }
