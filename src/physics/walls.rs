@@ -16,43 +16,89 @@
 use super::Fields;
 use super::eos::Tait;
 use nalgebra::Vector2;
-use rayon::prelude::*;
 
-/// Pressure and density of every wall particle (indices n_fluid.., in order).
+/// Pressure and density of every wall particle (indices n_fluid.., in order). On two or
+/// more threads in two parts side by side on the step's awake threads
+/// ([`crate::simulation::join_awake`]), split where their work (the wall particles and
+/// their lists' entries) is halved ([`split`]): most wall particles have no fluid near
+/// them, and those that do lie together in the index order. (With rayon's splitting,
+/// whose waiting thread sleeps and is woken, this term took 0.039 s of the dam break's
+/// 0.2 s with sph on two threads, 0.044 s on one; split here 0.029 s.) Each wall
+/// particle's result depends on it alone: the same bits on any threads.
 pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>) -> Vec<(f64, f64)> {
     let g = gravity.unwrap_or_else(Vector2::zeros);
     let nf = f.n_fluid;
-    (nf..f.x.len())
-        .into_par_iter()
-        .map(|w| {
-            let h = f.h[w];
-            let s2 = f.kernel.support(h).powi(2);
-            let (mut sw, mut sp, mut sr) = (0.0, 0.0, Vector2::zeros());
-            // the engine's lists of wall particles hold fluid neighbours only
-            // (Neighbours::search_with_sources); other lists may hold walls too. The
-            // lists' skin pairs (a third of them) are skipped before the square root.
-            for &j in f.neighbours.of(w) {
-                let j = j as usize;
-                if j >= nf {
-                    continue;
-                }
-                let d = f.x[w] - f.x[j];
-                let r2 = d.norm_squared();
-                if r2 >= s2 {
-                    continue;
-                }
-                let wk = f.kernel.w(r2.sqrt(), h, 2);
-                sw += wk;
-                sp += f.p[j] * wk;
-                sr += d * (f.rho[j] * wk);
-            }
-            let p = if sw > 0.0 {
-                ((sp + g.dot(&sr)) / sw).max(0.0)
-            } else {
-                0.0
-            };
-            // most wall particles have no fluid near them: skip the fractional power
-            (p, if p > 0.0 { eos.density(p) } else { eos.rho0 })
-        })
-        .collect()
+    let n = f.x.len();
+    let mut out = vec![(0.0, 0.0); n - nf];
+    let fill = |first: usize, out: &mut [(f64, f64)]| {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = wall(f, eos, g, first + k);
+        }
+    };
+    let Some(mid) = split(f) else {
+        fill(nf, &mut out);
+        return out;
+    };
+    let (a, b) = out.split_at_mut(mid - nf);
+    crate::simulation::join_awake(|| fill(nf, a), || fill(mid, b));
+    out
+}
+
+/// Where [`update`] splits the wall particles on two or more threads (the first wall
+/// particle of the second part), or None for one piece.
+pub(crate) fn split(f: &Fields<'_>) -> Option<usize> {
+    let (nf, n) = (f.n_fluid, f.x.len());
+    // the work of a wall particle: one for itself (most have an empty list) and one per
+    // entry of its list
+    let cost = |w: usize| 1 + f.neighbours.of(w).len();
+    let work: usize = (nf..n).map(cost).sum();
+    if rayon::current_num_threads() == 1 || work < MIN_SPLIT {
+        return None;
+    }
+    let mut mid = nf;
+    let mut seen = 0;
+    while mid < n && 2 * seen < work {
+        seen += cost(mid);
+        mid += 1;
+    }
+    Some(mid)
+}
+
+/// Less work than this ([`update`]'s units: wall particles and their lists' entries) is
+/// done on one thread (a few microseconds, about what handing half of it to another
+/// thread costs).
+const MIN_SPLIT: usize = 2048;
+
+/// Wall particle w's pressure and density.
+#[inline]
+fn wall(f: &Fields<'_>, eos: &Tait, g: Vector2<f64>, w: usize) -> (f64, f64) {
+    let nf = f.n_fluid;
+    let h = f.h[w];
+    let s2 = f.kernel.support(h).powi(2);
+    let (mut sw, mut sp, mut sr) = (0.0, 0.0, Vector2::zeros());
+    // the engine's lists of wall particles hold fluid neighbours only
+    // (Neighbours::search_with_sources); other lists may hold walls too. The
+    // lists' skin pairs (a third of them) are skipped before the square root.
+    for &j in f.neighbours.of(w) {
+        let j = j as usize;
+        if j >= nf {
+            continue;
+        }
+        let d = f.x[w] - f.x[j];
+        let r2 = d.norm_squared();
+        if r2 >= s2 {
+            continue;
+        }
+        let wk = f.kernel.w(r2.sqrt(), h, 2);
+        sw += wk;
+        sp += f.p[j] * wk;
+        sr += d * (f.rho[j] * wk);
+    }
+    let p = if sw > 0.0 {
+        ((sp + g.dot(&sr)) / sw).max(0.0)
+    } else {
+        0.0
+    };
+    // most wall particles have no fluid near them: skip the fractional power
+    (p, if p > 0.0 { eos.density(p) } else { eos.rho0 })
 }

@@ -460,3 +460,45 @@ fn a_picked_particles_neighbours_are_the_particles_of_the_frame_within_its_suppo
         assert_eq!(walls, near(&frame.walls), "wall neighbours of {id}");
     }
 }
+
+#[test]
+fn the_walls_split_in_two_give_what_one_piece_gives() {
+    // The wall update splits the wall particles in two where their work is halved
+    // and fills each part on its own thread: each part must land at its own wall
+    // particles. The dam break at its own Δx (5,000 fluid particles) after a step, on
+    // two threads against one, bit for bit, with walls beside the fluid (p > 0) on both
+    // sides of the split.
+    let scene = Scene::builtin("dam_break").expect("built-in case");
+    let mut sim = Simulation::of(&scene, &[]).expect("valid");
+    sim.step().expect("one step");
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool");
+        let f = sim.state.d.fields(sim.settings.kernel, &sim.ws.nb);
+        pool.install(|| {
+            (
+                crate::physics::walls::split(&f),
+                crate::physics::walls::update(&f, &sim.model.eos, sim.model.gravity),
+            )
+        })
+    };
+    let ((none, one), (mid, two)) = (on(1), on(2));
+    assert_eq!(none, None);
+    let mid = mid.expect("enough work to split") - sim.state.d.n_fluid;
+    let pressed = |w: &[(f64, f64)]| w.iter().filter(|(p, _)| *p > 0.0).count();
+    let (a, b) = one.split_at(mid);
+    assert!(
+        pressed(a) > 0 && pressed(b) > 0,
+        "{} {}",
+        pressed(a),
+        pressed(b)
+    );
+    let bits = |w: &[(f64, f64)]| {
+        w.iter()
+            .map(|(p, r)| (p.to_bits(), r.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&one), bits(&two));
+}
