@@ -217,10 +217,6 @@ impl Part {
                         }
                     }
                 }
-                if let Some(&j) = cj[..n].iter().max() {
-                    self.reach = self.reach.max(j as usize + 1);
-                }
-                self.j.extend_from_slice(&cj[..n]);
                 if values {
                     for k in 0..n {
                         let r2 = cr2[k];
@@ -229,12 +225,18 @@ impl Part {
                         cg[k] = c * df * inv_r;
                         cw[k] = sigma * wf;
                     }
+                }
+                if let Some(&j) = cj[..n].iter().max() {
+                    self.reach = self.reach.max(j as usize + 1);
+                }
+                self.j.extend_from_slice(&cj[..n]);
+                if values {
                     self.gw_r.extend_from_slice(&cg[..n]);
                     self.w.extend_from_slice(&cw[..n]);
                 } else {
                     // W′(r)/r alone computed straight into the table (from an array
-                    // it cost a `memcpy` call per block: sph's step 3% more
-                    // instructions, counted)
+                    // it cost a `memcpy` call per block, and W was computed for
+                    // nothing: sph's step 3% more instructions, counted)
                     self.gw_r.extend(cr2[..n].iter().map(|&r2| {
                         let inv_r = 1.0 / r2.sqrt();
                         c * shape(r2 * inv_r * inv_h).1 * inv_r
