@@ -69,13 +69,28 @@ pub fn select(
     sums: &(impl Fn(usize) -> (Vector2<f64>, PairMoments) + Sync),
     acc: &mut [Vector2<f64>],
 ) -> usize {
+    select_with(f, packed, approx, symmetric, sums, acc, crate::simd::avx2())
+}
+
+/// [`select`], fpm's and kgf's solves four at a time only if `wide` (which needs a CPU
+/// with AVX2: asserted); the same results either way (tested).
+pub(crate) fn select_with(
+    f: &Fields<'_>,
+    packed: &[Particle],
+    approx: &Approximation,
+    symmetric: &[bool],
+    sums: &(impl Fn(usize) -> (Vector2<f64>, PairMoments) + Sync),
+    acc: &mut [Vector2<f64>],
+    wide: bool,
+) -> usize {
+    assert!(!wide || crate::simd::avx2(), "four at a time needs AVX2");
     let cloud = f.cloud();
     let w0 = approx.kernel.sigma(1.0, 2) * approx.kernel.shape(0.0, 2).0;
     let nf = f.n_fluid;
     // fpm and kgf solve their 3×3 systems in straight-line code (the same bits), four
     // particles at a time where the CPU has AVX2
     let straight = matches!(approx.scheme, Scheme::Fpm | Scheme::Kgf);
-    let four = straight && crate::simd::avx2();
+    let four = straight && wide;
     let arrays = (&mut acc[..nf], &symmetric[..nf]);
     // on the threads that summed each half's moments (see `halves`)
     crate::simulation::halves_reduce(
@@ -116,7 +131,7 @@ pub fn select(
                         #[cfg(target_arch = "x86_64")]
                         {
                             let w = &waiting;
-                            // SAFETY: `four` only where the CPU has AVX2
+                            // SAFETY: `four` only where the CPU has AVX2 (asserted above)
                             let grads = unsafe {
                                 PairMoments::gradient4_fpm_kgf(
                                     std::array::from_fn(|l| &w[l].1),

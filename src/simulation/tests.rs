@@ -502,3 +502,45 @@ fn the_walls_split_in_two_give_what_one_piece_gives() {
     };
     assert_eq!(bits(&one), bits(&two));
 }
+
+#[test]
+fn the_selection_four_at_a_time_gives_one_at_a_times_bits() {
+    // fpm's and kgf's corrected pressure: particles solved four at a time (AVX2) must
+    // get what one at a time gives, each its own, with the symmetric particles between
+    // them and a last group of fewer than four. The dam break at its own Δx after a few
+    // steps (the table holds the last force sweep's sums), every third particle taken
+    // as symmetric.
+    if !crate::simd::avx2() {
+        return;
+    }
+    for scheme in [Scheme::Fpm, Scheme::Kgf] {
+        let scene = Scene::builtin("dam_break").expect("built-in case");
+        let mut sim = Simulation::of(&scene, &[Change::Scheme(scheme)]).expect("valid");
+        for _ in 0..5 {
+            sim.step().expect("a few steps");
+        }
+        let nf = sim.state.d.n_fluid;
+        let f = sim.state.d.fields(sim.settings.kernel, &sim.ws.nb);
+        let approx = sim.settings.approximation();
+        let symmetric: Vec<bool> = (0..nf).map(|i| i % 3 == 0).collect();
+        let sums = |i: usize| crate::physics::pairs::moments_in(&sim.ws.table, i);
+        let run = |wide: bool| {
+            let mut acc = vec![nalgebra::Vector2::zeros(); nf];
+            let fallbacks = crate::physics::pressure::select_with(
+                &f,
+                &sim.ws.packed,
+                &approx,
+                &symmetric,
+                &sums,
+                &mut acc,
+                wide,
+            );
+            let bits: Vec<_> = acc.iter().map(|a| (a.x.to_bits(), a.y.to_bits())).collect();
+            (fallbacks, bits)
+        };
+        let (one, four) = (run(false), run(true));
+        // the corrected particles' accelerations are there (not all zero)
+        assert!(one.1.iter().filter(|&&(x, y)| x != 0 || y != 0).count() > nf / 2);
+        assert_eq!(one, four, "{scheme:?}");
+    }
+}
