@@ -217,6 +217,8 @@ impl Part {
                         }
                     }
                 }
+                // with W: the kernel's loop before the copies (after the index copy the
+                // same instructions ran 4% slower, measured)
                 if values {
                     for k in 0..n {
                         let r2 = cr2[k];

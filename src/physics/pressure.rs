@@ -60,21 +60,9 @@ pub fn accelerate(
 /// `sums(i)` particle i's symmetric acceleration and pressure moment sums. Where the
 /// scheme would fall back, the particle is recomputed by [`accelerate`]'s own path (the
 /// generic scheme code, which falls back). Same forces as [`accelerate`] to rounding
-/// (tested: the engine's fused and split passes agree).
+/// (tested: the engine's fused and split passes agree). With `wide` (a CPU with AVX2:
+/// asserted) fpm's and kgf's solves go four at a time, with the same results (tested).
 pub fn select(
-    f: &Fields<'_>,
-    packed: &[Particle],
-    approx: &Approximation,
-    symmetric: &[bool],
-    sums: &(impl Fn(usize) -> (Vector2<f64>, PairMoments) + Sync),
-    acc: &mut [Vector2<f64>],
-) -> usize {
-    select_with(f, packed, approx, symmetric, sums, acc, crate::simd::avx2())
-}
-
-/// [`select`], fpm's and kgf's solves four at a time only if `wide` (which needs a CPU
-/// with AVX2: asserted); the same results either way (tested).
-pub(crate) fn select_with(
     f: &Fields<'_>,
     packed: &[Particle],
     approx: &Approximation,

@@ -303,14 +303,15 @@ impl Simulation {
         let approx = self.settings.approximation();
         let ws = &self.ws;
         let fused = !self.settings.split_terms;
+        let wide = crate::simd::avx2();
         let fallbacks = self.times.time("pressure", || {
             if fused {
                 if ws.p_sym.is_empty() {
                     let sums = |i: usize| pairs::moments_in(&ws.table, i);
-                    pressure::select(&f, &ws.packed, &approx, &symmetric, &sums, acc)
+                    pressure::select(&f, &ws.packed, &approx, &symmetric, &sums, acc, wide)
                 } else {
                     let sums = |i: usize| (ws.p_sym[i], ws.moments[i]);
-                    pressure::select(&f, &ws.packed, &approx, &symmetric, &sums, acc)
+                    pressure::select(&f, &ws.packed, &approx, &symmetric, &sums, acc, wide)
                 }
             } else {
                 pressure::accelerate(&f, &ws.packed, &approx, &symmetric, acc)

@@ -526,7 +526,7 @@ fn the_selection_four_at_a_time_gives_one_at_a_times_bits() {
         let sums = |i: usize| crate::physics::pairs::moments_in(&sim.ws.table, i);
         let run = |wide: bool| {
             let mut acc = vec![nalgebra::Vector2::zeros(); nf];
-            let fallbacks = crate::physics::pressure::select_with(
+            let fallbacks = crate::physics::pressure::select(
                 &f,
                 &sim.ws.packed,
                 &approx,
