@@ -19,8 +19,8 @@ use nalgebra::Vector2;
 
 /// Pressure and density of every wall particle (indices n_fluid.., in order). On two or
 /// more threads in two parts side by side on the step's awake threads
-/// ([`crate::simulation::join_awake`]), split where their work (the wall particles and
-/// their lists' entries) is halved (`split`): most wall particles have no fluid near
+/// ([`crate::simulation::join_awake`]), split where their work (the wall particles, their
+/// lists' entries and their pressures' inversions) is halved (`split`): most wall particles have no fluid near
 /// them, and those that do lie together in the index order. (With rayon's splitting,
 /// whose waiting thread sleeps and is woken, this term took 0.039 s of the dam break's
 /// 0.2 s with sph on two threads, 0.044 s on one; split here 0.029 s.) Each wall
@@ -48,9 +48,15 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>) -> Vec<
 /// particle of the second part), or None for one piece.
 pub(crate) fn split(f: &Fields<'_>) -> Option<usize> {
     let (nf, n) = (f.n_fluid, f.x.len());
-    // the work of a wall particle: one for itself (most have an empty list) and one per
-    // entry of its list
-    let cost = |w: usize| 1 + f.neighbours.of(w).len();
+    // the work of a wall particle: one for itself (most have an empty list), one per
+    // entry of its list, and for one with fluid near it about twenty more: the inverse
+    // equation of state's fractional power (measured, sph dam break on two threads, three
+    // rounds interleaved: with the entries alone the first part took 33–41 µs a step and
+    // the second 24–25; with the power counted 31–33 and 21–31, the term 1.1× shorter)
+    let cost = |w: usize| {
+        let list = f.neighbours.of(w).len();
+        1 + list + if list > 0 { 20 } else { 0 }
+    };
     let work: usize = (nf..n).map(cost).sum();
     if rayon::current_num_threads() == 1 || work < MIN_SPLIT {
         return None;
