@@ -184,6 +184,23 @@ impl Neighbours {
         sources: usize,
         inner: f64,
     ) {
+        self.search_on(scratch, x, radius, sources, inner, crate::simd::avx2());
+    }
+
+    /// [`Neighbours::search_counting_into`], its 2D candidates tested four at a time if
+    /// `wide` (only where the CPU has AVX2).
+    fn search_on<const D: usize>(
+        &mut self,
+        scratch: &mut Search<D>,
+        x: &[SVector<f64, D>],
+        radius: &[f64],
+        sources: usize,
+        inner: f64,
+        wide: bool,
+    ) {
+        assert!(!wide || crate::simd::avx2(), "four at a time needs AVX2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = wide;
         let Search { grid, counts } = scratch;
         grid.rebuild(x, radius);
         let grid = &*grid;
@@ -216,32 +233,243 @@ impl Neighbours {
                     // copy of the block's array) at the first search
                     idx.reserve_exact(spans.len() * 48);
                 }
-                let mut scratch = Vec::new();
-                for (k, (sp, count)) in spans.iter_mut().zip(counts.iter_mut()).enumerate() {
-                    let i = lo + k;
-                    let r = radius[i];
-                    let before = idx.len();
-                    let below = if i < sources { n } else { sources };
-                    // the lists of particles `sources..` are not counted
-                    let inner2 = if i < sources { inner2 } else { 0.0 };
-                    let mut inner = grid.gather(x, i, r, below, inner2.min(r * r), idx);
-                    // i itself (distance 0) was counted when `inner` > 0
-                    if inner2 > 0.0 && x[i].iter().all(|v| v.is_finite()) {
-                        inner -= 1;
-                    }
-                    let low = split_at_self(&mut idx[before..], i, &mut scratch);
-                    *sp = span(before, low, idx.len());
-                    *count = inner;
-                }
                 // the array is kept for the next search with an eighth to spare (the
                 // lists' lengths drift between searches); more slack than a quarter
                 // (the first search's 48 entries per particle, or a growth's doubling)
                 // is given back
-                let len = idx.len();
-                if idx.capacity() > len + len / 4 {
-                    idx.shrink_to(len + len / 8);
+                let trim = |idx: &mut Vec<u32>| {
+                    let len = idx.len();
+                    if idx.capacity() > len + len / 4 {
+                        idx.shrink_to(len + len / 8);
+                    }
+                };
+                let block = Block {
+                    grid,
+                    x,
+                    radius,
+                    sources,
+                    inner2,
+                    lo,
+                };
+                // the 2D candidates four at a time where the CPU has AVX2 (the same lists)
+                #[cfg(target_arch = "x86_64")]
+                if D == 2 && wide {
+                    // SAFETY: the twin needs a CPU with AVX2, asserted with `wide` above
+                    unsafe { block.fill_avx2(idx, spans, counts) };
+                    trim(idx);
+                    return;
                 }
+                block.fill(idx, spans, counts, |xs, js, xi, t, buf| {
+                    plain_row(xs, js, xi, t, buf, 0)
+                });
+                trim(idx);
             });
+    }
+}
+
+/// One block of a search: the lists of particles `lo..` (as many as the block holds).
+struct Block<'a, const D: usize> {
+    grid: &'a CellGrid<D>,
+    x: &'a [SVector<f64, D>],
+    radius: &'a [f64],
+    sources: usize,
+    inner2: f64,
+    lo: usize,
+}
+
+impl<const D: usize> Block<'_, D> {
+    /// Append the block's lists to `idx`, their spans and inner counts into `spans` and
+    /// `counts` (one per particle of the block), each row of candidates tested by `row`
+    /// ([`plain_row`] or its AVX2 twin).
+    #[inline(always)]
+    fn fill(
+        &self,
+        idx: &mut Vec<u32>,
+        spans: &mut [[u32; 3]],
+        counts: &mut [u32],
+        row: impl Row<D>,
+    ) {
+        let Block {
+            grid,
+            x,
+            radius,
+            sources,
+            inner2,
+            lo,
+        } = *self;
+        let n = x.len();
+        let mut scratch = Vec::new();
+        for (k, (sp, count)) in spans.iter_mut().zip(counts.iter_mut()).enumerate() {
+            let i = lo + k;
+            let r = radius[i];
+            let before = idx.len();
+            let below = if i < sources { n } else { sources };
+            // the lists of particles `sources..` are not counted
+            let inner2 = if i < sources { inner2 } else { 0.0 };
+            let mut inner = grid.gather(x, i, r, below, inner2.min(r * r), idx, &row);
+            // i itself (distance 0) was counted when `inner` > 0
+            if inner2 > 0.0 && x[i].iter().all(|v| v.is_finite()) {
+                inner -= 1;
+            }
+            let low = split_at_self(&mut idx[before..], i, &mut scratch);
+            *sp = span(before, low, idx.len());
+            *count = inner;
+        }
+    }
+
+    /// [`Block::fill`] compiled for AVX2, its 2D rows tested four candidates at a time
+    /// ([`wide::row`]): the same lists and counts.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn fill_avx2(&self, idx: &mut Vec<u32>, spans: &mut [[u32; 3]], counts: &mut [u32]) {
+        let four = |xs: &[SVector<f64, D>],
+                    js: &[u32],
+                    xi: &SVector<f64, D>,
+                    t: RowTest,
+                    buf: &mut [u32; ROW]| {
+            if D == 2 {
+                // SAFETY: this function runs only on a CPU with AVX2 (its contract)
+                unsafe { wide::row(xs, js, xi, t, buf) }
+            } else {
+                plain_row(xs, js, xi, t, buf, 0)
+            }
+        };
+        self.fill(idx, spans, counts, four);
+    }
+}
+
+/// What a row of candidates is tested against: kept if j < `below` and r² < `r2`;
+/// counted if r² < `inner2`.
+#[derive(Clone, Copy)]
+struct RowTest {
+    below: usize,
+    r2: f64,
+    inner2: f64,
+}
+
+/// A row's test ([`plain_row`] or its AVX2 twin): the kept candidates' indices into
+/// `buf` from its start, in row order; returns how many, and how many candidates
+/// (kept or not) lie within the inner radius.
+trait Row<const D: usize>:
+    Fn(&[SVector<f64, D>], &[u32], &SVector<f64, D>, RowTest, &mut [u32; ROW]) -> (usize, u32)
+{
+}
+
+impl<const D: usize, F> Row<D> for F where
+    F: Fn(&[SVector<f64, D>], &[u32], &SVector<f64, D>, RowTest, &mut [u32; ROW]) -> (usize, u32)
+{
+}
+
+/// Test up to [`ROW`] candidates (positions `xs`, indices `js`) against a particle at
+/// `xi`, without a branch per candidate (about half of a row's candidates are within r,
+/// in no order a branch predictor can learn): the kept indices go into `buf` from entry
+/// `start` on; returns where they end, and how many candidates lie within the inner
+/// radius.
+#[inline(always)]
+fn plain_row<const D: usize>(
+    xs: &[SVector<f64, D>],
+    js: &[u32],
+    xi: &SVector<f64, D>,
+    t: RowTest,
+    buf: &mut [u32; ROW],
+    start: usize,
+) -> (usize, u32) {
+    let mut n = start;
+    let mut count = 0;
+    for (p, &j) in xs.iter().zip(js) {
+        buf[n] = j;
+        let d2 = (p - xi).norm_squared();
+        n += usize::from((j as usize) < t.below && d2 < t.r2);
+        count += u32::from(d2 < t.inner2);
+    }
+    (n, count)
+}
+
+/// The search's row test four candidates at a time with AVX2.
+#[cfg(target_arch = "x86_64")]
+mod wide {
+    use super::{ROW, RowTest};
+    use nalgebra::SVector;
+    use std::arch::x86_64::*;
+
+    /// [`super::plain_row`] for 2D positions with AVX2: per four candidates one load of
+    /// their indices and two of their positions (the grid keeps them in cell order, so
+    /// a row's are contiguous), sorted into x and y lanes; r² in four lanes (the same
+    /// IEEE operations: dx·dx + dy·dy, a two-term sum being the same in either order);
+    /// the kept lanes shuffled to the front and stored whole, and the inner ones
+    /// counted. The rest of the row (under four) on the plain path. The same entries in
+    /// the same order, the same count.
+    ///
+    /// # Safety
+    /// The CPU has AVX2. (Every memory access is checked: D = 2, `xs` and `js` are as
+    /// long, at most [`ROW`], asserted; the loads read within them and the stores within
+    /// `buf`.)
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) unsafe fn row<const D: usize>(
+        xs: &[SVector<f64, D>],
+        js: &[u32],
+        xi: &SVector<f64, D>,
+        t: RowTest,
+        buf: &mut [u32; ROW],
+    ) -> (usize, u32) {
+        assert!(D == 2 && xs.len() == js.len() && js.len() <= ROW);
+        let quads = js.len() / 4;
+        let (cx, cy) = (_mm256_set1_pd(xi[0]), _mm256_set1_pd(xi[1]));
+        let (lim, inner) = (_mm256_set1_pd(t.r2), _mm256_set1_pd(t.inner2));
+        // j < below as j ≤ below − 1 (unsigned); with below = 0 nothing is kept
+        let last = _mm_set1_epi32(t.below.saturating_sub(1).min(u32::MAX as usize) as u32 as i32);
+        let none_below = t.below == 0;
+        // SVector<f64, 2> is two f64 in a row (nalgebra's array storage): xs[k][0] at
+        // f64 offset 2k, xs[k][1] at 2k + 1
+        let base = xs.as_ptr().cast::<f64>();
+        let (mut n, mut count) = (0usize, 0u32);
+        for q in 0..quads {
+            // SAFETY: 4q + 4 ≤ js.len() = xs.len(): the loads read js[4q..4q + 4] and
+            // the eight f64 of xs[4q..4q + 4]
+            let (idx, p01, p23) = unsafe {
+                (
+                    _mm_loadu_si128(js.as_ptr().add(4 * q).cast::<__m128i>()),
+                    _mm256_loadu_pd(base.add(8 * q)),
+                    _mm256_loadu_pd(base.add(8 * q + 4)),
+                )
+            };
+            // (x0 y0 x1 y1), (x2 y2 x3 y3) -> (x0 x2 x1 x3), (y0 y2 y1 y3) -> in order
+            let gx = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpacklo_pd(p01, p23));
+            let gy = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpackhi_pd(p01, p23));
+            let (dx, dy) = (_mm256_sub_pd(gx, cx), _mm256_sub_pd(gy, cy));
+            let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            let lower = if none_below {
+                _mm_setzero_si128()
+            } else {
+                _mm_cmpeq_epi32(_mm_min_epu32(idx, last), idx)
+            };
+            let keep = _mm256_and_pd(
+                _mm256_castsi256_pd(_mm256_cvtepi32_epi64(lower)),
+                _mm256_cmp_pd::<_CMP_LT_OQ>(d2, lim),
+            );
+            let m = _mm256_movemask_pd(keep) as usize;
+            count +=
+                (_mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, inner)) as u32).count_ones();
+            // SAFETY: the table is a 16-entry array indexed by a 4-bit mask; n ≤ 4q (at
+            // most four kept per quad), so the 4-wide store at n ends at or before
+            // 4q + 4 ≤ js.len() ≤ ROW, `buf`'s length
+            unsafe {
+                let shuffle = _mm_loadu_si128(crate::simd::KEEP_U32[m].as_ptr().cast::<__m128i>());
+                _mm_storeu_si128(
+                    buf.as_mut_ptr().add(n).cast::<__m128i>(),
+                    _mm_shuffle_epi8(idx, shuffle),
+                );
+            }
+            n += m.count_ones() as usize;
+        }
+        let done = 4 * quads;
+        // n ≤ done: the rest's entries stay within `buf`
+        let (end, c) = super::plain_row(&xs[done..], &js[done..], xi, t, buf, n);
+        (end, count + c)
     }
 }
 
@@ -413,6 +641,8 @@ impl<const D: usize> CellGrid<D> {
     /// Append to `out` the neighbours j < `below` of i within `r` (i itself when
     /// i < `below`); returns how many candidates of any index lie within √`inner2`
     /// (≤ `r`; i itself included).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn gather(
         &self,
         x: &[SVector<f64, D>],
@@ -421,6 +651,7 @@ impl<const D: usize> CellGrid<D> {
         below: usize,
         inner2: f64,
         out: &mut Vec<u32>,
+        test: &impl Row<D>,
     ) -> u32 {
         let Some(c) = self.coords(&x[i]) else {
             if i < below {
@@ -453,17 +684,11 @@ impl<const D: usize> CellGrid<D> {
                 self.start[row + lo[0]] as usize,
                 self.start[row + hi[0] + 1] as usize,
             );
-            // without a branch per candidate: about half the candidates of a row are
-            // within r, in no order a branch predictor can learn
+            let t = RowTest { below, r2, inner2 };
             for (xs, js) in self.xs[a..b].chunks(ROW).zip(self.sorted[a..b].chunks(ROW)) {
                 let mut buf = [0u32; ROW];
-                let mut n = 0;
-                for (p, &j) in xs.iter().zip(js) {
-                    buf[n] = j;
-                    let d2 = (p - xi).norm_squared();
-                    n += usize::from((j as usize) < below && d2 < r2);
-                    count += u32::from(d2 < inner2);
-                }
+                let (n, c) = test(xs, js, &xi, t, &mut buf);
+                count += c;
                 out.extend_from_slice(&buf[..n]);
             }
             let mut d = 1;
@@ -652,6 +877,44 @@ mod tests {
             assert_eq!(nb, fresh, "seed {seed}");
             assert_eq!(scratch.counts(), &counts[..], "seed {seed}");
             assert!(counts.iter().any(|&c| c > 0) || sources == 0, "seed {seed}");
+        }
+    }
+
+    #[test]
+    fn the_candidates_four_at_a_time_give_the_plain_lists_and_counts() {
+        // The AVX2 row test must keep the same candidates in the same order and count
+        // the same inner ones as the plain loop: lists compared entry by entry (not
+        // sorted), spans and counts too. A random cloud (rows of candidates of every
+        // length, so the tails under four too), sources below n (the kept test
+        // j < below), a lattice whose neighbours lie at the radius, and coincident
+        // points (r² = 0).
+        if !crate::simd::avx2() {
+            return;
+        }
+        let mut rng = SplitMix64::new(21);
+        let mut x: Vec<SVector<f64, 2>> = (0..3000)
+            .map(|_| SVector::from_fn(|_, _| rng.uniform(-1.0, 1.0)))
+            .collect();
+        // a lattice with spacing 0.05 (neighbours at exactly r = 0.1 apart) and a few
+        // points twice
+        x.extend((0..400).map(|k| SVector::from([(k % 20) as f64 * 0.05, (k / 20) as f64 * 0.05])));
+        x.extend_from_within(3000..3010);
+        let n = x.len();
+        for (radius, sources, inner) in [
+            (vec![0.1; n], n, 0.05),
+            (vec![0.1; n], 2000, 0.07),
+            ((0..n).map(|_| rng.uniform(0.02, 0.2)).collect(), 1500, 0.04),
+        ] {
+            let on = |wide: bool| {
+                let mut nb = Neighbours::default();
+                let mut scratch = Search::default();
+                nb.search_on(&mut scratch, &x, &radius, sources, inner, wide);
+                (nb, scratch.counts)
+            };
+            let ((plain, pc), (four, fc)) = (on(false), on(true));
+            assert_eq!(plain, four, "sources {sources}");
+            assert_eq!(pc, fc, "sources {sources}");
+            assert!(fc.iter().any(|&c| c > 1), "sources {sources}");
         }
     }
 
