@@ -48,7 +48,8 @@ fn span(start: usize, low: usize, end: usize) -> [u32; 3] {
 }
 
 /// Reorder `list` (particle i's) so the entries j ≤ i come first, each part in its
-/// original order; returns how many are ≤ i.
+/// original order; returns how many are ≤ i. (For lists built by hand; the search sorts
+/// its candidates so as it keeps them, [`Block::fill`].)
 fn split_at_self(list: &mut [u32], i: usize, scratch: &mut Vec<u32>) -> usize {
     // without a branch per entry (j ≤ i is a coin toss to a branch predictor): each
     // entry is written to both ends of the scratch and kept at the one it belongs to
@@ -259,9 +260,7 @@ impl Neighbours {
                     trim(idx);
                     return;
                 }
-                block.fill(idx, spans, counts, |xs, js, xi, t, buf| {
-                    plain_row(xs, js, xi, t, buf, 0)
-                });
+                block.fill(idx, spans, counts, plain_rows);
                 trim(idx);
             });
     }
@@ -280,7 +279,9 @@ struct Block<'a, const D: usize> {
 impl<const D: usize> Block<'_, D> {
     /// Append the block's lists to `idx`, their spans and inner counts into `spans` and
     /// `counts` (one per particle of the block), each row of candidates tested by `row`
-    /// ([`plain_row`] or its AVX2 twin).
+    /// ([`plain_row`] or its AVX2 twin), which sorts the kept ones into those j ≤ i and
+    /// those j > i as it goes (each part in candidate order: what [`split_at_self`]
+    /// makes of the whole list, without a second pass over it).
     #[inline(always)]
     fn fill(
         &self,
@@ -298,7 +299,7 @@ impl<const D: usize> Block<'_, D> {
             lo,
         } = *self;
         let n = x.len();
-        let mut scratch = Vec::new();
+        let mut high = Vec::new();
         for (k, (sp, count)) in spans.iter_mut().zip(counts.iter_mut()).enumerate() {
             let i = lo + k;
             let r = radius[i];
@@ -306,12 +307,14 @@ impl<const D: usize> Block<'_, D> {
             let below = if i < sources { n } else { sources };
             // the lists of particles `sources..` are not counted
             let inner2 = if i < sources { inner2 } else { 0.0 };
-            let mut inner = grid.gather(x, i, r, below, inner2.min(r * r), idx, &row);
+            high.clear();
+            let mut inner = grid.gather(x, i, r, below, inner2.min(r * r), idx, &mut high, &row);
             // i itself (distance 0) was counted when `inner` > 0
             if inner2 > 0.0 && x[i].iter().all(|v| v.is_finite()) {
                 inner -= 1;
             }
-            let low = split_at_self(&mut idx[before..], i, &mut scratch);
+            let low = idx.len() - before;
+            idx.extend_from_slice(&high);
             *sp = span(before, low, idx.len());
             *count = inner;
         }
@@ -329,63 +332,95 @@ impl<const D: usize> Block<'_, D> {
                     js: &[u32],
                     xi: &SVector<f64, D>,
                     t: RowTest,
-                    buf: &mut [u32; ROW]| {
+                    low: &mut Vec<u32>,
+                    high: &mut Vec<u32>| {
             if D == 2 {
                 // SAFETY: this function runs only on a CPU with AVX2 (its contract)
-                unsafe { wide::row(xs, js, xi, t, buf) }
+                unsafe { wide::row(xs, js, xi, t, low, high) }
             } else {
-                plain_row(xs, js, xi, t, buf, 0)
+                plain_rows(xs, js, xi, t, low, high)
             }
         };
         self.fill(idx, spans, counts, four);
     }
 }
 
-/// What a row of candidates is tested against: kept if j < `below` and r² < `r2`;
-/// counted if r² < `inner2`.
+/// What a row of candidates is tested against: kept if j < `below` and r² < `r2`, into
+/// the lower part if j ≤ `me` (the particle whose list it is); counted if r² < `inner2`.
 #[derive(Clone, Copy)]
 struct RowTest {
     below: usize,
+    me: usize,
     r2: f64,
     inner2: f64,
 }
 
-/// A row's test ([`plain_row`] or its AVX2 twin): the kept candidates' indices into
-/// `buf` from its start, in row order; returns how many, and how many candidates
-/// (kept or not) lie within the inner radius.
+/// A row's test ([`plain_row`] or its AVX2 twin): the kept candidates' indices j ≤ i
+/// into `low` and j > i into `high`, each from its start in row order; returns how
+/// many of each, and how many candidates (kept or not) lie within the inner radius.
 trait Row<const D: usize>:
-    Fn(&[SVector<f64, D>], &[u32], &SVector<f64, D>, RowTest, &mut [u32; ROW]) -> (usize, u32)
+    Fn(&[SVector<f64, D>], &[u32], &SVector<f64, D>, RowTest, &mut Vec<u32>, &mut Vec<u32>) -> u32
 {
 }
 
 impl<const D: usize, F> Row<D> for F where
-    F: Fn(&[SVector<f64, D>], &[u32], &SVector<f64, D>, RowTest, &mut [u32; ROW]) -> (usize, u32)
+    F: Fn(
+        &[SVector<f64, D>],
+        &[u32],
+        &SVector<f64, D>,
+        RowTest,
+        &mut Vec<u32>,
+        &mut Vec<u32>,
+    ) -> u32
 {
+}
+
+/// [`plain_row`] appending to the lists' two parts.
+#[inline(always)]
+fn plain_rows<const D: usize>(
+    xs: &[SVector<f64, D>],
+    js: &[u32],
+    xi: &SVector<f64, D>,
+    t: RowTest,
+    low: &mut Vec<u32>,
+    high: &mut Vec<u32>,
+) -> u32 {
+    let (mut lower, mut upper) = ([0u32; ROW], [0u32; ROW]);
+    let (a, b, count) = plain_row(xs, js, xi, t, &mut lower, &mut upper, (0, 0));
+    low.extend_from_slice(&lower[..a]);
+    high.extend_from_slice(&upper[..b]);
+    count
 }
 
 /// Test up to [`ROW`] candidates (positions `xs`, indices `js`) against a particle at
 /// `xi`, without a branch per candidate (about half of a row's candidates are within r,
-/// in no order a branch predictor can learn): the kept indices go into `buf` from entry
-/// `start` on; returns where they end, and how many candidates lie within the inner
-/// radius.
+/// and j ≤ i is a coin toss, in no order a branch predictor can learn: each candidate is
+/// written to both parts and kept in the one it belongs to): the kept indices go into
+/// `low` and `high` from entries `start` on; returns where they end, and how many
+/// candidates lie within the inner radius.
 #[inline(always)]
 fn plain_row<const D: usize>(
     xs: &[SVector<f64, D>],
     js: &[u32],
     xi: &SVector<f64, D>,
     t: RowTest,
-    buf: &mut [u32; ROW],
-    start: usize,
-) -> (usize, u32) {
-    let mut n = start;
+    low: &mut [u32; ROW],
+    high: &mut [u32; ROW],
+    start: (usize, usize),
+) -> (usize, usize, u32) {
+    let (mut a, mut b) = start;
     let mut count = 0;
     for (p, &j) in xs.iter().zip(js) {
-        buf[n] = j;
+        low[a] = j;
+        high[b] = j;
         let d2 = (p - xi).norm_squared();
-        n += usize::from((j as usize) < t.below && d2 < t.r2);
+        let keep = (j as usize) < t.below && d2 < t.r2;
+        let up = j as usize > t.me;
+        a += usize::from(keep && !up);
+        b += usize::from(keep && up);
         count += u32::from(d2 < t.inner2);
     }
-    (n, count)
+    (a, b, count)
 }
 
 /// The search's row test four candidates at a time with AVX2.
@@ -399,14 +434,14 @@ mod wide {
     /// their indices and two of their positions (the grid keeps them in cell order, so
     /// a row's are contiguous), sorted into x and y lanes; r² in four lanes (the same
     /// IEEE operations: dx·dx + dy·dy, a two-term sum being the same in either order);
-    /// the kept lanes shuffled to the front and stored whole, and the inner ones
-    /// counted. The rest of the row (under four) on the plain path. The same entries in
-    /// the same order, the same count.
+    /// the kept lanes j ≤ i and j > i each shuffled to the front and stored whole, and
+    /// the inner ones counted. The rest of the row (under four) on the plain path. The
+    /// same entries in the same order, the same count.
     ///
     /// # Safety
     /// The CPU has AVX2. (Every memory access is checked: D = 2, `xs` and `js` are as
     /// long, at most [`ROW`], asserted; the loads read within them and the stores within
-    /// `buf`.)
+    /// `low` and `high`.)
     #[target_feature(enable = "avx2")]
     #[inline]
     pub(super) unsafe fn row<const D: usize>(
@@ -414,19 +449,30 @@ mod wide {
         js: &[u32],
         xi: &SVector<f64, D>,
         t: RowTest,
-        buf: &mut [u32; ROW],
-    ) -> (usize, u32) {
+        low: &mut Vec<u32>,
+        high: &mut Vec<u32>,
+    ) -> u32 {
         assert!(D == 2 && xs.len() == js.len() && js.len() <= ROW);
+        // room for every candidate and a whole vector past them in either part
+        low.reserve(js.len() + 4);
+        high.reserve(js.len() + 4);
+        let (l0, h0) = (low.len(), high.len());
+        let (lp, hp) = (
+            low.spare_capacity_mut().as_mut_ptr().cast::<u32>(),
+            high.spare_capacity_mut().as_mut_ptr().cast::<u32>(),
+        );
         let quads = js.len() / 4;
         let (cx, cy) = (_mm256_set1_pd(xi[0]), _mm256_set1_pd(xi[1]));
         let (lim, inner) = (_mm256_set1_pd(t.r2), _mm256_set1_pd(t.inner2));
         // j < below as j ≤ below − 1 (unsigned); with below = 0 nothing is kept
         let last = _mm_set1_epi32(t.below.saturating_sub(1).min(u32::MAX as usize) as u32 as i32);
         let none_below = t.below == 0;
+        // j ≤ i (unsigned)
+        let me = _mm_set1_epi32(t.me.min(u32::MAX as usize) as u32 as i32);
         // SVector<f64, 2> is two f64 in a row (nalgebra's array storage): xs[k][0] at
         // f64 offset 2k, xs[k][1] at 2k + 1
         let base = xs.as_ptr().cast::<f64>();
-        let (mut n, mut count) = (0usize, 0u32);
+        let (mut a, mut b, mut count) = (0usize, 0usize, 0u32);
         for q in 0..quads {
             // SAFETY: 4q + 4 ≤ js.len() = xs.len(): the loads read js[4q..4q + 4] and
             // the eight f64 of xs[4q..4q + 4]
@@ -451,25 +497,53 @@ mod wide {
                 _mm256_castsi256_pd(_mm256_cvtepi32_epi64(lower)),
                 _mm256_cmp_pd::<_CMP_LT_OQ>(d2, lim),
             );
-            let m = _mm256_movemask_pd(keep) as usize;
+            let not_above = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm_cmpeq_epi32(
+                _mm_min_epu32(idx, me),
+                idx,
+            )));
+            let ml = _mm256_movemask_pd(_mm256_and_pd(keep, not_above)) as usize;
+            let mh = _mm256_movemask_pd(_mm256_andnot_pd(not_above, keep)) as usize;
             count +=
                 (_mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, inner)) as u32).count_ones();
-            // SAFETY: the table is a 16-entry array indexed by a 4-bit mask; n ≤ 4q (at
-            // most four kept per quad), so the 4-wide store at n ends at or before
-            // 4q + 4 ≤ js.len() ≤ ROW, `buf`'s length
+            // SAFETY: the table is a 16-entry array indexed by a 4-bit mask; a, b ≤ 4q
+            // (at most four kept per quad), so the 4-wide stores at a and b end at or
+            // before 4q + 4 ≤ js.len() + 4, within the parts' spare capacity (reserved)
             unsafe {
-                let shuffle = _mm_loadu_si128(crate::simd::KEEP_U32[m].as_ptr().cast::<__m128i>());
+                let keep_u32 =
+                    |m: usize| _mm_loadu_si128(crate::simd::KEEP_U32[m].as_ptr().cast::<__m128i>());
                 _mm_storeu_si128(
-                    buf.as_mut_ptr().add(n).cast::<__m128i>(),
-                    _mm_shuffle_epi8(idx, shuffle),
+                    lp.add(a).cast::<__m128i>(),
+                    _mm_shuffle_epi8(idx, keep_u32(ml)),
+                );
+                _mm_storeu_si128(
+                    hp.add(b).cast::<__m128i>(),
+                    _mm_shuffle_epi8(idx, keep_u32(mh)),
                 );
             }
-            n += m.count_ones() as usize;
+            a += ml.count_ones() as usize;
+            b += mh.count_ones() as usize;
         }
-        let done = 4 * quads;
-        // n ≤ done: the rest's entries stay within `buf`
-        let (end, c) = super::plain_row(&xs[done..], &js[done..], xi, t, buf, n);
-        (end, count + c)
+        // the rest (under four) one at a time, written the same way
+        for (p, &j) in xs[4 * quads..].iter().zip(&js[4 * quads..]) {
+            let d2 = (p - xi).norm_squared();
+            let keep = (j as usize) < t.below && d2 < t.r2;
+            let up = j as usize > t.me;
+            // SAFETY: a, b < js.len() here, within the reserved spare capacity
+            unsafe {
+                lp.add(a).write(j);
+                hp.add(b).write(j);
+            }
+            a += usize::from(keep && !up);
+            b += usize::from(keep && up);
+            count += u32::from(d2 < t.inner2);
+        }
+        // SAFETY: the first a (b) spare entries were written above (every kept one, in
+        // order, and reserve left room for them)
+        unsafe {
+            low.set_len(l0 + a);
+            high.set_len(h0 + b);
+        }
+        count
     }
 }
 
@@ -638,9 +712,10 @@ impl<const D: usize> CellGrid<D> {
         })
     }
 
-    /// Append to `out` the neighbours j < `below` of i within `r` (i itself when
-    /// i < `below`); returns how many candidates of any index lie within √`inner2`
-    /// (≤ `r`; i itself included).
+    /// Append to `out` the neighbours j ≤ i (i itself when i < `below`) and to `high`
+    /// the neighbours j > i, among the j < `below` within `r` of i, each in candidate
+    /// order (the rows of cells in key order), as `test` sorts them; returns how many
+    /// candidates of any index lie within √`inner2` (≤ `r`; i itself included).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn gather(
@@ -651,6 +726,7 @@ impl<const D: usize> CellGrid<D> {
         below: usize,
         inner2: f64,
         out: &mut Vec<u32>,
+        high: &mut Vec<u32>,
         test: &impl Row<D>,
     ) -> u32 {
         let Some(c) = self.coords(&x[i]) else {
@@ -684,12 +760,14 @@ impl<const D: usize> CellGrid<D> {
                 self.start[row + lo[0]] as usize,
                 self.start[row + hi[0] + 1] as usize,
             );
-            let t = RowTest { below, r2, inner2 };
+            let t = RowTest {
+                below,
+                me: i,
+                r2,
+                inner2,
+            };
             for (xs, js) in self.xs[a..b].chunks(ROW).zip(self.sorted[a..b].chunks(ROW)) {
-                let mut buf = [0u32; ROW];
-                let (n, c) = test(xs, js, &xi, t, &mut buf);
-                count += c;
-                out.extend_from_slice(&buf[..n]);
+                count += test(xs, js, &xi, t, out, high);
             }
             let mut d = 1;
             loop {
