@@ -413,14 +413,29 @@ fn plain_row<const D: usize>(
     for (p, &j) in xs.iter().zip(js) {
         low[a] = j;
         high[b] = j;
-        let d2 = (p - xi).norm_squared();
-        let keep = (j as usize) < t.below && d2 < t.r2;
-        let up = j as usize > t.me;
-        a += usize::from(keep && !up);
-        b += usize::from(keep && up);
-        count += u32::from(d2 < t.inner2);
+        let (lower, upper, inner) = t.of(p, j, xi);
+        a += usize::from(lower);
+        b += usize::from(upper);
+        count += u32::from(inner);
     }
     (a, b, count)
+}
+
+impl RowTest {
+    /// Candidate j at `p` for the particle at `xi`: kept in the lower part, kept in the
+    /// upper part, within the inner radius.
+    #[inline(always)]
+    fn of<const D: usize>(
+        &self,
+        p: &SVector<f64, D>,
+        j: u32,
+        xi: &SVector<f64, D>,
+    ) -> (bool, bool, bool) {
+        let d2 = (p - xi).norm_squared();
+        let keep = (j as usize) < self.below && d2 < self.r2;
+        let up = j as usize > self.me;
+        (keep && !up, keep && up, d2 < self.inner2)
+    }
 }
 
 /// The search's row test four candidates at a time with AVX2.
@@ -525,17 +540,15 @@ mod wide {
         }
         // the rest (under four) one at a time, written the same way
         for (p, &j) in xs[4 * quads..].iter().zip(&js[4 * quads..]) {
-            let d2 = (p - xi).norm_squared();
-            let keep = (j as usize) < t.below && d2 < t.r2;
-            let up = j as usize > t.me;
             // SAFETY: a, b < js.len() here, within the reserved spare capacity
             unsafe {
                 lp.add(a).write(j);
                 hp.add(b).write(j);
             }
-            a += usize::from(keep && !up);
-            b += usize::from(keep && up);
-            count += u32::from(d2 < t.inner2);
+            let (lower, upper, inner) = t.of(p, j, xi);
+            a += usize::from(lower);
+            b += usize::from(upper);
+            count += u32::from(inner);
         }
         // SAFETY: the first a (b) spare entries were written above (every kept one, in
         // order, and reserve left room for them)
