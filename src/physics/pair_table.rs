@@ -246,7 +246,7 @@ impl Part {
             self.wall_start.push(self.wall_j.len() as u32);
         }
         // past every kept j: one pass over the indices, which the compiler vectorises
-        // (a maximum per block of a list took 4% of the build's instructions, counted)
+        // (a maximum per block of a list took 5% of the build's instructions, counted)
         if let Some(&j) = self.j.iter().max() {
             self.reach = self.reach.max(j as usize + 1);
         }

@@ -20,8 +20,8 @@ use nalgebra::Vector2;
 /// Pressure and density of every wall particle (indices n_fluid.., in order). On two or
 /// more threads in two parts side by side on the step's awake threads
 /// ([`crate::simulation::join_awake`]), split where their work (the wall particles, their
-/// lists' entries and their pressures' inversions) is halved (`split`): most wall particles have no fluid near
-/// them, and those that do lie together in the index order. (With rayon's splitting,
+/// lists' entries and their pressures' inversions) is halved (`split`): most wall
+/// particles have no fluid near them, and those that do lie together in the index order. (With rayon's splitting,
 /// whose waiting thread sleeps and is woken, this term took 0.039 s of the dam break's
 /// 0.2 s with sph on two threads, 0.044 s on one; split here 0.029 s.) Each wall
 /// particle's result depends on it alone: the same bits on any threads.
