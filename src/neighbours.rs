@@ -260,7 +260,7 @@ impl Neighbours {
                     trim(idx);
                     return;
                 }
-                block.fill(idx, spans, counts, plain_rows);
+                block.fill(idx, spans, counts, plain_row);
                 trim(idx);
             });
     }
@@ -338,7 +338,7 @@ impl<const D: usize> Block<'_, D> {
                 // SAFETY: this function runs only on a CPU with AVX2 (its contract)
                 unsafe { wide::row(xs, js, xi, t, low, high) }
             } else {
-                plain_rows(xs, js, xi, t, low, high)
+                plain_row(xs, js, xi, t, low, high)
             }
         };
         self.fill(idx, spans, counts, four);
@@ -375,9 +375,14 @@ impl<const D: usize, F> Row<D> for F where
 {
 }
 
-/// [`plain_row`] appending to the lists' two parts.
+/// Test up to [`ROW`] candidates (positions `xs`, indices `js`) against a particle at
+/// `xi` and append the kept ones to the list's two parts, `low` (j ≤ i) and `high`
+/// (j > i), in row order; returns how many candidates lie within the inner radius.
+/// Without a branch per candidate (about half of a row's candidates are within r, and
+/// j ≤ i is a coin toss, in no order a branch predictor can learn): each candidate is
+/// written to both parts of a buffer and kept in the one it belongs to.
 #[inline(always)]
-fn plain_rows<const D: usize>(
+fn plain_row<const D: usize>(
     xs: &[SVector<f64, D>],
     js: &[u32],
     xi: &SVector<f64, D>,
@@ -386,39 +391,19 @@ fn plain_rows<const D: usize>(
     high: &mut Vec<u32>,
 ) -> u32 {
     let (mut lower, mut upper) = ([0u32; ROW], [0u32; ROW]);
-    let (a, b, count) = plain_row(xs, js, xi, t, &mut lower, &mut upper, (0, 0));
+    let (mut a, mut b) = (0, 0);
+    let mut count = 0;
+    for (p, &j) in xs.iter().zip(js) {
+        lower[a] = j;
+        upper[b] = j;
+        let (l, u, inner) = t.of(p, j, xi);
+        a += usize::from(l);
+        b += usize::from(u);
+        count += u32::from(inner);
+    }
     low.extend_from_slice(&lower[..a]);
     high.extend_from_slice(&upper[..b]);
     count
-}
-
-/// Test up to [`ROW`] candidates (positions `xs`, indices `js`) against a particle at
-/// `xi`, without a branch per candidate (about half of a row's candidates are within r,
-/// and j ≤ i is a coin toss, in no order a branch predictor can learn: each candidate is
-/// written to both parts and kept in the one it belongs to): the kept indices go into
-/// `low` and `high` from entries `start` on; returns where they end, and how many
-/// candidates lie within the inner radius.
-#[inline(always)]
-fn plain_row<const D: usize>(
-    xs: &[SVector<f64, D>],
-    js: &[u32],
-    xi: &SVector<f64, D>,
-    t: RowTest,
-    low: &mut [u32; ROW],
-    high: &mut [u32; ROW],
-    start: (usize, usize),
-) -> (usize, usize, u32) {
-    let (mut a, mut b) = start;
-    let mut count = 0;
-    for (p, &j) in xs.iter().zip(js) {
-        low[a] = j;
-        high[b] = j;
-        let (lower, upper, inner) = t.of(p, j, xi);
-        a += usize::from(lower);
-        b += usize::from(upper);
-        count += u32::from(inner);
-    }
-    (a, b, count)
 }
 
 impl RowTest {
@@ -449,14 +434,15 @@ mod wide {
     /// their indices and two of their positions (the grid keeps them in cell order, so
     /// a row's are contiguous), sorted into x and y lanes; r² in four lanes (the same
     /// IEEE operations: dx·dx + dy·dy, a two-term sum being the same in either order);
-    /// the kept lanes j ≤ i and j > i each shuffled to the front and stored whole, and
-    /// the inner ones counted. The rest of the row (under four) on the plain path. The
+    /// the kept lanes j ≤ i and j > i each shuffled to the front and stored whole, straight
+    /// into the two parts' spare capacity, and the inner ones counted; the rest of the row
+    /// (under four) one at a time with the plain row's test ([`super::RowTest`]'s `of`). The
     /// same entries in the same order, the same count.
     ///
     /// # Safety
     /// The CPU has AVX2. (Every memory access is checked: D = 2, `xs` and `js` are as
-    /// long, at most [`ROW`], asserted; the loads read within them and the stores within
-    /// `low` and `high`.)
+    /// long, at most [`ROW`], asserted; the loads read within them, and the stores within
+    /// the room reserved in `low` and `high`, which are set to their written lengths.)
     #[target_feature(enable = "avx2")]
     #[inline]
     pub(super) unsafe fn row<const D: usize>(
