@@ -309,12 +309,38 @@ pub struct Out<'a> {
     pub moments: &'a mut [PairMoments],
 }
 
-/// Fluid particle i's symmetric pressure acceleration and pressure moments from the
-/// batched corrected sweep's sums in `table` (the ranges' records added in range
-/// order, as the sweep adds them for its outputs): valid after that sweep until the
-/// table is built again.
-pub(crate) fn moments_in(table: &PairTable, i: usize) -> (Vector2<f64>, PairMoments) {
-    total(table.parts(), &table.sums().rec, i).moments()
+/// The batched corrected sweep's sums in `table`, as [`pressure::select`] reads them:
+/// each particle's symmetric pressure acceleration and pressure moments, the ranges'
+/// records added in range order (as the sweep adds them for its outputs, so with the
+/// same bits). Valid after that sweep until the table is built again.
+pub(crate) struct TableSums<'a>(pub &'a PairTable);
+
+impl TableSums<'_> {
+    /// Slots `first..first + N` of particle i's records, added in range order from +0.0
+    /// (as [`total`]).
+    #[inline(always)]
+    fn slots<const N: usize>(&self, i: usize, first: usize) -> [f64; N] {
+        let mut a = [0.0; N];
+        for (p, s) in self.0.parts().iter().zip(&self.0.sums().rec) {
+            if let Some(r) = i.checked_sub(p.first()).and_then(|k| s.get(k)) {
+                for (x, y) in a.iter_mut().zip(&r.0[first..first + N]) {
+                    *x += y;
+                }
+            }
+        }
+        a
+    }
+}
+
+impl pressure::Sums for TableSums<'_> {
+    #[inline(always)]
+    fn p_sym(&self, i: usize) -> Vector2<f64> {
+        Vector2::from(self.slots::<2>(i, slot::P_SYM))
+    }
+    #[inline(always)]
+    fn moments_into(&self, i: usize, m: &mut PairMoments) {
+        *m = PairMoments::from_array(self.slots::<11>(i, slot::MOMENTS));
+    }
 }
 
 /// List entries compacted at a time by [`Sweep::fused_batch`] and the pair table.
@@ -641,32 +667,13 @@ unsafe fn add_pairs(
 }
 
 /// The AVX2 passes' shared steps: four pairs' neighbours read from their packed
-/// records, and 4×4 transposes.
+/// records (and the 4×4 transpose, [`crate::simd::transpose`]).
 #[cfg(target_arch = "x86_64")]
 mod wide {
     use super::Particle;
     use std::arch::x86_64::*;
 
-    /// Four vectors of four lanes transposed: (a0 a1 a2 a3) of four quantities into
-    /// one vector per lane (or the other way round).
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    pub(super) fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
-        let (t0, t1) = (
-            _mm256_unpacklo_pd(r[0], r[1]),
-            _mm256_unpackhi_pd(r[0], r[1]),
-        );
-        let (t2, t3) = (
-            _mm256_unpacklo_pd(r[2], r[3]),
-            _mm256_unpackhi_pd(r[2], r[3]),
-        );
-        [
-            _mm256_permute2f128_pd::<0x20>(t0, t2),
-            _mm256_permute2f128_pd::<0x20>(t1, t3),
-            _mm256_permute2f128_pd::<0x31>(t0, t2),
-            _mm256_permute2f128_pd::<0x31>(t1, t3),
-        ]
-    }
+    pub(super) use crate::simd::transpose;
 
     /// The packed records of particle `me`'s neighbours `js[..pairs]` (pairs ≤ 4) as
     /// one vector per field, a lane per neighbour: (x, y, vx, vy) and (ρ, p/ρ², m, V).

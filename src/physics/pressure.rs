@@ -23,7 +23,7 @@
 
 use super::Fields;
 use super::pairs::{Pair, Particle, for_pairs};
-use crate::scheme::{Approximation, PairMoments, Scheme};
+use crate::scheme::{Approximation, Cloud, PairMoments, Scheme};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
@@ -56,8 +56,30 @@ pub fn accelerate(
         .sum()
 }
 
+/// A fluid particle's sums from the fused pair sweep (see [`super::pairs::Sweep::moments`])
+/// that [`select`] reads: each only where it is used.
+pub trait Sums: Sync {
+    /// Particle i's symmetric pressure acceleration.
+    fn p_sym(&self, i: usize) -> Vector2<f64>;
+    /// Particle i's pressure moment sums, into `m`.
+    fn moments_into(&self, i: usize, m: &mut PairMoments);
+}
+
+/// The sums held in arrays, one entry per fluid particle (symmetric acceleration,
+/// moments).
+impl Sums for (&[Vector2<f64>], &[PairMoments]) {
+    #[inline(always)]
+    fn p_sym(&self, i: usize) -> Vector2<f64> {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn moments_into(&self, i: usize, m: &mut PairMoments) {
+        *m = self.1[i];
+    }
+}
+
 /// [`accelerate`] from the fused pair sweep's sums (see [`super::pairs::Sweep::moments`]):
-/// `sums(i)` particle i's symmetric acceleration and pressure moment sums. Where the
+/// `sums` particle i's symmetric acceleration and pressure moment sums. Where the
 /// scheme would fall back, the particle is recomputed by [`accelerate`]'s own path (the
 /// generic scheme code, which falls back). Same forces as [`accelerate`] to rounding
 /// (tested: the engine's fused and split passes agree). With `wide` (a CPU with AVX2:
@@ -67,96 +89,142 @@ pub fn select(
     packed: &[Particle],
     approx: &Approximation,
     symmetric: &[bool],
-    sums: &(impl Fn(usize) -> (Vector2<f64>, PairMoments) + Sync),
+    sums: &impl Sums,
     acc: &mut [Vector2<f64>],
     wide: bool,
 ) -> usize {
     assert!(!wide || crate::simd::avx2(), "four at a time needs AVX2");
-    let cloud = f.cloud();
-    let w0 = approx.kernel.sigma(1.0, 2) * approx.kernel.shape(0.0, 2).0;
     let nf = f.n_fluid;
     // fpm and kgf solve their 3×3 systems in straight-line code (the same bits), four
     // particles at a time where the CPU has AVX2
     let straight = matches!(approx.scheme, Scheme::Fpm | Scheme::Kgf);
     let four = straight && wide;
+    let one = Select {
+        f,
+        packed,
+        approx,
+        cloud: f.cloud(),
+        sums,
+        w0: approx.kernel.sigma(1.0, 2) * approx.kernel.shape(0.0, 2).0,
+        straight,
+        four,
+    };
     let arrays = (&mut acc[..nf], &symmetric[..nf]);
     // on the threads that summed each half's moments (see `halves`)
     crate::simulation::halves_reduce(
         nf,
         arrays,
         |first, (acc, symmetric)| {
-            let mut fallbacks = 0;
-            // particle `first + q`'s gradient (None: the scheme falls back) applied
-            let mut apply = |acc: &mut [Vector2<f64>], q: usize, grad: Option<Vector2<f64>>| {
-                let i = first + q;
-                let (grad, fell_back) = match grad {
-                    Some(g) => (g, false),
-                    None => {
-                        let r = approx.approximate(&cloud, i, f.p);
-                        (r.grad, r.used != approx.scheme)
-                    }
-                };
-                acc[q] -= grad / f.rho[i];
-                fallbacks += usize::from(fell_back);
-            };
-            // the corrected particles waiting for a four: q, moments, h, W(0)/h², V, p
-            let mut waiting = [(0, PairMoments::default(), 0.0, 0.0, 0.0, 0.0); 4];
-            let mut k = 0;
-            for q in 0..acc.len() {
-                let i = first + q;
-                let (p_sym, moments) = sums(i);
-                if symmetric[q] {
-                    acc[q] += p_sym;
-                    continue;
-                }
-                let (h, vi, fi) = (f.h[i], packed[i].volume, f.p[i]);
-                let w0h = w0 / (h * h);
-                if four {
-                    waiting[k] = (q, moments, h, w0h, vi, fi);
-                    k += 1;
-                    if k == 4 {
-                        k = 0;
-                        #[cfg(target_arch = "x86_64")]
-                        {
-                            let w = &waiting;
-                            // SAFETY: `four` only where the CPU has AVX2 (asserted above)
-                            let grads = unsafe {
-                                PairMoments::gradient4_fpm_kgf(
-                                    std::array::from_fn(|l| &w[l].1),
-                                    std::array::from_fn(|l| w[l].2),
-                                    std::array::from_fn(|l| w[l].3),
-                                    std::array::from_fn(|l| w[l].4),
-                                    std::array::from_fn(|l| w[l].5),
-                                    approx.cond_limit,
-                                )
-                            };
-                            for (w, g) in w.iter().zip(grads) {
-                                apply(acc, w.0, g);
-                            }
-                        }
-                    }
-                    continue;
-                }
-                let grad = if straight {
-                    moments.gradient_fpm_kgf(h, w0h, vi, fi, approx.cond_limit)
-                } else {
-                    let mo = moments.finish(h, w0h, vi, fi);
-                    approx.approximate_moments(&mo, fi).map(|r| r.grad)
-                };
-                apply(acc, q, grad);
+            #[cfg(target_arch = "x86_64")]
+            if four {
+                // SAFETY: `four` only where the CPU has AVX2 (asserted above)
+                return unsafe { one.half_avx2(first, acc, symmetric) };
             }
-            // the last fewer than four one at a time
-            for &(q, moments, h, w0h, vi, fi) in &waiting[..k] {
-                apply(
-                    acc,
-                    q,
-                    moments.gradient_fpm_kgf(h, w0h, vi, fi, approx.cond_limit),
-                );
-            }
-            fallbacks
+            one.half(first, acc, symmetric)
         },
         |a, b| a + b,
     )
+}
+
+/// [`select`]'s inputs.
+struct Select<'a, S> {
+    f: &'a Fields<'a>,
+    packed: &'a [Particle],
+    approx: &'a Approximation,
+    cloud: Cloud<'a, 2>,
+    sums: &'a S,
+    /// W(0) for h = 1.
+    w0: f64,
+    /// fpm or kgf: the straight-line solve.
+    straight: bool,
+    /// The straight-line solve four particles at a time (AVX2).
+    four: bool,
+}
+
+impl<S: Sums> Select<'_, S> {
+    /// The fluid particles `first..first + acc.len()`' pressure accelerations added to
+    /// `acc`; returns their fallbacks.
+    #[inline(always)]
+    fn half(&self, first: usize, acc: &mut [Vector2<f64>], symmetric: &[bool]) -> usize {
+        let mut fallbacks = 0;
+        // particle `first + q`'s gradient (None: the scheme falls back) applied
+        let mut apply = |acc: &mut [Vector2<f64>], q: usize, grad: Option<Vector2<f64>>| {
+            let i = first + q;
+            let (grad, fell_back) = match grad {
+                Some(g) => (g, false),
+                None => {
+                    let r = self.approx.approximate(&self.cloud, i, self.f.p);
+                    (r.grad, r.used != self.approx.scheme)
+                }
+            };
+            acc[q] -= grad / self.f.rho[i];
+            fallbacks += usize::from(fell_back);
+        };
+        // the corrected particles waiting for a four: q, moments, h, W(0)/h², V, p
+        // (one array per quantity, as the four-at-a-time solve reads them)
+        let mut qs = [0; 4];
+        let mut ms = [PairMoments::default(); 4];
+        let (mut hs, mut w0s, mut vs, mut ps) = ([0.0; 4], [0.0; 4], [0.0; 4], [0.0; 4]);
+        let mut k = 0;
+        for q in 0..acc.len() {
+            let i = first + q;
+            if symmetric[q] {
+                acc[q] += self.sums.p_sym(i);
+                continue;
+            }
+            let (h, vi, fi) = (self.f.h[i], self.packed[i].volume, self.f.p[i]);
+            let w0h = self.w0 / (h * h);
+            if self.four {
+                (qs[k], hs[k], w0s[k], vs[k], ps[k]) = (q, h, w0h, vi, fi);
+                self.sums.moments_into(i, &mut ms[k]);
+                k += 1;
+                if k == 4 {
+                    k = 0;
+                    #[cfg(target_arch = "x86_64")]
+                    {
+                        // SAFETY: `four` only where the CPU has AVX2 (asserted above)
+                        let grads = unsafe {
+                            PairMoments::gradient4_fpm_kgf(
+                                &ms,
+                                hs,
+                                w0s,
+                                vs,
+                                ps,
+                                self.approx.cond_limit,
+                            )
+                        };
+                        for (&q, g) in qs.iter().zip(grads) {
+                            apply(acc, q, g);
+                        }
+                    }
+                }
+                continue;
+            }
+            let mut moments = PairMoments::default();
+            self.sums.moments_into(i, &mut moments);
+            let grad = if self.straight {
+                moments.gradient_fpm_kgf(h, w0h, vi, fi, self.approx.cond_limit)
+            } else {
+                let mo = moments.finish(h, w0h, vi, fi);
+                self.approx.approximate_moments(&mo, fi).map(|r| r.grad)
+            };
+            apply(acc, q, grad);
+        }
+        // the last fewer than four one at a time
+        for l in 0..k {
+            let g = ms[l].gradient_fpm_kgf(hs[l], w0s[l], vs[l], ps[l], self.approx.cond_limit);
+            apply(acc, qs[l], g);
+        }
+        fallbacks
+    }
+
+    /// [`Select::half`] compiled for AVX2 (see [`crate::simd`]): the four-at-a-time
+    /// solve and the sums' additions in its registers.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn half_avx2(&self, first: usize, acc: &mut [Vector2<f64>], symmetric: &[bool]) -> usize {
+        self.half(first, acc, symmetric)
+    }
 }
 
 /// The symmetric SPH pressure term of particle i, pair by pair:

@@ -377,16 +377,33 @@ fn solve_with<const D: usize, const F: usize>(
 /// `physics::pairs`). No interfaces (the engine declares none). The particle's own term
 /// (ξ = 0: W(0) in the value row) is added by [`PairMoments::finish`]; coincident
 /// particles other than i itself are left out (the sweep skips r = 0).
+///
+/// Laid out as three blocks of four f64 (m00, row, b0 | col, low xx, xy | low yy, bg, a
+/// zero), the corrected sweep's record's order, so that the four-at-a-time solve
+/// ([`PairMoments::gradient4_fpm_kgf`]) reads a particle's sums in three aligned loads.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
 pub struct PairMoments {
     m00: f64,
     row: Vector2<f64>,
+    b0: f64,
     col: Vector2<f64>,
     /// Σ s ξξᵀ: xx, xy, yy.
     low: [f64; 3],
-    b0: f64,
     bg: Vector2<f64>,
+    /// Always 0: the third block's fourth lane.
+    pad: f64,
 }
+
+// the blocks' layout that `gradient4_fpm_kgf` reads
+const _: () = {
+    use std::mem::{align_of, offset_of, size_of};
+    assert!(offset_of!(PairMoments, m00) == 0 && offset_of!(PairMoments, row) == 8);
+    assert!(offset_of!(PairMoments, b0) == 24 && offset_of!(PairMoments, col) == 32);
+    assert!(offset_of!(PairMoments, low) == 48 && offset_of!(PairMoments, bg) == 72);
+    assert!(offset_of!(PairMoments, pad) == 88 && size_of::<PairMoments>() == 96);
+    assert!(align_of::<PairMoments>() == 32);
+};
 
 impl PairMoments {
     /// Add the pair (i, j) to i's sums (`self`) and j's (`other`): ξ = (x_j − x_i)/h,
@@ -436,6 +453,7 @@ impl PairMoments {
             col: Vector2::new(a[4], a[5]),
             low: [a[6], a[7], a[8]],
             bg: Vector2::new(a[9], a[10]),
+            pad: 0.0,
         }
     }
 
@@ -515,7 +533,7 @@ impl PairMoments {
     #[target_feature(enable = "avx2")]
     #[inline]
     pub(crate) unsafe fn gradient4_fpm_kgf(
-        m: [&PairMoments; 4],
+        m: &[PairMoments; 4],
         h: [f64; 4],
         w0: [f64; 4],
         vi: [f64; 4],
@@ -523,27 +541,25 @@ impl PairMoments {
         cond_limit: f64,
     ) -> [Option<Vector2<f64>>; 4] {
         use std::arch::x86_64::*;
-        // one vector of a quantity of the four (`$e` of lane `l`)
-        macro_rules! lanes {
-            (|$l:ident| $e:expr) => {{
-                let f = |$l: usize| $e;
-                _mm256_setr_pd(f(0), f(1), f(2), f(3))
-            }};
-        }
         let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
-        let (w0v, viv, fiv) = (lanes!(|l| w0[l]), lanes!(|l| vi[l]), lanes!(|l| fi[l]));
+        // SAFETY: four f64 each, unaligned loads
+        let load = |a: &[f64; 4]| unsafe { _mm256_loadu_pd(a.as_ptr()) };
+        let (w0v, viv, fiv) = (load(&w0), load(&vi), load(&fi));
+        // block b of the four particles' sums, a vector per sum with particle l in lane l
+        let block = |b: usize| {
+            crate::simd::transpose(std::array::from_fn(|l| {
+                // SAFETY: a PairMoments is 12 f64 aligned to 32 bytes (repr(C), its layout
+                // asserted above): block b < 3 at offset 4b is an aligned read inside it
+                unsafe { _mm256_load_pd((&raw const m[l]).cast::<f64>().add(4 * b)) }
+            }))
+        };
+        let ([m00, a01, a02, b0], [a10, a20, a11, a12], [a22, b1, b2, _]) =
+            (block(0), block(1), block(2));
         let w0vi = mul(w0v, viv);
-        let a00 = add(lanes!(|l| m[l].m00), w0vi);
-        let (a01, a02) = (lanes!(|l| m[l].row.x), lanes!(|l| m[l].row.y));
-        let (a10, a11, a12) = (
-            lanes!(|l| m[l].col.x),
-            lanes!(|l| m[l].low[0]),
-            lanes!(|l| m[l].low[1]),
-        );
-        let (a20, a21, a22) = (lanes!(|l| m[l].col.y), a12, lanes!(|l| m[l].low[2]));
+        let a00 = add(m00, w0vi);
+        let a21 = a12;
         // b0 + fi·w0·vi, as (fi·w0)·vi
-        let b0 = add(lanes!(|l| m[l].b0), mul(mul(fiv, w0v), viv));
-        let (b1, b2) = (lanes!(|l| m[l].bg.x), lanes!(|l| m[l].bg.y));
+        let b0 = add(b0, mul(mul(fiv, w0v), viv));
         let abs = |x: __m256d| _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
         let inf = _mm256_set1_pd(f64::INFINITY);
         // all-ones where |x| < ∞ (false for ±∞ and NaN)
@@ -601,7 +617,7 @@ impl PairMoments {
         );
         let b = [b0, b1, b2];
         let row = |r: usize| (0..3).fold(zero, |s, k| add(s, mul(inv[r][k], b[k])));
-        let inv_h = _mm256_div_pd(_mm256_set1_pd(1.0), lanes!(|l| h[l]));
+        let inv_h = _mm256_div_pd(_mm256_set1_pd(1.0), load(&h));
         let (gx, gy) = (mul(row(1), inv_h), mul(row(2), inv_h));
         let (mut x, mut y) = ([0.0; 4], [0.0; 4]);
         // SAFETY: four f64 each, unaligned stores

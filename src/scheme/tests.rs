@@ -356,7 +356,7 @@ fn straight_line_3x3_solve_gives_the_general_solves_bits() {
                 // SAFETY: the CPU has AVX2 (checked above)
                 let wide = unsafe {
                     PairMoments::gradient4_fpm_kgf(
-                        std::array::from_fn(|l| &four[l].1),
+                        &std::array::from_fn(|l| four[l].1),
                         inputs(0),
                         inputs(1),
                         inputs(2),

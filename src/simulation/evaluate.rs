@@ -307,10 +307,10 @@ impl Simulation {
         let fallbacks = self.times.time("pressure", || {
             if fused {
                 if ws.p_sym.is_empty() {
-                    let sums = |i: usize| pairs::moments_in(&ws.table, i);
+                    let sums = pairs::TableSums(&ws.table);
                     pressure::select(&f, &ws.packed, &approx, &symmetric, &sums, acc, wide)
                 } else {
-                    let sums = |i: usize| (ws.p_sym[i], ws.moments[i]);
+                    let sums = (&ws.p_sym[..], &ws.moments[..]);
                     pressure::select(&f, &ws.packed, &approx, &symmetric, &sums, acc, wide)
                 }
             } else {

@@ -523,7 +523,7 @@ fn the_selection_four_at_a_time_gives_one_at_a_times_bits() {
         let f = sim.state.d.fields(sim.settings.kernel, &sim.ws.nb);
         let approx = sim.settings.approximation();
         let symmetric: Vec<bool> = (0..nf).map(|i| i % 3 == 0).collect();
-        let sums = |i: usize| crate::physics::pairs::moments_in(&sim.ws.table, i);
+        let sums = crate::physics::pairs::TableSums(&sim.ws.table);
         let run = |wide: bool| {
             let mut acc = vec![nalgebra::Vector2::zeros(); nf];
             let fallbacks = crate::physics::pressure::select(
