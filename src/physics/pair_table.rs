@@ -189,7 +189,6 @@ impl Part {
         self.wall_j.clear();
         self.wall_gw_r.clear();
         let mut cand: Candidates = ([0u32; BATCH], [0.0f64; BATCH]);
-        let (mut cg, mut cw) = ([0.0f64; BATCH], [0.0f64; BATCH]);
         for i in range {
             let Scale {
                 inv_h,
@@ -217,22 +216,32 @@ impl Part {
                         }
                     }
                 }
-                // with W: the kernel's loop before the copies (after the index copy the
-                // same instructions ran 4% slower, measured)
+                // with W: the kernel's loop before the index copy (after it the same
+                // instructions ran 4% slower, measured), written straight into the
+                // table's spare capacity (through arrays and a copy it cost two `memcpy`
+                // calls per block)
                 if values {
+                    let (g0, w0) = (self.gw_r.len(), self.w.len());
+                    self.gw_r.reserve(n);
+                    self.w.reserve(n);
+                    let cg = &mut self.gw_r.spare_capacity_mut()[..n];
+                    let cw = &mut self.w.spare_capacity_mut()[..n];
                     for k in 0..n {
                         let r2 = cr2[k];
                         let inv_r = 1.0 / r2.sqrt();
                         let (wf, df) = shape(r2 * inv_r * inv_h);
-                        cg[k] = c * df * inv_r;
-                        cw[k] = sigma * wf;
+                        cg[k].write(c * df * inv_r);
+                        cw[k].write(sigma * wf);
+                    }
+                    // SAFETY: the n entries past each length were written just above
+                    // (within the capacity reserved for them)
+                    unsafe {
+                        self.gw_r.set_len(g0 + n);
+                        self.w.set_len(w0 + n);
                     }
                 }
                 self.j.extend_from_slice(&cj[..n]);
-                if values {
-                    self.gw_r.extend_from_slice(&cg[..n]);
-                    self.w.extend_from_slice(&cw[..n]);
-                } else {
+                if !values {
                     // W′(r)/r alone computed straight into the table (from an array
                     // it cost a `memcpy` call per block, and W was computed for
                     // nothing: sph's step 3% more instructions, counted)
