@@ -32,22 +32,26 @@ impl Simulation {
         let h = self.settings.h();
         let nf = self.state.d.n_fluid;
         // maxima: exact whatever the order; both in one loop (every fluid slot has its
-        // rate: the simulation is built with them)
+        // rate: the simulation is built with them). Of the squared norms, with one square
+        // root each at the end: the correctly rounded root is monotone, so the root of
+        // the largest square is the largest norm (`norm` is the root of `norm_squared`),
+        // bit for bit, without a root per particle
         let (v, acc) = (&self.state.d.v[..nf], &self.state.rates.acc);
         debug_assert_eq!(acc.len(), nf);
         let max2 = |a: (f64, f64), b: (f64, f64)| (a.0.max(b.0), a.1.max(b.1));
         // on the threads that update each half (see `halves`)
-        let (vmax, amax) = halves_reduce(
+        let (vmax2, amax2) = halves_reduce(
             nf,
             (v, &acc[..nf]),
             |_, (v, acc)| {
                 v.iter()
                     .zip(acc)
-                    .map(|(v, a)| (v.norm(), a.norm()))
+                    .map(|(v, a)| (v.norm_squared(), a.norm_squared()))
                     .fold((0.0, 0.0), max2)
             },
             max2,
         );
+        let (vmax, amax) = (vmax2.sqrt(), amax2.sqrt());
         let rho0 = self.model.eos.rho0;
         let mut l = vec![(
             Limit::Acoustic,
