@@ -569,8 +569,12 @@ impl Simulation {
             let cy = (((p.y - lo.y) / cell).max(0.0) as usize).min(ny - 1);
             cy * nx + cx
         };
+        // each particle's key computed once (a comparison computed two, with two
+        // divisions each: the sort took 0.5% of a run), ties in slot order: the order a
+        // stable sort by the key gives
+        let keys: Vec<usize> = x.iter().map(key).collect();
         let mut order: Vec<usize> = (0..nf).collect();
-        order.sort_by_key(|&k| key(&x[k]));
+        order.sort_unstable_by_key(|&k| (keys[k], k));
         state::permute_fluid(&mut self.state, &mut self.ws, &mut self.book, &order);
     }
 
