@@ -84,6 +84,39 @@ pub(crate) struct Particles {
 
 impl Particles {
     /// The terms' view of the arrays, with this kernel and these neighbour lists.
+    /// The fields as the wall update reads them (the pressures, densities and masses of
+    /// the fluid particles only) and the wall particles' entries it writes
+    /// ([`walls::update`]).
+    pub fn wall_update<'a>(
+        &'a mut self,
+        kernel: Kernel,
+        nb: &'a Neighbours,
+    ) -> (Fields<'a>, walls::Out<'a>) {
+        let nf = self.n_fluid;
+        let (p, p_w) = self.p.split_at_mut(nf);
+        let (rho, rho_w) = self.rho.split_at_mut(nf);
+        let (mass, mass_w) = self.mass.split_at_mut(nf);
+        let f = Fields {
+            x: &self.x,
+            v: &self.v,
+            rho,
+            p,
+            mass,
+            volume: &self.volume,
+            h: &self.hs,
+            n_fluid: nf,
+            neighbours: nb,
+            kernel,
+        };
+        let out = walls::Out {
+            p: p_w,
+            rho: rho_w,
+            mass: mass_w,
+            volume: &self.volume[nf..],
+        };
+        (f, out)
+    }
+
     pub fn fields<'a>(&'a self, kernel: Kernel, nb: &'a Neighbours) -> Fields<'a> {
         Fields {
             x: &self.x,

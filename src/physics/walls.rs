@@ -17,7 +17,8 @@ use super::Fields;
 use super::eos::Tait;
 use nalgebra::Vector2;
 
-/// Pressure and density of every wall particle (indices n_fluid.., in order). On two or
+/// Pressure, density and mass of every wall particle, written into `out` (the walls'
+/// entries, in order; `f`'s pressures and densities need only the fluid's). On two or
 /// more threads in two parts side by side on the step's awake threads
 /// ([`crate::simulation::join_awake`]), split where their work (the wall particles, their
 /// lists' entries and their pressures' inversions) is halved (`split`): most wall
@@ -25,23 +26,61 @@ use nalgebra::Vector2;
 /// whose waiting thread sleeps and is woken, this term took 0.039 s of the dam break's
 /// 0.2 s with sph on two threads, 0.044 s on one; split here 0.029 s.) Each wall
 /// particle's result depends on it alone: the same bits on any threads.
-pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>) -> Vec<(f64, f64)> {
+pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>, out: Out<'_>) {
     let g = gravity.unwrap_or_else(Vector2::zeros);
     let nf = f.n_fluid;
-    let n = f.x.len();
-    let mut out = vec![(0.0, 0.0); n - nf];
-    let fill = |first: usize, out: &mut [(f64, f64)]| {
-        for (k, o) in out.iter_mut().enumerate() {
-            *o = wall(f, eos, g, first + k);
+    assert!(out.p.len() == f.x.len() - nf && out.rho.len() == out.p.len());
+    assert!(out.mass.len() == out.p.len() && out.volume.len() == out.p.len());
+    let fill = |first: usize, o: Out<'_>| {
+        let entries = o.p.iter_mut().zip(o.rho.iter_mut());
+        for (k, ((p, rho), (m, v))) in entries.zip(o.mass.iter_mut().zip(o.volume)).enumerate() {
+            (*p, *rho) = wall(f, eos, g, first + k);
+            *m = *rho * v;
         }
     };
     let Some(mid) = split(f) else {
-        fill(nf, &mut out);
-        return out;
+        fill(nf, out);
+        return;
     };
-    let (a, b) = out.split_at_mut(mid - nf);
+    let (a, b) = out.split_at(mid - nf);
     crate::simulation::join_awake(|| fill(nf, a), || fill(mid, b));
-    out
+}
+
+/// The wall particles' entries that [`update`] writes (pressure, density, mass = ρ V) and
+/// their volumes.
+pub struct Out<'a> {
+    /// Pressures.
+    pub p: &'a mut [f64],
+    /// Densities.
+    pub rho: &'a mut [f64],
+    /// Masses.
+    pub mass: &'a mut [f64],
+    /// Volumes.
+    pub volume: &'a [f64],
+}
+
+impl<'a> Out<'a> {
+    /// The first `mid` wall particles' entries and the rest's.
+    fn split_at(self, mid: usize) -> (Out<'a>, Out<'a>) {
+        let (p0, p1) = self.p.split_at_mut(mid);
+        let (r0, r1) = self.rho.split_at_mut(mid);
+        let (m0, m1) = self.mass.split_at_mut(mid);
+        let (v0, v1) = self.volume.split_at(mid);
+        (
+            Out {
+                p: p0,
+                rho: r0,
+                mass: m0,
+                volume: v0,
+            },
+            Out {
+                p: p1,
+                rho: r1,
+                mass: m1,
+                volume: v1,
+            },
+        )
+    }
 }
 
 /// Where [`update`] splits the wall particles on two or more threads (the first wall

@@ -167,18 +167,10 @@ impl Simulation {
 
     /// The wall particles' pressure, density and mass from the fluid beside them.
     fn update_walls(&mut self) {
-        let nf = self.state.d.n_fluid;
         let (eos, gravity) = (self.model.eos, self.model.gravity);
-        let f = self.state.d.fields(self.settings.kernel, &self.ws.nb);
-        let w = self
-            .times
-            .time("walls", || walls::update(&f, &eos, gravity));
-        let d = &mut self.state.d;
-        for (k, (p, r)) in w.into_iter().enumerate() {
-            d.p[nf + k] = p;
-            d.rho[nf + k] = r;
-            d.mass[nf + k] = r * d.volume[nf + k];
-        }
+        let (f, out) = self.state.d.wall_update(self.settings.kernel, &self.ws.nb);
+        self.times
+            .time("walls", || walls::update(&f, &eos, gravity, out));
     }
 
     /// The continuity equation's parameters for the model.

@@ -471,23 +471,37 @@ fn the_walls_split_in_two_give_what_one_piece_gives() {
     let scene = Scene::builtin("dam_break").expect("built-in case");
     let mut sim = Simulation::of(&scene, &[]).expect("valid");
     sim.step().expect("one step");
-    let on = |threads: usize| {
+    let mut on = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .expect("a pool");
-        let f = sim.state.d.fields(sim.settings.kernel, &sim.ws.nb);
-        pool.install(|| {
-            (
-                crate::physics::walls::split(&f),
-                crate::physics::walls::update(&f, &sim.model.eos, sim.model.gravity),
-            )
-        })
+        let (eos, gravity) = (sim.model.eos, sim.model.gravity);
+        let nf = sim.state.d.n_fluid;
+        // the walls' entries cleared first: each run must write every one of them
+        for a in [
+            &mut sim.state.d.p,
+            &mut sim.state.d.rho,
+            &mut sim.state.d.mass,
+        ] {
+            a[nf..].fill(f64::NAN);
+        }
+        let (f, out) = sim.state.d.wall_update(sim.settings.kernel, &sim.ws.nb);
+        let mid = pool.install(|| {
+            let mid = crate::physics::walls::split(&f);
+            crate::physics::walls::update(&f, &eos, gravity, out);
+            mid
+        });
+        let d = &sim.state.d;
+        let walls: Vec<_> = (nf..d.x.len())
+            .map(|w| (d.p[w], d.rho[w], d.mass[w]))
+            .collect();
+        (mid, walls)
     };
     let ((none, one), (mid, two)) = (on(1), on(2));
     assert_eq!(none, None);
     let mid = mid.expect("enough work to split") - sim.state.d.n_fluid;
-    let pressed = |w: &[(f64, f64)]| w.iter().filter(|(p, _)| *p > 0.0).count();
+    let pressed = |w: &[(f64, f64, f64)]| w.iter().filter(|(p, _, _)| *p > 0.0).count();
     let (a, b) = one.split_at(mid);
     assert!(
         pressed(a) > 0 && pressed(b) > 0,
@@ -495,9 +509,16 @@ fn the_walls_split_in_two_give_what_one_piece_gives() {
         pressed(a),
         pressed(b)
     );
-    let bits = |w: &[(f64, f64)]| {
+    // every entry written, the mass ρ V
+    let d = &sim.state.d;
+    for (k, &(p, rho, mass)) in one.iter().enumerate() {
+        let w = d.n_fluid + k;
+        assert!(p >= 0.0 && rho > 0.0, "wall {w}: p {p}, ρ {rho}");
+        assert_eq!(mass.to_bits(), (rho * d.volume[w]).to_bits(), "wall {w}");
+    }
+    let bits = |w: &[(f64, f64, f64)]| {
         w.iter()
-            .map(|(p, r)| (p.to_bits(), r.to_bits()))
+            .map(|(p, r, m)| (p.to_bits(), r.to_bits(), m.to_bits()))
             .collect::<Vec<_>>()
     };
     assert_eq!(bits(&one), bits(&two));
