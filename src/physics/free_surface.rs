@@ -111,18 +111,29 @@ pub fn detect(
 pub const BAND_REACH: f64 = 0.3;
 
 /// Free-surface particles and the fluid particles within κh + [`BAND_REACH`] h of them:
-/// the surface band.
+/// the surface band. Each half of the particles marks its surface particles' band on
+/// the thread that updates it (see [`crate::simulation::halves`]), the two marks then
+/// joined (a particle is in the band if either half put it there: the same band on any
+/// threads).
 pub fn near_surface(f: &Fields<'_>, surface: &[bool]) -> Vec<bool> {
     let nf = f.n_fluid;
-    let mut near = surface[..nf].to_vec();
-    for (i, _) in surface[..nf].iter().enumerate().filter(|(_, s)| **s) {
-        let s = f.kernel.support(f.h[i]) + BAND_REACH * f.h[i];
-        for &j in f.neighbours.of(i) {
-            let j = j as usize;
-            if j < nf && (f.x[j] - f.x[i]).norm_squared() < s * s {
-                near[j] = true;
+    let mark = |first: usize, surface: &[bool]| {
+        let mut near = vec![false; nf];
+        for (q, _) in surface.iter().enumerate().filter(|(_, s)| **s) {
+            let i = first + q;
+            near[i] = true;
+            let s = f.kernel.support(f.h[i]) + BAND_REACH * f.h[i];
+            for &j in f.neighbours.of(i) {
+                let j = j as usize;
+                if j < nf && (f.x[j] - f.x[i]).norm_squared() < s * s {
+                    near[j] = true;
+                }
             }
         }
-    }
-    near
+        near
+    };
+    crate::simulation::halves_reduce(nf, &surface[..nf], mark, |mut a, b| {
+        a.iter_mut().zip(b).for_each(|(x, y)| *x |= y);
+        a
+    })
 }

@@ -319,9 +319,10 @@ fn surface_band_does_not_depend_on_the_lists_skin() {
     // The band is the flagged particles and every fluid particle within κh + 0.3h of
     // one, whatever reach the lists have beyond that (the engine's Verlet skin): the
     // same set with lists of κh + 0.45h and κh + 1.5h, and equal to a brute-force count
-    // over all pairs.
+    // over all pairs; on one thread and on two (a block of 1,681 particles, which the
+    // band's halves split: each marks its surface particles' band, the marks joined).
     let (kernel, h) = (Kernel::CubicSpline, 1.3);
-    let mut b = Block::new(kernel, h, 8, |_| Vector2::zeros(), |_| 1.0);
+    let mut b = Block::new(kernel, h, 20, |_| Vector2::zeros(), |_| 1.0);
     let np = b.d.x.len();
     let (mut gc, mut dr, mut sf) = (vec![Vector2::zeros(); np], vec![0.0; np], vec![false; np]);
     free_surface::detect(&b.fields(), &mut gc, &mut dr, &mut sf);
@@ -333,7 +334,13 @@ fn surface_band_does_not_depend_on_the_lists_skin() {
     for skin in [0.45, 1.5] {
         let r = kernel.support(h) + skin * h;
         b.nb = Neighbours::search(&b.d.x, &vec![r; np]);
-        bands.push(free_surface::near_surface(&b.fields(), &sf));
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a pool");
+            bands.push(pool.install(|| free_surface::near_surface(&b.fields(), &sf)));
+        }
     }
     // the band is more than the flagged layer and less than the block
     let n = want.iter().filter(|&&w| w).count();
@@ -341,6 +348,11 @@ fn surface_band_does_not_depend_on_the_lists_skin() {
         n > sf.iter().filter(|&&s| s).count() && n < np,
         "{n} of {np}"
     );
-    assert_eq!(bands[0], want);
-    assert_eq!(bands[1], want);
+    assert!(
+        np > crate::simulation::PARTICLES_PER_TASK,
+        "{np}: split in halves"
+    );
+    for band in &bands {
+        assert_eq!(band, &want);
+    }
 }
