@@ -240,7 +240,21 @@ impl Part {
                         self.w.set_len(w0 + n);
                     }
                 }
-                self.j.extend_from_slice(&cj[..n]);
+                // the indices as one copy of the whole candidate array (a fixed size,
+                // which the compiler writes as vector moves) of which the first n are
+                // kept: `extend_from_slice` of n called `memcpy` for each block (1% of
+                // an sph run, sampled)
+                let j0 = self.j.len();
+                self.j.reserve(BATCH);
+                let spare = &mut self.j.spare_capacity_mut()[..BATCH];
+                for (s, &c) in spare.iter_mut().zip(cj) {
+                    s.write(c);
+                }
+                // the kept candidates are the block's (at most BATCH)
+                assert!(n <= BATCH);
+                // SAFETY: BATCH ≥ n entries past the length were written just above
+                // (within the capacity reserved for them)
+                unsafe { self.j.set_len(j0 + n) };
                 if !values {
                     // W′(r)/r alone computed straight into the table (from an array
                     // it cost a `memcpy` call per block, and W was computed for
