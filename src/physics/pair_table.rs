@@ -375,7 +375,9 @@ mod wide {
             };
             walls |= _mm_movemask_epi8(fluid32) != 0xffff;
             // four 16-byte loads of (x, y), the lanes then sorted into xs and ys
-            let j = |k: usize| block[4 * q + k] as usize;
+            // SAFETY: k < 4 and 4q + 4 ≤ block.len() (q < quads): block[4q + k] is in
+            // bounds (the check per lane cost six instructions of this loop's 66)
+            let j = |k: usize| unsafe { *block.get_unchecked(4 * q + k) } as usize;
             // SAFETY: every j < x.len() (checked above): each load reads x[j]'s two f64,
             // at f64 offsets 2j and 2j + 1
             let (p0, p1, p2, p3) = unsafe {
