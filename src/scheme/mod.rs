@@ -380,7 +380,7 @@ fn solve_with<const D: usize, const F: usize>(
 ///
 /// Laid out as three blocks of four f64 (m00, row, b0 | col, low xx, xy | low yy, bg, a
 /// zero), the corrected sweep's record's order, so that the four-at-a-time solve
-/// ([`PairMoments::gradient4_fpm_kgf`]) reads a particle's sums in three aligned loads.
+/// (`PairMoments::gradient4_fpm_kgf`) reads a particle's sums in three aligned loads.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(32))]
 pub struct PairMoments {
