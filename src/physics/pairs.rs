@@ -316,30 +316,22 @@ pub struct Out<'a> {
 pub(crate) struct TableSums<'a>(pub &'a PairTable);
 
 impl TableSums<'_> {
-    /// Slots `first..first + N` of particle i's records, added in range order from +0.0
-    /// (as [`total`]).
+    /// Particle i's record (see [`total`]); the callers read only some of its sums, and
+    /// the compiler adds only those.
     #[inline(always)]
-    fn slots<const N: usize>(&self, i: usize, first: usize) -> [f64; N] {
-        let mut a = [0.0; N];
-        for (p, s) in self.0.parts().iter().zip(&self.0.sums().rec) {
-            if let Some(r) = i.checked_sub(p.first()).and_then(|k| s.get(k)) {
-                for (x, y) in a.iter_mut().zip(&r.0[first..first + N]) {
-                    *x += y;
-                }
-            }
-        }
-        a
+    fn total(&self, i: usize) -> Rec {
+        total(self.0.parts(), &self.0.sums().rec, i)
     }
 }
 
 impl pressure::Sums for TableSums<'_> {
     #[inline(always)]
     fn p_sym(&self, i: usize) -> Vector2<f64> {
-        Vector2::from(self.slots::<2>(i, slot::P_SYM))
+        self.total(i).moments().0
     }
     #[inline(always)]
     fn moments_into(&self, i: usize, m: &mut PairMoments) {
-        *m = PairMoments::from_array(self.slots::<11>(i, slot::MOMENTS));
+        *m = self.total(i).moments().1;
     }
 }
 
