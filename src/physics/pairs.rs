@@ -62,7 +62,14 @@ pub struct Particle {
 impl Particle {
     /// The packed particle of these fields (p/ρ² from the pressure).
     #[inline(always)]
-    fn of(x: Vector2<f64>, v: Vector2<f64>, rho: f64, p: f64, mass: f64, volume: f64) -> Self {
+    pub(crate) fn of(
+        x: Vector2<f64>,
+        v: Vector2<f64>,
+        rho: f64,
+        p: f64,
+        mass: f64,
+        volume: f64,
+    ) -> Self {
         Particle {
             x,
             v,

@@ -44,41 +44,76 @@ pub struct Divergence {
     pub cause: String,
 }
 
+/// The per-particle tests of [`Simulation::check`], for the check itself and for the
+/// Verlet step's fused end (see [`Simulation::verlet`]).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Tests {
+    c0: f64,
+    rho0: f64,
+    /// 0.98 c0²: [`Tests::clear`]'s speed test.
+    slow2: f64,
+    /// The density test's fewest neighbours ([`Simulation::bulk_neighbours`]).
+    bulk: usize,
+}
+
+impl Tests {
+    /// Which test a particle at `x` with velocity `v`, density `rho` and `neighbours`
+    /// in its lists fails first, with the value that fails it. The density test is for
+    /// particles inside the fluid: an isolated spray particle's continuity density
+    /// drifts without harm.
+    #[inline]
+    pub(super) fn fails(
+        &self,
+        x: Vector2<f64>,
+        v: Vector2<f64>,
+        r: f64,
+        neighbours: usize,
+    ) -> Option<(&'static str, f64)> {
+        if !(x.x.is_finite() && x.y.is_finite()) {
+            Some(("position", f64::NAN))
+        } else if !(v.x.is_finite() && v.y.is_finite()) {
+            Some(("velocity", f64::NAN))
+        } else if !r.is_finite() {
+            Some(("density", r))
+        } else if v.norm() > self.c0 {
+            Some(("speed", v.norm()))
+        } else if (r / self.rho0 - 1.0).abs() > DENSITY_LIMIT && neighbours >= self.bulk {
+            Some(("density", r))
+        } else {
+            None
+        }
+    }
+
+    /// A test without branches or a square root, which every particle that
+    /// [`Tests::fails`] also fails (NaN compares false; the speed's test at 0.99 c0,
+    /// clear of the rounding of |v| against |v|², `v2`): `fails` is asked only of the
+    /// particles it does not clear.
+    #[inline]
+    pub(super) fn clear(&self, x: Vector2<f64>, v2: f64, r: f64) -> bool {
+        (x.x.is_finite() & x.y.is_finite())
+            & (v2 < self.slow2)
+            & ((r / self.rho0 - 1.0).abs() <= DENSITY_LIMIT)
+    }
+}
+
 impl Simulation {
-    pub(super) fn check(&self) -> Result<(), Divergence> {
+    /// The per-particle tests of [`Simulation::check`].
+    pub(super) fn tests(&self) -> Tests {
         let c0 = self.model.eos.c0;
-        let rho0 = self.model.eos.rho0;
-        // The density test is for particles inside the fluid: an isolated spray particle's
-        // continuity density drifts without harm.
-        let bulk = self.bulk_neighbours();
-        let fails = |i: usize| {
-            let (x, v, r) = (self.state.d.x[i], self.state.d.v[i], self.state.d.rho[i]);
-            if !(x.x.is_finite() && x.y.is_finite()) {
-                Some(("position", f64::NAN))
-            } else if !(v.x.is_finite() && v.y.is_finite()) {
-                Some(("velocity", f64::NAN))
-            } else if !r.is_finite() {
-                Some(("density", r))
-            } else if v.norm() > c0 {
-                Some(("speed", v.norm()))
-            } else if (r / rho0 - 1.0).abs() > DENSITY_LIMIT && self.ws.nb.of(i).len() >= bulk {
-                Some(("density", r))
-            } else {
-                None
-            }
-        };
-        // a test without branches or a square root first, which every particle that
-        // `fails` also fails (NaN compares false; the speed's test at 0.99 c0, clear of
-        // the rounding of |v| against |v|²): `fails` only for the particles it flags
+        Tests {
+            c0,
+            rho0: self.model.eos.rho0,
+            slow2: 0.98 * c0 * c0,
+            bulk: self.bulk_neighbours(),
+        }
+    }
+
+    pub(super) fn check(&self) -> Result<(), Divergence> {
+        let tests = self.tests();
         let (x, v, rho) = (&self.state.d.x, &self.state.d.v, &self.state.d.rho);
-        let slow2 = 0.98 * c0 * c0;
-        let clear = |i: usize| {
-            (x[i].x.is_finite() & x[i].y.is_finite())
-                & (v[i].norm_squared() < slow2)
-                & ((rho[i] / rho0 - 1.0).abs() <= DENSITY_LIMIT)
-        };
         let nf = self.state.d.n_fluid;
         let m = &self.state.d.mass;
+        let nb = &self.ws.nb;
         // on the threads that update each half (see `halves`), with the fluid's kinetic
         // energy for `check_energy`: summed in order within each of the two halves and
         // the halves added, in one piece too, so the sum does not depend on the number
@@ -88,7 +123,10 @@ impl Simulation {
             nf,
             0..nf,
             |_, slots| {
-                let any = slots.clone().any(|i| !clear(i) && fails(i).is_some());
+                let any = slots.clone().any(|i| {
+                    !tests.clear(x[i], v[i].norm_squared(), rho[i])
+                        && tests.fails(x[i], v[i], rho[i], nb.of(i).len()).is_some()
+                });
                 let kinetic = |r: std::ops::Range<usize>| -> f64 {
                     r.map(|i| 0.5 * m[i] * v[i].norm_squared()).sum()
                 };
@@ -101,9 +139,19 @@ impl Simulation {
             },
             |a, b| (a.0 || b.0, a.1 + b.1, a.2 + b.2),
         );
+        self.conclude(tests, any, first + second)
+    }
+
+    /// The check's verdict from its scan: whether a particle failed its tests
+    /// (`any`), and the fluid's kinetic energy (the two halves' sums added). Names the
+    /// failing particle with the smallest id.
+    pub(super) fn conclude(&self, tests: Tests, any: bool, kinetic: f64) -> Result<(), Divergence> {
         if !any {
-            return self.check_energy(first + second);
+            return self.check_energy(kinetic);
         }
+        let nf = self.state.d.n_fluid;
+        let (x, v, rho) = (&self.state.d.x, &self.state.d.v, &self.state.d.rho);
+        let fails = |k: usize| tests.fails(x[k], v[k], rho[k], self.ws.nb.of(k).len());
         // the offender with the smallest particle id (slots are in sorted order)
         let k = (0..nf)
             .filter(|&k| fails(k).is_some())

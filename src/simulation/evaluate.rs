@@ -27,9 +27,13 @@ impl Simulation {
         if !kept {
             self.ws.table.invalidate();
         }
+        // the accelerations change: the last step's maxima are no longer theirs
+        self.ws.maxima = None;
         // with the table kept the positions are those the continuity pass just checked
-        self.refresh_neighbours(!kept);
-        self.eos_and_pack();
+        self.refresh_neighbours(kept.then_some(false));
+        if !std::mem::take(&mut self.ws.fluid_packed) {
+            self.eos_and_pack();
+        }
         if self.model.walls {
             self.update_walls();
         }
@@ -66,10 +70,12 @@ impl Simulation {
 
     /// Rebuild the neighbour lists and the spray clusters if the particles moved more
     /// than the lists' skin allows (or the kernel or h changed); else release the
-    /// clusters that touched other fluid. Without `test_moved` the positions are known to
-    /// be those of the last call (the Verlet force evaluation after its continuity pass):
-    /// the displacements are not measured again.
-    fn refresh_neighbours(&mut self, test_moved: bool) {
+    /// clusters that touched other fluid. With `known` the test's answer is known: false
+    /// where the positions are those of the last call (the Verlet force evaluation after
+    /// its continuity pass), or what the Verlet step's drift measured on its way
+    /// ([`Moved`], see [`Simulation::verlet`]); without it the displacements are measured
+    /// here.
+    fn refresh_neighbours(&mut self, known: Option<bool>) {
         let nf = self.state.d.n_fluid;
         let kernel = self.settings.kernel;
         let h = self.settings.h();
@@ -85,8 +91,8 @@ impl Simulation {
         let skin = SKIN * h;
         let ws = &mut self.ws;
         let x = &self.state.d.x;
-        let moved = test_moved
-            && (ws.built_at.len() != nf || {
+        let moved = known.unwrap_or_else(|| {
+            ws.built_at.len() != nf || {
                 let b = super::halves_reduce(
                     nf,
                     (&x[..nf], &ws.built_at[..]),
@@ -98,7 +104,8 @@ impl Simulation {
                     Moved::merge,
                 );
                 b.bound() > skin
-            });
+            }
+        });
         let support = kernel.support(h);
         if moved || ws.built_for != Some((kernel, h)) {
             let radius = vec![support + skin; x.len()];
@@ -163,6 +170,7 @@ impl Simulation {
         let f = self.state.d.fields(self.settings.kernel, &self.ws.nb);
         let packed = &mut self.ws.packed;
         self.times.time("pack", || pairs::pack_walls(&f, packed));
+        self.ws.walls_packed = true;
     }
 
     /// The wall particles' pressure, density and mass from the fluid beside them.
@@ -362,16 +370,23 @@ impl Simulation {
     /// the walls as last updated) into the rates: the continuity pass of
     /// [`crate::scene::Integrator::Verlet`], whose velocities are the half-step ones. It
     /// builds the pair table of these positions (timed with it), which the force sweep
-    /// that follows at the same positions reuses.
-    pub(super) fn density_rate(&mut self) {
+    /// that follows at the same positions reuses. With `packed`, the fluid is packed
+    /// and the lists' test answered already (by the step's drift, see
+    /// [`Simulation::verlet`]): whether the particles moved too far for the lists.
+    pub(super) fn density_rate(&mut self, packed: Option<bool>) {
         self.ws.table.invalidate();
-        self.refresh_neighbours(true);
-        // the volumes m/ρ at these densities, and the particles packed (the walls as
-        // last updated)
-        let (d, packed) = (&mut self.state.d, &mut self.ws.packed);
-        self.times
-            .time("pack", || pairs::pack_fluid(d, None, packed));
-        self.pack_walls();
+        self.refresh_neighbours(packed);
+        // the volumes m/ρ at these densities, and the particles packed; the walls as
+        // last updated, which every evaluation packs after it updates them: packed
+        // again only if `packed` was released since
+        if packed.is_none() {
+            let (d, packed) = (&mut self.state.d, &mut self.ws.packed);
+            self.times
+                .time("pack", || pairs::pack_fluid(d, None, packed));
+        }
+        if !self.ws.walls_packed {
+            self.pack_walls();
+        }
         let c = self.continuity_params();
         let ws = &mut self.ws;
         let f = self.state.d.fields(self.settings.kernel, &ws.nb);
@@ -432,7 +447,7 @@ impl Simulation {
 /// and the box around every displacement and the origin. Merged in any order to the
 /// same result (maxima and minima are exact).
 #[derive(Clone, Copy, Debug, Default)]
-struct Moved {
+pub(super) struct Moved {
     d1: f64,
     d2: f64,
     lo: Vector2<f64>,
@@ -442,7 +457,7 @@ struct Moved {
 impl Moved {
     /// With one more displacement.
     #[inline]
-    fn add(self, d: Vector2<f64>) -> Moved {
+    pub(super) fn add(self, d: Vector2<f64>) -> Moved {
         self.largest(d.norm_squared()).boxed(d, d)
     }
 
@@ -470,13 +485,13 @@ impl Moved {
     }
 
     /// Both sets of displacements.
-    fn merge(a: Moved, b: Moved) -> Moved {
+    pub(super) fn merge(a: Moved, b: Moved) -> Moved {
         a.largest(b.d1).largest(b.d2).boxed(b.lo, b.hi)
     }
 
     /// The most any pair's separation can have shrunk: the smaller of d_1 + d_2 and
     /// the box's diagonal.
-    fn bound(&self) -> f64 {
+    pub(super) fn bound(&self) -> f64 {
         let pair = self.d1.sqrt() + self.d2.sqrt();
         pair.min((self.hi - self.lo).norm())
     }

@@ -1,6 +1,32 @@
 //! Time integration: the stability limits and the two integrators.
 
-use super::{Limit, Simulation, StepInfo, halves, halves_reduce};
+use super::evaluate::Moved;
+use super::tank::Change;
+use super::{Limit, SKIN, Simulation, StepInfo, halves, halves_reduce};
+use crate::physics::pairs;
+
+/// What the Verlet step's fused end found (see [`Simulation::verlet`]), per half and
+/// then for all: whether a particle failed the checks' tests, the fluid's kinetic
+/// energy in the check's two halves (each summed in slot order), the largest squared
+/// speed and acceleration, and the tank's changes in slot order.
+#[derive(Debug, Default)]
+pub(super) struct StepEnd {
+    pub any: bool,
+    pub kinetic: (f64, f64),
+    pub maxima: (f64, f64),
+    pub tank: Vec<Change>,
+}
+
+impl StepEnd {
+    /// The first half's findings and then the second's.
+    fn merge(mut a: StepEnd, b: StepEnd) -> StepEnd {
+        a.any |= b.any;
+        a.kinetic = (a.kinetic.0 + b.kinetic.0, a.kinetic.1 + b.kinetic.1);
+        a.maxima = (a.maxima.0.max(b.maxima.0), a.maxima.1.max(b.maxima.1));
+        a.tank.extend(b.tank);
+        a
+    }
+}
 
 impl Simulation {
     /// The time step the limits allow now, and which limit set it.
@@ -11,7 +37,12 @@ impl Simulation {
                 limit: Limit::Fixed,
             };
         }
-        self.limits().into_iter().fold(
+        self.time_step_of(self.limits())
+    }
+
+    /// The smallest of these limits, and which it is.
+    pub(super) fn time_step_of(&self, limits: Vec<(Limit, f64)>) -> StepInfo {
+        limits.into_iter().fold(
             StepInfo {
                 dt: f64::INFINITY,
                 limit: Limit::Acoustic,
@@ -28,8 +59,6 @@ impl Simulation {
 
     /// Every stability limit that applies, with its factor.
     pub fn limits(&self) -> Vec<(Limit, f64)> {
-        let t = &self.scene.file.time;
-        let h = self.settings.h();
         let nf = self.state.d.n_fluid;
         // maxima: exact whatever the order; both in one loop (every fluid slot has its
         // rate: the simulation is built with them). Of the squared norms, with one square
@@ -51,6 +80,13 @@ impl Simulation {
             },
             max2,
         );
+        self.limits_of((vmax2, amax2))
+    }
+
+    /// [`Simulation::limits`] for the fluid's largest squared speed and acceleration.
+    pub(super) fn limits_of(&self, (vmax2, amax2): (f64, f64)) -> Vec<(Limit, f64)> {
+        let t = &self.scene.file.time;
+        let h = self.settings.h();
         let (vmax, amax) = (vmax2.sqrt(), amax2.sqrt());
         let rho0 = self.model.eos.rho0;
         let mut l = vec![(
@@ -103,7 +139,151 @@ impl Simulation {
     /// densities (the viscous terms with the predicted velocity v½ + a dt/2) give the
     /// second kick. For the linear acoustic pair ρ̇ = −ρ0 ∇·v, v̇ = −c²∇ρ/ρ0 this is the
     /// Störmer–Verlet scheme: no growth for ω dt < 2. Cost: the continuity pass.
-    pub(super) fn verlet(&mut self, dt: f64) {
+    ///
+    /// Without split terms the per-particle work between the pair passes runs in three
+    /// loops instead of eight, each particle's updates and reads one after the other
+    /// (the same operations on the same values, so the same bits): the kick and drift
+    /// with the lists' displacement test and the particles packed for the continuity
+    /// pass ("integration+pack"); the density update and the predicted velocity with
+    /// the equation of state and the packing for the force sweep
+    /// ("integration+eos+pack"); the second kick and the pressures with the step's
+    /// checks, the tank's record and the next step's largest speed and acceleration
+    /// ("integration+checks"), whose findings it returns for the step to conclude.
+    /// With split terms each runs as its own loop under its own name.
+    pub(super) fn verlet(&mut self, dt: f64) -> Option<StepEnd> {
+        if self.settings.split_terms {
+            self.verlet_split(dt);
+            return None;
+        }
+        let nf = self.state.d.n_fluid;
+        let n = self.state.d.x.len();
+        let (d, r, ws) = (&mut self.state.d, &self.state.rates, &mut self.ws);
+        ws.packed.resize(n, pairs::Particle::default());
+        let moved = self.times.time("integration+pack", || {
+            // a search is due anyway when the lists' positions are not these slots'
+            let x0 = (ws.built_at.len() == nf).then_some(&ws.built_at[..]);
+            let (x, v, vh) = (&mut d.x[..nf], &mut d.v[..nf], &mut ws.v_half[..nf]);
+            let (vol, out) = (&mut d.volume[..nf], &mut ws.packed[..nf]);
+            let read = (&r.acc[..nf], &d.rho[..nf], &d.p[..nf], &d.mass[..nf]);
+            let b = halves_reduce(
+                nf,
+                (x, v, vh, vol, out, (read, x0.map(|x0| &x0[..nf]))),
+                |_, (x, v, vh, vol, out, ((a, rho, p, mass), x0))| {
+                    let moving = x.iter_mut().zip(v).zip(vh).zip(a);
+                    let packing = vol.iter_mut().zip(out).zip(rho.iter().zip(p).zip(mass));
+                    for ((((x, v), vh), a), ((vol, out), ((rho, p), mass))) in moving.zip(packing) {
+                        *vh = *v + a * (0.5 * dt);
+                        *x += *vh * dt;
+                        *v = *vh;
+                        *vol = mass / rho;
+                        *out = pairs::Particle::of(*x, *v, *rho, *p, *mass, *vol);
+                    }
+                    // the lists' test on the positions just written (still in this
+                    // thread's cache)
+                    x0.map_or(Moved::default(), |x0| {
+                        x.iter()
+                            .zip(x0)
+                            .fold(Moved::default(), |b, (x, x0)| b.add(x - x0))
+                    })
+                },
+                Moved::merge,
+            );
+            x0.is_none() || b.bound() > SKIN * self.settings.h()
+        });
+        self.density_rate(Some(moved));
+        let eos = self.model.eos;
+        let (d, r, ws) = (&mut self.state.d, &self.state.rates, &mut self.ws);
+        self.times.time("integration+eos+pack", || {
+            let (rho, v, p) = (&mut d.rho[..nf], &mut d.v[..nf], &mut d.p[..nf]);
+            let (vol, out) = (&mut d.volume[..nf], &mut ws.packed[..nf]);
+            let read = (&r.drho[..nf], &ws.v_half[..nf], &r.acc[..nf]);
+            let at = (&d.x[..nf], &d.mass[..nf]);
+            halves(
+                nf,
+                (rho, v, p, vol, out, (read, at)),
+                |_, (rho, v, p, vol, out, ((drho, vh, a), (x, mass)))| {
+                    let updating = rho.iter_mut().zip(v).zip(drho).zip(vh.iter().zip(a));
+                    let packing = p.iter_mut().zip(vol).zip(out).zip(x.iter().zip(mass));
+                    for ((((rho, v), drho), (vh, a)), (((p, vol), out), (x, mass))) in
+                        updating.zip(packing)
+                    {
+                        *rho += drho * dt;
+                        *v = vh + a * (0.5 * dt);
+                        *p = eos.pressure(*rho);
+                        *vol = mass / *rho;
+                        *out = pairs::Particle::of(*x, *v, *rho, *p, *mass, *vol);
+                    }
+                },
+            );
+        });
+        // the evaluation's packing is done
+        self.ws.fluid_packed = true;
+        self.evaluate();
+        // spray is a drop at the ambient pressure (see physics::spray): before the
+        // checks read the densities (the second kick below changes no density, and
+        // gives these particles the pressure of ρ0 again)
+        self.hold_spray();
+        let tests = self.tests();
+        let support = self.settings.kernel.support(self.settings.h());
+        let skin = SKIN * self.settings.h();
+        let tank = self.book.tank.as_ref();
+        let reach = tank.map(|t| t.reach(support, skin));
+        let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
+        let (nb, id) = (&ws.nb, &self.state.id[..nf]);
+        let mid = pairs::range_len(nf);
+        Some(self.times.time("integration+checks", || {
+            let (v, p) = (&mut d.v[..nf], &mut d.p[..nf]);
+            let read = (&d.x[..nf], &d.rho[..nf], &d.mass[..nf], &ws.v_half[..nf]);
+            halves_reduce(
+                nf,
+                (v, p, (read, &r.acc[..nf], id)),
+                |first, (v, p, ((x, rho, mass, vh), a, id))| {
+                    let mut end = StepEnd::default();
+                    // the second kick and the pressures, with what the checks and the
+                    // next step's limits read of each particle (`check`'s tests, its
+                    // kinetic energy in its two halves, `limits`' maxima)
+                    let split = mid.clamp(first, first + v.len()) - first;
+                    let mut clear = true;
+                    let kick = v.iter_mut().zip(p).zip(vh.iter().zip(a));
+                    let state = x.iter().zip(rho).zip(mass);
+                    for (k, (((v, p), (vh, a)), ((x, rho), mass))) in kick.zip(state).enumerate() {
+                        *v = vh + a * (0.5 * dt);
+                        *p = eos.pressure(*rho);
+                        let v2 = v.norm_squared();
+                        clear &= tests.clear(*x, v2, *rho);
+                        let kinetic = 0.5 * mass * v2;
+                        if k < split {
+                            end.kinetic.0 += kinetic;
+                        } else {
+                            end.kinetic.1 += kinetic;
+                        }
+                        end.maxima.0 = end.maxima.0.max(v2);
+                        end.maxima.1 = end.maxima.1.max(a.norm_squared());
+                    }
+                    // the particles the fast test does not clear (most steps none)
+                    end.any = !clear
+                        && (0..v.len()).any(|k| {
+                            !tests.clear(x[k], v[k].norm_squared(), rho[k])
+                                && tests
+                                    .fails(x[k], v[k], rho[k], nb.of(first + k).len())
+                                    .is_some()
+                        });
+                    // the tank's record (`Tank::track`)
+                    if let (Some(t), Some(reach)) = (tank, reach) {
+                        for (x, &id) in x.iter().zip(id) {
+                            t.change(*x, id, reach, &mut end.tank);
+                        }
+                    }
+                    end
+                },
+                StepEnd::merge,
+            )
+        }))
+    }
+
+    /// [`Simulation::verlet`] with split terms: each loop on its own, timed as its
+    /// term. The step checks and tracks the tank after it.
+    fn verlet_split(&mut self, dt: f64) {
         let nf = self.state.d.n_fluid;
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &mut self.ws);
         self.times.time("integration", || {
@@ -116,7 +296,7 @@ impl Simulation {
                 }
             });
         });
-        self.density_rate();
+        self.density_rate(None);
         let (d, r, ws) = (&mut self.state.d, &self.state.rates, &self.ws);
         self.times.time("integration", || {
             let (rho, v) = (&mut d.rho[..nf], &mut d.v[..nf]);

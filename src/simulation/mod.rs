@@ -320,6 +320,8 @@ impl Simulation {
         ws.table.release();
         ws.table_kept = false;
         ws.packed = Vec::new();
+        ws.fluid_packed = false;
+        ws.walls_packed = false;
         ws.p_sym = Vec::new();
         ws.moments = Vec::new();
         ws.search = Default::default();
@@ -505,7 +507,13 @@ impl Simulation {
         if self.state.since_sort >= SORT_INTERVAL {
             self.sort_particles();
         }
-        let own = self.time_step();
+        // the last step's end found the largest speed and acceleration (`verlet`)
+        let own = match self.ws.maxima.take() {
+            Some(maxima) if self.scene.file.time.fixed_dt.is_none() => {
+                self.time_step_of(self.limits_of(maxima))
+            }
+            _ => self.time_step(),
+        };
         if own.limit == Limit::Fixed {
             self.record_overstep(own.dt);
         }
@@ -521,23 +529,47 @@ impl Simulation {
         self.ws
             .spray
             .move_together(&self.state.d.mass, &mut self.state.d.v);
-        let eos = self.model.eos;
-        if self.settings.integrator == Integrator::Verlet {
-            self.verlet(dt);
+        let end = if self.settings.integrator == Integrator::Verlet {
+            self.verlet(dt)
         } else {
             self.predictor_corrector(dt);
-        }
-        // spray is a drop at the ambient pressure (see physics::spray)
-        for &k in self.ws.spray.members() {
-            self.state.d.rho[k] = eos.rho0;
-            self.state.d.p[k] = eos.pressure(eos.rho0);
+            None
+        };
+        if end.is_none() {
+            self.hold_spray();
         }
         self.state.time += dt;
         self.state.step += 1;
         self.state.last = info;
-        self.track_tank();
-        self.check()?;
+        let Some(end) = end else {
+            self.track_tank();
+            return self.check().map(|()| info);
+        };
+        // the fused end's findings (see `verlet`); if a particle left the flow now,
+        // freezing it changes velocities those findings read: then the tank's own
+        // check and the next step's limits from the state
+        let newly = match &mut self.book.tank {
+            Some(t) => t.apply(end.tank),
+            None => false,
+        };
+        if newly {
+            self.freeze_left();
+            return self.check().map(|()| info);
+        }
+        let tests = self.tests();
+        self.conclude(tests, end.any, end.kinetic.0 + end.kinetic.1)?;
+        self.ws.maxima = Some(end.maxima);
         Ok(info)
+    }
+
+    /// Spray is a drop at the ambient pressure (see physics::spray): its particles'
+    /// density ρ0 and pressure p(ρ0).
+    fn hold_spray(&mut self) {
+        let eos = self.model.eos;
+        for &k in self.ws.spray.members() {
+            self.state.d.rho[k] = eos.rho0;
+            self.state.d.p[k] = eos.pressure(eos.rho0);
+        }
     }
 
     /// Sort the fluid particles by grid cell (edge: the search radius), so neighbours

@@ -92,6 +92,17 @@ pub(crate) struct Workspace {
     pub fallbacks: usize,
     /// The particles packed for the pair sweep.
     pub packed: Vec<pairs::Particle>,
+    /// The fluid's entries of `packed` (and their pressures and volumes) were written by
+    /// the Verlet step's density update for the evaluation that follows it, which then
+    /// does not pack them again (see [`super::Simulation::verlet`]).
+    pub fluid_packed: bool,
+    /// The walls' entries of `packed` hold the walls as last updated (every evaluation
+    /// packs them after it updates them); false once `packed` is released.
+    pub walls_packed: bool,
+    /// The largest squared speed and acceleration of the fluid, from the Verlet step's
+    /// fused end, for the next step's limits; cleared by every evaluation (which changes
+    /// the accelerations) and taken by the step that uses them.
+    pub maxima: Option<(f64, f64)>,
     /// The pairs within the support at the current positions, with their kernel values
     /// (see [`pair_table`]): built by the first batched pass at a set of positions.
     pub table: pair_table::PairTable,
@@ -172,6 +183,11 @@ pub(crate) fn permute_fluid(
         fallbacks: _,
         // written in full before they are read, at every evaluation or step
         packed: _,
+        // the fluid's entries (and the maxima) are written again before they are read
+        fluid_packed: _,
+        // the walls' entries: the walls are not sorted
+        walls_packed: _,
+        maxima: _,
         p_sym: _,
         moments: _,
         v_half: _,

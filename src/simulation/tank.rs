@@ -5,6 +5,10 @@
 use crate::scene::Scene;
 use nalgebra::Vector2;
 
+/// What [`Tank::change`] finds for a particle: (its id, over the top of a side wall,
+/// leaves the flow now).
+pub(crate) type Change = (usize, bool, bool);
+
 /// The tank's inner box and, per particle id, who flew over its walls.
 #[derive(Clone, Debug)]
 pub(crate) struct Tank {
@@ -51,9 +55,8 @@ impl Tank {
     /// −234 kPa, density −23%, orbiting at 10–20 m/s until one reached the sound speed and
     /// stopped the sph dam break at t = 1.686 s). Returns whether a particle left now.
     pub fn track(&mut self, x: &[Vector2<f64>], id: &[u32], support: f64, skin: f64) -> bool {
-        let (lo, hi) = (self.lo, self.hi);
-        let reach = self.thickness + support + skin;
-        let (over_top, left) = (&self.over_top, &self.left);
+        let reach = self.reach(support, skin);
+        let me = &*self;
         // each half read on the thread that updates it (see `halves`); what changes (a
         // few particles beside the walls, most steps none) is applied after, in slot
         // order: each id appears once, so the order changes nothing
@@ -63,22 +66,7 @@ impl Tank {
             |_, (x, id)| {
                 let mut changes = Vec::new();
                 for (x, &id) in x.iter().zip(id) {
-                    let beside = x.x < lo.x || x.x > hi.x;
-                    let k = id as usize;
-                    if !beside && x.y >= lo.y {
-                        // inside the tank (nearly every particle): back from over the
-                        // top if it was, and nobody leaves from here
-                        if over_top[k] {
-                            changes.push((k, false, false));
-                        }
-                        continue;
-                    }
-                    let over = (beside && x.y > hi.y) || over_top[k];
-                    let away = x.x < lo.x - reach || x.x > hi.x + reach || x.y < lo.y - reach;
-                    let leaves = over && away && !left[k];
-                    if over != over_top[k] || leaves {
-                        changes.push((k, over, leaves));
-                    }
+                    me.change(*x, id, reach, &mut changes);
                 }
                 changes
             },
@@ -87,6 +75,42 @@ impl Tank {
                 a
             },
         );
+        self.apply(changes)
+    }
+
+    /// How far outside the tank a particle that went over a side wall leaves the flow:
+    /// the walls' thickness plus `support` + `skin`.
+    pub fn reach(&self, support: f64, skin: f64) -> f64 {
+        self.thickness + support + skin
+    }
+
+    /// [`Tank::track`]'s test of one particle (id `id` at `x`; `reach` from
+    /// [`Tank::reach`]): what changes for it, if anything, pushed on `changes` as (id,
+    /// over the top, leaves now).
+    #[inline(always)]
+    pub fn change(&self, x: Vector2<f64>, id: u32, reach: f64, changes: &mut Vec<Change>) {
+        let (lo, hi) = (self.lo, self.hi);
+        let beside = x.x < lo.x || x.x > hi.x;
+        let k = id as usize;
+        if !beside && x.y >= lo.y {
+            // inside the tank (nearly every particle): back from over the top if it
+            // was, and nobody leaves from here
+            if self.over_top[k] {
+                changes.push((k, false, false));
+            }
+            return;
+        }
+        let over = (beside && x.y > hi.y) || self.over_top[k];
+        let away = x.x < lo.x - reach || x.x > hi.x + reach || x.y < lo.y - reach;
+        let leaves = over && away && !self.left[k];
+        if over != self.over_top[k] || leaves {
+            changes.push((k, over, leaves));
+        }
+    }
+
+    /// Apply [`Tank::change`]'s changes (each id at most once); returns whether a
+    /// particle left now.
+    pub fn apply(&mut self, changes: Vec<Change>) -> bool {
         let mut newly = false;
         for (k, over, leaves) in changes {
             self.over_top[k] = over;

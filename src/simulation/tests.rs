@@ -565,3 +565,136 @@ fn the_selection_four_at_a_time_gives_one_at_a_times_bits() {
         assert_eq!(one, four, "{scheme:?}");
     }
 }
+
+#[test]
+fn the_steps_fused_end_gives_the_limits_the_state_gives() {
+    // Without split terms the Verlet step ends in one loop over the particles that also
+    // finds the next step's largest speed and acceleration (`Simulation::verlet`). The
+    // time step each next step takes is the one the limits give from the state itself,
+    // bit for bit (the acoustic limit moves in its last digits as the column starts to
+    // fall), on one thread and on two (5,000 particles: the loop in two halves).
+    let scene = Scene::builtin("dam_break").expect("built-in case");
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool");
+        pool.install(|| {
+            let mut sim = Simulation::of(&scene, &[]).expect("valid");
+            let mut seen = std::collections::BTreeSet::new();
+            for _ in 0..30 {
+                let fresh = sim.time_step();
+                let info = sim.step().expect("a step");
+                assert_eq!(
+                    (info.dt.to_bits(), info.limit),
+                    (fresh.dt.to_bits(), fresh.limit),
+                    "{threads} threads, step {}",
+                    sim.state.step
+                );
+                assert!(sim.ws.maxima.is_some(), "the step's end kept its maxima");
+                seen.insert(info.dt.to_bits());
+            }
+            assert!(seen.len() > 1, "the time step changed over the steps");
+        });
+    }
+}
+
+#[test]
+fn spray_that_falls_beyond_the_walls_reach_in_a_step_is_frozen_by_it() {
+    // The step's fused end records the tank's changes (`Tank::change`) and applies
+    // them: particle 0, put over the right wall's top and stepped, is over the top;
+    // put beyond the walls' reach below it and stepped again, it has left the flow and
+    // that step froze it (no velocity) and checked the state after the freeze.
+    let mut sim = coarse_dam_break(None);
+    let put = |sim: &mut Simulation, x: f64, y: f64| {
+        let k = slot_of_id(&sim.state.id)[0];
+        sim.state.d.x[k] = Vector2::new(x, y);
+        sim.state.d.v[k] = Vector2::new(1.0, -2.0);
+        // the state changed by hand: evaluated afresh, as a change of settings would
+        sim.evaluate();
+        sim.step().expect("a step");
+        k
+    };
+    put(&mut sim, 3.1, 1.6);
+    let tank = sim.book.tank.as_ref().expect("a tank");
+    assert!(!tank.has_left(0) && tank.left() == 0);
+    let k = put(&mut sim, 3.6, 0.5);
+    let tank = sim.book.tank.as_ref().expect("a tank");
+    assert!(tank.has_left(0) && tank.left() == 1);
+    assert_eq!(sim.state.d.v[k], Vector2::zeros());
+    assert!(
+        sim.ws.maxima.is_none(),
+        "the freeze changed what the maxima read"
+    );
+}
+
+#[test]
+fn a_step_that_sends_a_particle_past_the_sound_speed_stops_naming_it() {
+    // The step's fused end runs the checks' tests on each particle as it kicks it: a
+    // particle in the bulk set moving at twice c0 stops the step, named with its speed,
+    // as the check of the state names it; without it the same state steps on.
+    let mut sim = coarse_dam_break(None);
+    let c0 = sim.model.eos.c0;
+    let nf = sim.state.d.n_fluid;
+    let k = (0..nf)
+        .min_by(|&a, &b| {
+            let d = |i: usize| (sim.state.d.x[i] - Vector2::new(0.25, 0.5)).norm();
+            d(a).total_cmp(&d(b))
+        })
+        .expect("fluid");
+    let mut fast = sim.clone();
+    fast.state.d.v[k] = Vector2::new(2.0 * c0, 0.0);
+    fast.evaluate();
+    let e = fast.step().expect_err("faster than sound");
+    assert_eq!((e.field, e.particle), ("speed", fast.state.id[k] as usize));
+    assert!(e.value > c0 && e.step == 1, "{e}");
+    sim.step().expect("at rest it steps on");
+}
+
+#[test]
+fn the_steps_energy_check_sums_the_whole_fluids_kinetic_energy() {
+    // The step's fused end sums the kinetic energy as it kicks (in the check's two
+    // halves): the oscillating drop set moving as a whole with 1.1 times the kinetic
+    // energy the check allows diverges at the first step, with 0.9 times it steps on
+    // (one step moves its speed by far less than 5%).
+    let scene = Scene::builtin("oscillating_droplet").expect("built-in case");
+    for (factor, diverges) in [(1.1, true), (0.9, false)] {
+        let mut sim = Simulation::of(&scene, &[]).expect("valid");
+        let nf = sim.state.d.n_fluid;
+        let m: f64 = sim.state.d.mass[..nf].iter().sum();
+        let allowed = ENERGY_FACTOR * sim.energy_budget();
+        let speed = (2.0 * factor * allowed / m).sqrt();
+        for v in &mut sim.state.d.v[..nf] {
+            *v = Vector2::new(speed, 0.0);
+        }
+        sim.evaluate();
+        let r = sim.step();
+        assert_eq!(r.is_err(), diverges, "{factor}: {r:?}");
+    }
+}
+
+#[test]
+fn released_scratch_changes_no_step() {
+    // A recording's session releases the step's scratch memory before each frame
+    // (`Simulation::release_scratch`): the packed particles among it, whose walls'
+    // entries a step packs again only when they were released. Ten steps with the
+    // scratch released before each are the same, bit for bit, as ten without.
+    for scheme in [Scheme::Sph, Scheme::Fpm] {
+        let mut kept = coarse_dam_break(Some(scheme));
+        let mut released = kept.clone();
+        for _ in 0..10 {
+            kept.step().expect("a step");
+            released.release_scratch();
+            released.step().expect("a step");
+        }
+        let bits = |s: &Simulation| -> Vec<u64> {
+            let d = &s.state.d;
+            let nf = d.n_fluid;
+            let xv = d.x[..nf].iter().chain(&d.v[..nf]).flat_map(|p| [p.x, p.y]);
+            xv.chain(d.rho[..nf].iter().copied())
+                .map(f64::to_bits)
+                .collect()
+        };
+        assert!(bits(&kept) == bits(&released), "{scheme}");
+    }
+}
