@@ -2,7 +2,7 @@
 //! walls, the pair sweep and the terms after it.
 
 use super::state::Surface;
-use super::{Observer, PARTICLES_PER_TASK, SKIN, Simulation};
+use super::{Observer, PARTICLES_PER_TASK, SKIN, Simulation, halves};
 use crate::physics::{
     continuity, free_surface, gravity, pairs, pairs::Sweep, pressure, spray, surface_tension,
     viscosity, walls,
@@ -39,7 +39,10 @@ impl Simulation {
         }
         self.pack_walls();
         let mut acc = std::mem::take(&mut self.state.rates.acc);
-        acc.iter_mut().for_each(|a| *a = Vector2::zeros());
+        // each half on the thread that sums its pairs and updates it (see `halves`): on
+        // one thread these loops over every particle leave the other half's cache lines
+        // in this core's cache, from where the other thread fetches them
+        halves(acc.len(), &mut acc[..], |_, acc| acc.fill(Vector2::zeros()));
         let by_wall = self.pair_sweep(&mut observe, &mut acc);
         let mut fallbacks = 0;
         if self.settings.scheme != Scheme::Sph {
@@ -50,7 +53,9 @@ impl Simulation {
         }
         if let Some(g) = self.model.gravity {
             let before = observe.as_ref().map(|_| acc.clone());
-            self.times.time("gravity", || gravity::apply(g, &mut acc));
+            self.times.time("gravity", || {
+                halves(acc.len(), &mut acc[..], |_, acc| gravity::apply(g, acc))
+            });
             if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
                 obs("gravity", &before, &acc);
             }
@@ -269,9 +274,11 @@ impl Simulation {
         }
         *fresh = sweep.detect;
         if sweep.detect {
-            for (s, &d) in flags.iter_mut().zip(div_r.iter()) {
-                *s = free_surface::is_surface(d);
-            }
+            halves(nf, (&mut flags[..nf], &div_r[..nf]), |_, (flags, div_r)| {
+                for (s, &d) in flags.iter_mut().zip(div_r) {
+                    *s = free_surface::is_surface(d);
+                }
+            });
         }
         by_wall
     }
