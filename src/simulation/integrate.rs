@@ -17,6 +17,14 @@ pub(super) struct StepEnd {
     pub tank: Vec<Change>,
 }
 
+/// `f64::max(m, x)` for an `m` that is never NaN (the maxima start at 0 and take only
+/// larger numbers) and an `x` that is never −0 (a squared norm): a NaN `x` leaves `m`, as
+/// `max` does, in one comparison (`max` also orders the zeros' signs and tests `m`).
+#[inline(always)]
+fn larger(m: f64, x: f64) -> f64 {
+    if x > m { x } else { m }
+}
+
 impl StepEnd {
     /// The first half's findings and then the second's.
     fn merge(mut a: StepEnd, b: StepEnd) -> StepEnd {
@@ -257,8 +265,8 @@ impl Simulation {
                         } else {
                             end.kinetic.1 += kinetic;
                         }
-                        end.maxima.0 = end.maxima.0.max(v2);
-                        end.maxima.1 = end.maxima.1.max(a.norm_squared());
+                        end.maxima.0 = larger(end.maxima.0, v2);
+                        end.maxima.1 = larger(end.maxima.1, a.norm_squared());
                     }
                     // the particles the fast test does not clear (most steps none)
                     end.any = !clear
