@@ -15,6 +15,16 @@ fn coarse_dam_break(scheme: Option<Scheme>) -> Simulation {
     Simulation::of(&scene, &changes).expect("valid")
 }
 
+/// The fluid slot nearest `at`.
+fn nearest(sim: &Simulation, at: Vector2<f64>) -> usize {
+    (0..sim.state.d.n_fluid)
+        .min_by(|&a, &b| {
+            let d = |i: usize| (sim.state.d.x[i] - at).norm();
+            d(a).total_cmp(&d(b))
+        })
+        .expect("fluid")
+}
+
 #[test]
 fn the_energy_budget_is_the_potential_and_surface_energy_the_scene_could_release() {
     // Dam break: the column (0.5 m × 1 m of water, ρ0 = 1000) has its centre of mass
@@ -180,12 +190,7 @@ fn a_failure_names_tension_compression_or_a_separated_particle() {
     let scene = Scene::builtin("dam_break").expect("built-in case");
     let mut sim = Simulation::of(&scene, &[Change::Spacing(0.04)]).expect("valid");
     let nf = sim.state.d.n_fluid;
-    let k = (0..nf)
-        .min_by(|&a, &b| {
-            let d = |i: usize| (sim.state.d.x[i] - Vector2::new(0.25, 0.5)).norm();
-            d(a).total_cmp(&d(b))
-        })
-        .expect("fluid");
+    let k = nearest(&sim, Vector2::new(0.25, 0.5));
     sim.check().expect("the column at rest passes");
     for (factor, word) in [(0.7, "tension"), (1.3, "compression")] {
         sim.state.d.rho[k] = factor * 1000.0;
@@ -635,13 +640,7 @@ fn a_step_that_sends_a_particle_past_the_sound_speed_stops_naming_it() {
     // as the check of the state names it; without it the same state steps on.
     let mut sim = coarse_dam_break(None);
     let c0 = sim.model.eos.c0;
-    let nf = sim.state.d.n_fluid;
-    let k = (0..nf)
-        .min_by(|&a, &b| {
-            let d = |i: usize| (sim.state.d.x[i] - Vector2::new(0.25, 0.5)).norm();
-            d(a).total_cmp(&d(b))
-        })
-        .expect("fluid");
+    let k = nearest(&sim, Vector2::new(0.25, 0.5));
     let mut fast = sim.clone();
     fast.state.d.v[k] = Vector2::new(2.0 * c0, 0.0);
     fast.evaluate();
