@@ -60,16 +60,24 @@ pub struct Particle {
 }
 
 impl Particle {
-    /// The packed particle of these fields (p/ρ² from the pressure).
+    /// A fluid particle's packed entry, with its volume m/ρ set on the way (as
+    /// [`pack_fluid`] sets it, and the Verlet step's fused loops).
     #[inline(always)]
-    pub(crate) fn of(
+    pub(crate) fn fluid(
         x: Vector2<f64>,
         v: Vector2<f64>,
         rho: f64,
         p: f64,
         mass: f64,
-        volume: f64,
+        volume: &mut f64,
     ) -> Self {
+        *volume = mass / rho;
+        Particle::of(x, v, rho, p, mass, *volume)
+    }
+
+    /// The packed particle of these fields (p/ρ² from the pressure).
+    #[inline(always)]
+    fn of(x: Vector2<f64>, v: Vector2<f64>, rho: f64, p: f64, mass: f64, volume: f64) -> Self {
         Particle {
             x,
             v,
@@ -131,8 +139,7 @@ pub(crate) fn pack_fluid(d: &mut Particles, eos: Option<Tait>, out: &mut Vec<Par
             if let Some(eos) = &eos {
                 *p = eos.pressure(*rho);
             }
-            *vol = mass / rho;
-            *o = Particle::of(*x, *v, *rho, *p, *mass, *vol);
+            *o = Particle::fluid(*x, *v, *rho, *p, *mass, vol);
         }
     });
 }

@@ -84,6 +84,19 @@ impl Tests {
         }
     }
 
+    /// Does the particle fail a test: [`Tests::fails`], asked only if [`Tests::clear`]
+    /// does not clear it.
+    #[inline]
+    pub(super) fn failed(
+        &self,
+        x: Vector2<f64>,
+        v: Vector2<f64>,
+        r: f64,
+        neighbours: usize,
+    ) -> bool {
+        !self.clear(x, v.norm_squared(), r) && self.fails(x, v, r, neighbours).is_some()
+    }
+
     /// A test without branches or a square root, which every particle that
     /// [`Tests::fails`] also fails (NaN compares false; the speed's test at 0.99 c0,
     /// clear of the rounding of |v| against |v|², `v2`): `fails` is asked only of the
@@ -123,10 +136,9 @@ impl Simulation {
             nf,
             0..nf,
             |_, slots| {
-                let any = slots.clone().any(|i| {
-                    !tests.clear(x[i], v[i].norm_squared(), rho[i])
-                        && tests.fails(x[i], v[i], rho[i], nb.of(i).len()).is_some()
-                });
+                let any = slots
+                    .clone()
+                    .any(|i| tests.failed(x[i], v[i], rho[i], nb.of(i).len()));
                 let kinetic = |r: std::ops::Range<usize>| -> f64 {
                     r.map(|i| 0.5 * m[i] * v[i].norm_squared()).sum()
                 };

@@ -15,14 +15,21 @@ use rayon::prelude::*;
 impl Simulation {
     /// Evaluate accelerations and density rates at the current state.
     pub(super) fn evaluate(&mut self) {
-        self.evaluate_with(None);
+        self.evaluate_with(None, false);
+    }
+
+    /// [`Simulation::evaluate`] with the fluid's pressures, volumes and packed entries
+    /// already set at this state (by the Verlet step's density update, see
+    /// [`Simulation::verlet`]).
+    pub(super) fn evaluate_packed(&mut self) {
+        self.evaluate_with(None, true);
     }
 
     /// [`Simulation::evaluate`], handing each force term's contribution to the fluid's
     /// accelerations to `observe` (term name, acceleration before the term, after it).
     /// Pass-by-pass contributions need the split passes: `observe` is only given with
     /// split terms on (see [`Simulation::term_accelerations`]).
-    fn evaluate_with(&mut self, mut observe: Option<&mut Observer<'_>>) {
+    fn evaluate_with(&mut self, mut observe: Option<&mut Observer<'_>>, packed: bool) {
         let kept = std::mem::take(&mut self.ws.table_kept);
         if !kept {
             self.ws.table.invalidate();
@@ -31,7 +38,7 @@ impl Simulation {
         self.ws.maxima = None;
         // with the table kept the positions are those the continuity pass just checked
         self.refresh_neighbours(kept.then_some(false));
-        if !std::mem::take(&mut self.ws.fluid_packed) {
+        if !packed {
             self.eos_and_pack();
         }
         if self.model.walls {
@@ -101,11 +108,7 @@ impl Simulation {
                 let b = super::halves_reduce(
                     nf,
                     (&x[..nf], &ws.built_at[..]),
-                    |_, (x, x0)| {
-                        x.iter()
-                            .zip(x0)
-                            .fold(Moved::default(), |b, (x, x0)| b.add(x - x0))
-                    },
+                    |_, (x, x0)| Moved::of(x, x0),
                     Moved::merge,
                 );
                 b.bound() > skin
@@ -444,7 +447,7 @@ impl Simulation {
                 None => terms.push((name, delta)),
             }
         };
-        probe.evaluate_with(Some(&mut observe));
+        probe.evaluate_with(Some(&mut observe), false);
         terms
     }
 }
@@ -462,9 +465,16 @@ pub(super) struct Moved {
 }
 
 impl Moved {
+    /// The displacements `x − x0`, particle by particle.
+    pub(super) fn of(x: &[Vector2<f64>], x0: &[Vector2<f64>]) -> Moved {
+        x.iter()
+            .zip(x0)
+            .fold(Moved::default(), |b, (x, x0)| b.add(x - x0))
+    }
+
     /// With one more displacement.
     #[inline]
-    pub(super) fn add(self, d: Vector2<f64>) -> Moved {
+    fn add(self, d: Vector2<f64>) -> Moved {
         self.largest(d.norm_squared()).boxed(d, d)
     }
 

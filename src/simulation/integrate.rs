@@ -183,16 +183,11 @@ impl Simulation {
                         *vh = *v + a * (0.5 * dt);
                         *x += *vh * dt;
                         *v = *vh;
-                        *vol = mass / rho;
-                        *out = pairs::Particle::of(*x, *v, *rho, *p, *mass, *vol);
+                        *out = pairs::Particle::fluid(*x, *v, *rho, *p, *mass, vol);
                     }
                     // the lists' test on the positions just written (still in this
                     // thread's cache)
-                    x0.map_or(Moved::default(), |x0| {
-                        x.iter()
-                            .zip(x0)
-                            .fold(Moved::default(), |b, (x, x0)| b.add(x - x0))
-                    })
+                    x0.map_or(Moved::default(), |x0| Moved::of(x, x0))
                 },
                 Moved::merge,
             );
@@ -218,15 +213,12 @@ impl Simulation {
                         *rho += drho * dt;
                         *v = vh + a * (0.5 * dt);
                         *p = eos.pressure(*rho);
-                        *vol = mass / *rho;
-                        *out = pairs::Particle::of(*x, *v, *rho, *p, *mass, *vol);
+                        *out = pairs::Particle::fluid(*x, *v, *rho, *p, *mass, vol);
                     }
                 },
             );
         });
-        // the evaluation's packing is done
-        self.ws.fluid_packed = true;
-        self.evaluate();
+        self.evaluate_packed();
         // spray is a drop at the ambient pressure (see physics::spray): before the
         // checks read the densities (the second kick below changes no density, and
         // gives these particles the pressure of ρ0 again)
@@ -270,12 +262,8 @@ impl Simulation {
                     }
                     // the particles the fast test does not clear (most steps none)
                     end.any = !clear
-                        && (0..v.len()).any(|k| {
-                            !tests.clear(x[k], v[k].norm_squared(), rho[k])
-                                && tests
-                                    .fails(x[k], v[k], rho[k], nb.of(first + k).len())
-                                    .is_some()
-                        });
+                        && (0..v.len())
+                            .any(|k| tests.failed(x[k], v[k], rho[k], nb.of(first + k).len()));
                     // the tank's record (`Tank::track`)
                     if let (Some(t), Some(reach)) = (tank, reach) {
                         for (x, &id) in x.iter().zip(id) {

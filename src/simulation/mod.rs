@@ -320,7 +320,6 @@ impl Simulation {
         ws.table.release();
         ws.table_kept = false;
         ws.packed = Vec::new();
-        ws.fluid_packed = false;
         ws.walls_packed = false;
         ws.p_sym = Vec::new();
         ws.moments = Vec::new();

@@ -92,10 +92,6 @@ pub(crate) struct Workspace {
     pub fallbacks: usize,
     /// The particles packed for the pair sweep.
     pub packed: Vec<pairs::Particle>,
-    /// The fluid's entries of `packed` (and their pressures and volumes) were written by
-    /// the Verlet step's density update for the evaluation that follows it, which then
-    /// does not pack them again (see [`super::Simulation::verlet`]).
-    pub fluid_packed: bool,
     /// The walls' entries of `packed` hold the walls as last updated (every evaluation
     /// packs them after it updates them); false once `packed` is released.
     pub walls_packed: bool,
@@ -183,8 +179,7 @@ pub(crate) fn permute_fluid(
         fallbacks: _,
         // written in full before they are read, at every evaluation or step
         packed: _,
-        // the fluid's entries (and the maxima) are written again before they are read
-        fluid_packed: _,
+        // written again before they are read
         // the walls' entries: the walls are not sorted
         walls_packed: _,
         maxima: _,
