@@ -70,6 +70,22 @@ fn split_at_self(list: &mut [u32], i: usize, scratch: &mut Vec<u32>) -> usize {
     a
 }
 
+/// Neighbour lists as the schemes read them ([`crate::scheme::Cloud`]): particle i's
+/// list, its entries j ≤ i first. [`Neighbours`] holds every particle's; a pass over a
+/// subset of the particles (the surface band, [`crate::physics::surface_tension`]) keeps
+/// its own.
+pub trait Lists: Sync {
+    /// The neighbours of particle `i`, as indices.
+    fn of(&self, i: usize) -> &[u32];
+}
+
+impl Lists for Neighbours {
+    #[inline]
+    fn of(&self, i: usize) -> &[u32] {
+        Neighbours::of(self, i)
+    }
+}
+
 impl Neighbours {
     /// The neighbours of particle `i` (including `i`), as indices.
     #[inline]

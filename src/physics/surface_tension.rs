@@ -38,10 +38,10 @@
 
 use super::Fields;
 use crate::kernel::Kernel;
-use crate::neighbours::Neighbours;
+use crate::neighbours::Lists;
 use crate::scheme::{Approximation, Cloud};
+use crate::simulation::Split;
 use nalgebra::Vector2;
-use rayon::prelude::*;
 
 /// Band threshold on |∇c| h.
 pub const BAND: f64 = 0.05;
@@ -156,14 +156,6 @@ pub fn depth_of_colour(table: &[(f64, f64)], c: f64) -> f64 {
     d.max(0.0)
 }
 
-/// Curvature and surface-tension acceleration of the band particles.
-pub struct Band {
-    /// Curvature of each fluid particle (NaN outside the band).
-    pub curvature: Vec<f64>,
-    /// Particles in the band whose divergence fell back to a simpler scheme.
-    pub fallbacks: usize,
-}
-
 /// The flat-lattice references the band uses, for one kernel, smoothing length and
 /// spacing: the colour a particle sees at each depth ([`flat_surface_colour`]) and the
 /// delta's window factor ([`flat_window`]). Built once per kernel, not at every
@@ -189,244 +181,618 @@ impl Tables {
     }
 }
 
-/// Compute κ on the surface band and, if `sigma` is given, add σκ n̂ δ/ρ to `acc`
-/// (the module's documentation gives δ). `tables` must be built for `f.kernel`, the
-/// band's smoothing length and the spacing.
-pub fn curvature_and_force(
-    f: &Fields<'_>,
-    approx: &Approximation,
-    grad_c: &[Vector2<f64>],
-    surface: &[bool],
-    tables: &Tables,
-    sigma: Option<f64>,
-    acc: Option<&mut [Vector2<f64>]>,
-) -> Band {
-    debug_assert_eq!(tables.kernel, f.kernel, "tables built for another kernel");
-    let nf = f.n_fluid;
-    // band membership: free-surface particles and their fluid neighbours, where the
-    // colour gradient is large enough to define a direction
-    let (local, members) = band_members(f, grad_c, surface);
-    let mut curvature = vec![f64::NAN; nf];
-    if members.is_empty() {
-        return Band {
-            curvature,
-            fallbacks: 0,
+/// What the surface band is computed from: the fluid, the scheme, the colour gradients,
+/// the band's candidates (free-surface particles and their fluid neighbours,
+/// [`super::free_surface::near_surface`]) and the flat-lattice tables (built for
+/// `f.kernel`, the band's smoothing length and the spacing).
+pub struct Band<'a> {
+    /// The particles.
+    pub f: &'a Fields<'a>,
+    /// The scheme and kernel of the divergence.
+    pub approx: &'a Approximation,
+    /// Colour gradients Σ_j V_j ∇ᵢW_ij of the fluid.
+    pub grad_c: &'a [Vector2<f64>],
+    /// The band's candidates.
+    pub near: &'a [bool],
+    /// [`Tables`].
+    pub tables: &'a Tables,
+}
+
+/// The band's buffers, kept from one evaluation to the next (a step allocates none of
+/// them anew).
+#[derive(Clone, Debug, Default)]
+pub struct Work {
+    /// Each fluid slot's index among the members (`u32::MAX` outside the band).
+    local: Vec<u32>,
+    /// The members' slots, in slot order.
+    members: Vec<usize>,
+    /// The members' lists of band members within the support (local indices).
+    lists: BandLists,
+    /// The members' positions, volumes and smoothing lengths (the band's cloud).
+    x: Vec<Vector2<f64>>,
+    vol: Vec<f64>,
+    h: Vec<f64>,
+    /// The members' filtered outward normals.
+    nx: Vec<f64>,
+    ny: Vec<f64>,
+    /// The members' sums for their depth ([`Depth`]).
+    depth: Vec<Depth>,
+}
+
+/// The band members' neighbour lists: in two parts, each filled by one half of the
+/// members (`mid` the first member of the second), a span per member in its part.
+#[derive(Clone, Debug, Default)]
+struct BandLists {
+    parts: [Vec<u32>; 2],
+    mid: usize,
+    spans: Vec<[u32; 2]>,
+}
+
+impl Lists for BandLists {
+    #[inline]
+    fn of(&self, k: usize) -> &[u32] {
+        let [a, b] = self.spans[k];
+        &self.parts[usize::from(k >= self.mid)][a as usize..b as usize]
+    }
+}
+
+/// A member's sums for its depth below the interface: its colour Σ_j V_j W_ij over every
+/// neighbour, and over the band members among them Σ V_j W_ij and Σ (x_j − x_i) V_j W_ij
+/// (where the divergence's neighbours sit).
+#[derive(Clone, Copy, Debug, Default)]
+struct Depth {
+    colour: f64,
+    band: f64,
+    offset: Vector2<f64>,
+}
+
+/// Fewer band members than this are computed on one thread.
+const MIN_SPLIT: usize = 64;
+
+impl Band<'_> {
+    /// Compute κ on the surface band into `curvature` (one entry per fluid particle, NaN
+    /// outside the band) and, if `sigma` is given, add σκ n̂ δ/ρ to `acc` (the module's
+    /// documentation gives δ); returns the members whose divergence fell back to a
+    /// simpler scheme. In two halves of the members side by side on the step's awake
+    /// threads ([`crate::simulation::join_awake`]); each member's results depend on it
+    /// alone, the same bits on any threads.
+    ///
+    /// Each member's neighbours are read once for the kernel values W_ij V_j that its
+    /// colour, its depth's sums and its normal's filter share, and kept where they are
+    /// band members within the support: the divergence and the surface measure read
+    /// those. A neighbour beyond the support adds an exact zero to every one of these
+    /// sums (every kernel is 0 there), so leaving it out changes no bit: the results are
+    /// those of a pass per quantity over the whole lists (tested against one).
+    pub fn curvature_and_force(
+        &self,
+        sigma: Option<f64>,
+        acc: Option<&mut [Vector2<f64>]>,
+        work: &mut Work,
+        curvature: &mut Vec<f64>,
+    ) -> usize {
+        debug_assert_eq!(
+            self.tables.kernel, self.f.kernel,
+            "tables built for another kernel"
+        );
+        let nf = self.f.n_fluid;
+        curvature.clear();
+        curvature.resize(nf, f64::NAN);
+        self.members(work);
+        let n = work.members.len();
+        if n == 0 {
+            return 0;
+        }
+        let mid = if n >= MIN_SPLIT && rayon::current_num_threads() > 1 {
+            n / 2
+        } else {
+            n
         };
-    }
-    // the band as its own cloud, with neighbour lists restricted to band members
-    let lists: Vec<Vec<u32>> = members
-        .par_iter()
-        .map(|&i| {
-            f.neighbours
-                .of(i)
-                .iter()
-                .filter_map(|&j| {
-                    let j = j as usize;
-                    (j < nf && local[j] != u32::MAX).then(|| local[j])
-                })
-                .collect()
-        })
-        .collect();
-    let nb = Neighbours::from_lists(lists);
-    let x: Vec<Vector2<f64>> = members.iter().map(|&i| f.x[i]).collect();
-    let vol: Vec<f64> = members.iter().map(|&i| f.volume[i]).collect();
-    let h: Vec<f64> = members.iter().map(|&i| f.h[i]).collect();
-    // outward normals from the colour gradient, Shepard-filtered over the band once
-    // (W V weights): the raw gradient carries particle-scale ripples of the layout, and
-    // differentiating a rippled direction over h amplifies them into curvature noise
-    let smooth = shepard(f, &members, &local, Vector2::zeros(), |j| grad_c[j]);
-    let nx: Vec<f64> = smooth.iter().map(|g| -g.x / g.norm()).collect();
-    let ny: Vec<f64> = smooth.iter().map(|g| -g.y / g.norm()).collect();
-    let cloud = Cloud {
-        x: &x,
-        volume: &vol,
-        h: &h,
-        neighbours: &nb,
-        interfaces: &[],
-    };
-    let res: Vec<(f64, bool)> = (0..members.len())
-        .into_par_iter()
-        .map(|k| {
-            let (_, g, _, used) = approx.approximate_fields(&cloud, k, [&nx, &ny]);
-            (g[0].x + g[1].y, used != approx.scheme)
-        })
-        .collect();
-    // ∇·n̂ at a band particle is the curvature of the parallel curve through it, at
-    // depth d below the interface: κ_d = κ/(1 − dκ) for every smooth curve (exact
-    // geometry, not a fit). Each value is carried to the interface, κ = κ_d/(1 + dκ_d).
-    // d is the particle's depth, read from its colour c_i = Σ_j V_j W_ij through the
-    // colour a particle sees at each depth below a flat lattice surface
-    // ([`flat_surface_colour`]: the particle surface lies half a spacing outside the
-    // outermost centres), plus how far inward the divergence's neighbours sit: a fit of
-    // a linear n̂ over one-sided neighbours returns the divergence at their (W V
-    // weighted) centroid, not at x_i. Without this the deeper band layers report
-    // 1/(R − d) and bias the force and the mean curvature upwards (measured on the
-    // square drop at h = 2Δx: +10.5%; on ringed discs +4.6% to +8%, and +0.9% to +1.7%
-    // with the particle's own depth only).
-    let depth = band_depth(f, &members, &local, &nx, &ny, &tables.colour);
-    let mut fallbacks = 0;
-    for (k, &i) in members.iter().enumerate() {
-        let kd = res[k].0;
-        // 1 + dκ_d > 0 for any curve whose radius exceeds the depth; clamp noise
-        curvature[i] = kd / (1.0 + depth[k] * kd).max(0.25);
-        fallbacks += usize::from(res[k].1);
-    }
-    // κ is not filtered again: once carried to the interface every band particle
-    // estimates the same curvature, but a second Shepard filter (as on the normals)
-    // also damps the curvature perturbation that drives capillary waves. Measured with
-    // the filter: mode-2 period +5.1% (oscillating drop, R/22.6), square-drop scatter
-    // 12%; without: +4.3%, scatter 22%.
-    // The smoothed delta function, normalised where it is sampled. |∇c_i|/S is the
-    // surface's delta only where the band's particles sample it as a flat lattice does:
-    // where the surface has just been stretched fewer particles per unit length carry
-    // it, where compressed more, and the particles rearrange with a lag behind the
-    // motion, so the force does work over a cycle of a drop's oscillation. Each band
-    // particle therefore divides by the measure it samples along the surface,
-    // L_i = Σ_j V_j |∇c_j| K(t_ij) ([`surface_sample`]), times the flat lattice's
-    // [`flat_window`], and the force acts along the filtered normal whose divergence is
-    // κ. Measured on the oscillating drop (kgf, R/22.6): the surface-tension share of the
-    // mode-2 decay rate went from −15.1 1/s (feeding the mode nearly as fast as viscosity
-    // damps it) to +0.6 1/s.
-    if let (Some(sigma), Some(acc)) = (sigma, acc) {
-        let window = tables.window;
-        let sample = surface_sample(f, &members, &local, grad_c, &nx, &ny);
-        for (k, &i) in members.iter().enumerate() {
-            let inward = -Vector2::new(nx[k], ny[k]);
-            let delta = window * grad_c[i].norm() / sample[k];
-            acc[i] += inward * (sigma * delta * curvature[i] / f.rho[i]);
+        // the lists, the normals and the depths' sums: each member's own
+        let Work {
+            local,
+            members,
+            lists,
+            x,
+            vol,
+            h,
+            nx,
+            ny,
+            depth,
+        } = work;
+        let (local, members) = (&local[..], &members[..]);
+        lists.mid = mid;
+        lists.spans.resize(n, [0; 2]);
+        for v in [&mut *vol, &mut *h, &mut *nx, &mut *ny] {
+            v.resize(n, 0.0);
+        }
+        x.resize(n, Vector2::zeros());
+        depth.resize(n, Depth::default());
+        {
+            let outs = (
+                &mut lists.spans[..],
+                (&mut x[..], &mut vol[..], &mut h[..]),
+                (&mut nx[..], &mut ny[..]),
+                &mut depth[..],
+            );
+            let [pa, pb] = &mut lists.parts;
+            let fill =
+                |first, part: &mut Vec<u32>, outs| self.lists(local, members, first, part, outs);
+            if mid < n {
+                let (a, b) = outs.split_at(mid);
+                crate::simulation::join_awake(|| fill(0, pa, a), || fill(mid, pb, b));
+            } else {
+                fill(0, pa, outs);
+            }
+        }
+        // the divergence, the curvature at the interface and the force
+        let cloud = Cloud {
+            x,
+            volume: vol,
+            h,
+            neighbours: &*lists,
+            interfaces: &[],
+        };
+        let normals = (&nx[..], &ny[..]);
+        let ends = (0..mid, mid..n);
+        let at = if mid < n { members[mid] } else { nf };
+        let curv = &mut curvature[..];
+        match acc {
+            Some(acc) if sigma.is_some() => {
+                let sigma = sigma.expect("matched");
+                let (ca, cb) = curv.split_at_mut(at);
+                let (aa, ab) = acc[..nf].split_at_mut(at);
+                let run = |ks: std::ops::Range<usize>,
+                           first: usize,
+                           c: &mut [f64],
+                           a: &mut [Vector2<f64>]| {
+                    self.curvatures(
+                        &cloud,
+                        members,
+                        normals,
+                        depth,
+                        ks,
+                        first,
+                        c,
+                        Some((sigma, a)),
+                    )
+                };
+                let (fa, fb) = if mid < n {
+                    crate::simulation::join_awake(
+                        || run(ends.0, 0, ca, aa),
+                        || run(ends.1, at, cb, ab),
+                    )
+                } else {
+                    (run(ends.0, 0, ca, aa), 0)
+                };
+                fa + fb
+            }
+            _ => {
+                let (ca, cb) = curv.split_at_mut(at);
+                let run = |ks: std::ops::Range<usize>, first: usize, c: &mut [f64]| {
+                    self.curvatures(&cloud, members, normals, depth, ks, first, c, None)
+                };
+                let (fa, fb) = if mid < n {
+                    crate::simulation::join_awake(|| run(ends.0, 0, ca), || run(ends.1, at, cb))
+                } else {
+                    (run(ends.0, 0, ca), 0)
+                };
+                fa + fb
+            }
         }
     }
-    Band {
-        curvature,
-        fallbacks,
-    }
-}
 
-/// The band: free-surface particles and their fluid neighbours where the colour
-/// gradient defines a direction (|∇c| h ≥ [`BAND`]); each fluid slot's index among the
-/// members (`u32::MAX` outside), and the members' slots.
-fn band_members(
-    f: &Fields<'_>,
-    grad_c: &[Vector2<f64>],
-    surface: &[bool],
-) -> (Vec<u32>, Vec<usize>) {
-    let nf = f.n_fluid;
-    let in_band = super::free_surface::near_surface(f, surface);
-    let mut local = vec![u32::MAX; nf];
-    let mut members = Vec::new();
-    for i in 0..nf {
-        if in_band[i] && grad_c[i].norm() * f.h[i] >= BAND {
-            local[i] = members.len() as u32;
-            members.push(i);
+    /// The band: the candidates where the colour gradient defines a direction
+    /// (|∇c| h ≥ [`BAND`]), into `work`'s local indices and members.
+    fn members(&self, work: &mut Work) {
+        let f = self.f;
+        let nf = f.n_fluid;
+        work.local.clear();
+        work.local.resize(nf, u32::MAX);
+        work.members.clear();
+        for i in 0..nf {
+            if self.near[i] && self.grad_c[i].norm() * f.h[i] >= BAND {
+                work.local[i] = work.members.len() as u32;
+                work.members.push(i);
+            }
         }
     }
-    (local, members)
-}
 
-/// Each band member's depth below the interface: read from its colour Σ_j V_j W_ij
-/// through the flat lattice's `table`, plus how far inward (along −n̂) the band
-/// neighbours its divergence is fitted over sit (see [`curvature_and_force`]).
-fn band_depth(
-    f: &Fields<'_>,
-    members: &[usize],
-    local: &[u32],
-    nx: &[f64],
-    ny: &[f64],
-    table: &[(f64, f64)],
-) -> Vec<f64> {
-    let nf = f.n_fluid;
-    (0..members.len())
-        .into_par_iter()
-        .map(|k| {
-            let i = members[k];
-            let n = Vector2::new(nx[k], ny[k]);
-            let (mut c, mut cw, mut xw) = (0.0, 0.0, Vector2::zeros());
+    /// Members `first..first + outs.len()`: each one's list of band members within the
+    /// support into `part` (in the order of its list in `f`), its span in `part`, its
+    /// position, volume and smoothing length, its outward normal (the colour gradient
+    /// Shepard-filtered over the band once, W V weights: the raw gradient carries
+    /// particle-scale ripples of the layout, and differentiating a rippled direction
+    /// over h amplifies them into curvature noise) and its depth's sums.
+    #[allow(clippy::type_complexity)]
+    fn lists(
+        &self,
+        local: &[u32],
+        members: &[usize],
+        first: usize,
+        part: &mut Vec<u32>,
+        (spans, (x, vol, h), (nx, ny), depth): (
+            &mut [[u32; 2]],
+            (&mut [Vector2<f64>], &mut [f64], &mut [f64]),
+            (&mut [f64], &mut [f64]),
+            &mut [Depth],
+        ),
+    ) {
+        let f = self.f;
+        let nf = f.n_fluid;
+        part.clear();
+        for q in 0..spans.len() {
+            let i = members[first + q];
+            let (xi, hi) = (f.x[i], f.h[i]);
+            // beyond this every kernel value below is exactly 0 (the support's square
+            // with a margin far above its rounding)
+            let reach = f.kernel.support(hi).powi(2) * (1.0 + 1e-9);
+            let start = part.len();
+            let (mut s, mut w) = (Vector2::zeros(), 0.0);
+            let mut d = Depth::default();
             for &j in f.neighbours.of(i) {
                 let j = j as usize;
-                let w = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
-                c += w;
-                if j < nf && local[j] != u32::MAX {
-                    cw += w;
-                    xw += (f.x[j] - f.x[i]) * w;
+                let r = xi - f.x[j];
+                if r.norm_squared() > reach {
+                    continue;
                 }
-            }
-            let inward = if cw > 0.0 { -(n.dot(&xw) / cw) } else { 0.0 };
-            depth_of_colour(table, c) + inward.max(0.0)
-        })
-        .collect()
-}
-
-/// The surface measure each band member samples, Σ_j V_j |∇c_j| K(t_ij) over the band
-/// members j within its support, t_ij = (x_j − x_i)·t̂_i along the surface (t̂ ⟂ n̂) and
-/// K the window [`along`]; it includes the member itself, so it is never 0.
-fn surface_sample(
-    f: &Fields<'_>,
-    members: &[usize],
-    local: &[u32],
-    grad_c: &[Vector2<f64>],
-    nx: &[f64],
-    ny: &[f64],
-) -> Vec<f64> {
-    let nf = f.n_fluid;
-    members
-        .par_iter()
-        .enumerate()
-        .map(|(k, &i)| {
-            let tangent = Vector2::new(-ny[k], nx[k]);
-            let (h, support) = (f.h[i], f.kernel.support(f.h[i]));
-            let mut sum = 0.0;
-            for &j in f.neighbours.of(i) {
-                let j = j as usize;
+                let wk = f.kernel.w(r.norm(), hi, 2) * f.volume[j];
+                d.colour += wk;
                 if j < nf && local[j] != u32::MAX {
-                    let d = f.x[j] - f.x[i];
-                    if d.norm_squared() < support * support {
-                        sum += f.volume[j] * grad_c[j].norm() * along(d.dot(&tangent), h);
-                    }
-                }
-            }
-            sum
-        })
-        .collect()
-}
-
-/// One Shepard filter over the band: Σ_j v_j W_ij V_j / Σ_j W_ij V_j over band neighbours.
-fn shepard<T>(
-    f: &Fields<'_>,
-    members: &[usize],
-    local: &[u32],
-    zero: T,
-    value: impl Fn(usize) -> T + Sync,
-) -> Vec<T>
-where
-    T: Copy
-        + Send
-        + Sync
-        + std::ops::Add<Output = T>
-        + std::ops::Mul<f64, Output = T>
-        + std::ops::Div<f64, Output = T>,
-{
-    let nf = f.n_fluid;
-    members
-        .par_iter()
-        .map(|&i| {
-            let (mut s, mut w) = (zero, 0.0);
-            for &j in f.neighbours.of(i) {
-                let j = j as usize;
-                if j < nf && local[j] != u32::MAX {
-                    let wk = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
-                    s = s + value(j) * wk;
+                    part.push(local[j]);
+                    s += self.grad_c[j] * wk;
                     w += wk;
+                    d.band += wk;
+                    d.offset += (f.x[j] - xi) * wk;
                 }
             }
-            s / w
-        })
-        .collect()
+            let at = |k: usize| u32::try_from(k).expect("a band list part holds < 2^32 entries");
+            spans[q] = [at(start), at(part.len())];
+            (x[q], vol[q], h[q]) = (xi, f.volume[i], hi);
+            let g = s / w;
+            (nx[q], ny[q]) = (-g.x / g.norm(), -g.y / g.norm());
+            depth[q] = d;
+        }
+    }
+
+    /// Members `ks`: the divergence of the normals with the scheme over the band
+    /// neighbours (`cloud`), carried to the interface as the curvature into `curv`
+    /// (fluid slots from `first`), and with `force` = (σ, the accelerations from slot
+    /// `first`) the force; returns the fallbacks.
+    #[allow(clippy::too_many_arguments)]
+    fn curvatures(
+        &self,
+        cloud: &Cloud<'_, 2>,
+        members: &[usize],
+        (nx, ny): (&[f64], &[f64]),
+        depth: &[Depth],
+        ks: std::ops::Range<usize>,
+        first: usize,
+        curv: &mut [f64],
+        mut force: Option<(f64, &mut [Vector2<f64>])>,
+    ) -> usize {
+        let f = self.f;
+        let mut fallbacks = 0;
+        for k in ks {
+            let i = members[k];
+            let (_, g, _, used) = self.approx.approximate_fields(cloud, k, [nx, ny]);
+            let kd = g[0].x + g[1].y;
+            fallbacks += usize::from(used != self.approx.scheme);
+            // ∇·n̂ at a band particle is the curvature of the parallel curve through it,
+            // at depth d below the interface: κ_d = κ/(1 − dκ) for every smooth curve
+            // (exact geometry, not a fit). Each value is carried to the interface,
+            // κ = κ_d/(1 + dκ_d). d is the particle's depth, read from its colour
+            // c_i = Σ_j V_j W_ij through the colour a particle sees at each depth below a
+            // flat lattice surface ([`flat_surface_colour`]: the particle surface lies
+            // half a spacing outside the outermost centres), plus how far inward the
+            // divergence's neighbours sit: a fit of a linear n̂ over one-sided neighbours
+            // returns the divergence at their (W V weighted) centroid, not at x_i.
+            // Without this the deeper band layers report 1/(R − d) and bias the force
+            // and the mean curvature upwards (measured on the square drop at h = 2Δx:
+            // +10.5%; on ringed discs +4.6% to +8%, and +0.9% to +1.7% with the
+            // particle's own depth only).
+            let n = Vector2::new(nx[k], ny[k]);
+            let dk = &depth[k];
+            let inward = if dk.band > 0.0 {
+                -(n.dot(&dk.offset) / dk.band)
+            } else {
+                0.0
+            };
+            let d = depth_of_colour(&self.tables.colour, dk.colour) + inward.max(0.0);
+            // 1 + dκ_d > 0 for any curve whose radius exceeds the depth; clamp noise
+            let kappa = kd / (1.0 + d * kd).max(0.25);
+            curv[i - first] = kappa;
+            // κ is not filtered again: once carried to the interface every band particle
+            // estimates the same curvature, but a second Shepard filter (as on the
+            // normals) also damps the curvature perturbation that drives capillary
+            // waves. Measured with the filter: mode-2 period +5.1% (oscillating drop,
+            // R/22.6), square-drop scatter 12%; without: +4.3%, scatter 22%.
+            // The smoothed delta function, normalised where it is sampled. |∇c_i|/S is
+            // the surface's delta only where the band's particles sample it as a flat
+            // lattice does: where the surface has just been stretched fewer particles per
+            // unit length carry it, where compressed more, and the particles rearrange
+            // with a lag behind the motion, so the force does work over a cycle of a
+            // drop's oscillation. Each band particle therefore divides by the measure it
+            // samples along the surface, L_i = Σ_j V_j |∇c_j| K(t_ij) ([`sample`]), times
+            // the flat lattice's [`flat_window`], and the force acts along the filtered
+            // normal whose divergence is κ. Measured on the oscillating drop (kgf,
+            // R/22.6): the surface-tension share of the mode-2 decay rate went from
+            // −15.1 1/s (feeding the mode nearly as fast as viscosity damps it) to
+            // +0.6 1/s.
+            if let Some((sigma, acc)) = force.as_mut() {
+                let js = cloud.neighbours.of(k).iter().map(|&l| members[l as usize]);
+                let sample = sample(f, i, n, js, self.grad_c);
+                let delta = self.tables.window * self.grad_c[i].norm() / sample;
+                acc[i - first] += -n * (*sigma * delta * kappa / f.rho[i]);
+            }
+        }
+        fallbacks
+    }
 }
 
+/// The surface measure band member i (outward normal `n`) samples,
+/// Σ_j V_j |∇c_j| K(t_ij) over the band members `js` within its support, in their order,
+/// t_ij = (x_j − x_i)·t̂_i along the surface (t̂ ⟂ n̂) and K the window [`along`]; `js`
+/// includes the member itself, so it is never 0.
+fn sample(
+    f: &Fields<'_>,
+    i: usize,
+    n: Vector2<f64>,
+    js: impl Iterator<Item = usize>,
+    grad_c: &[Vector2<f64>],
+) -> f64 {
+    let tangent = Vector2::new(-n.y, n.x);
+    let (h, support) = (f.h[i], f.kernel.support(f.h[i]));
+    let mut sum = 0.0;
+    for j in js {
+        let d = f.x[j] - f.x[i];
+        if d.norm_squared() < support * support {
+            sum += f.volume[j] * grad_c[j].norm() * along(d.dot(&tangent), h);
+        }
+    }
+    sum
+}
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::neighbours::Neighbours;
     use crate::scheme::Scheme;
+
+    /// The band as it was computed before its passes were fused: a pass per quantity
+    /// over every member's whole list (allocating its lists), which the fused passes
+    /// must reproduce bit for bit.
+    mod reference {
+        use super::super::*;
+        use crate::neighbours::Neighbours;
+        use rayon::prelude::*;
+
+        /// Compute κ on the surface band and, if `sigma` is given, add σκ n̂ δ/ρ to `acc`
+        /// (the module's documentation gives δ). `tables` must be built for `f.kernel`, the
+        /// band's smoothing length and the spacing.
+        pub(super) fn curvature_and_force(
+            f: &Fields<'_>,
+            approx: &Approximation,
+            grad_c: &[Vector2<f64>],
+            surface: &[bool],
+            tables: &Tables,
+            sigma: Option<f64>,
+            acc: Option<&mut [Vector2<f64>]>,
+        ) -> (Vec<f64>, usize) {
+            debug_assert_eq!(tables.kernel, f.kernel, "tables built for another kernel");
+            let nf = f.n_fluid;
+            // band membership: free-surface particles and their fluid neighbours, where the
+            // colour gradient is large enough to define a direction
+            let (local, members) = band_members(f, grad_c, surface);
+            let mut curvature = vec![f64::NAN; nf];
+            if members.is_empty() {
+                return (curvature, 0);
+            }
+            // the band as its own cloud, with neighbour lists restricted to band members
+            let lists: Vec<Vec<u32>> = members
+                .par_iter()
+                .map(|&i| {
+                    f.neighbours
+                        .of(i)
+                        .iter()
+                        .filter_map(|&j| {
+                            let j = j as usize;
+                            (j < nf && local[j] != u32::MAX).then(|| local[j])
+                        })
+                        .collect()
+                })
+                .collect();
+            let nb = Neighbours::from_lists(lists);
+            let x: Vec<Vector2<f64>> = members.iter().map(|&i| f.x[i]).collect();
+            let vol: Vec<f64> = members.iter().map(|&i| f.volume[i]).collect();
+            let h: Vec<f64> = members.iter().map(|&i| f.h[i]).collect();
+            // outward normals from the colour gradient, Shepard-filtered over the band once
+            // (W V weights): the raw gradient carries particle-scale ripples of the layout, and
+            // differentiating a rippled direction over h amplifies them into curvature noise
+            let smooth = shepard(f, &members, &local, Vector2::zeros(), |j| grad_c[j]);
+            let nx: Vec<f64> = smooth.iter().map(|g| -g.x / g.norm()).collect();
+            let ny: Vec<f64> = smooth.iter().map(|g| -g.y / g.norm()).collect();
+            let cloud = Cloud {
+                x: &x,
+                volume: &vol,
+                h: &h,
+                neighbours: &nb,
+                interfaces: &[],
+            };
+            let res: Vec<(f64, bool)> = (0..members.len())
+                .into_par_iter()
+                .map(|k| {
+                    let (_, g, _, used) = approx.approximate_fields(&cloud, k, [&nx, &ny]);
+                    (g[0].x + g[1].y, used != approx.scheme)
+                })
+                .collect();
+            // ∇·n̂ at a band particle is the curvature of the parallel curve through it, at
+            // depth d below the interface: κ_d = κ/(1 − dκ) for every smooth curve (exact
+            // geometry, not a fit). Each value is carried to the interface, κ = κ_d/(1 + dκ_d).
+            // d is the particle's depth, read from its colour c_i = Σ_j V_j W_ij through the
+            // colour a particle sees at each depth below a flat lattice surface
+            // ([`flat_surface_colour`]: the particle surface lies half a spacing outside the
+            // outermost centres), plus how far inward the divergence's neighbours sit: a fit of
+            // a linear n̂ over one-sided neighbours returns the divergence at their (W V
+            // weighted) centroid, not at x_i. Without this the deeper band layers report
+            // 1/(R − d) and bias the force and the mean curvature upwards (measured on the
+            // square drop at h = 2Δx: +10.5%; on ringed discs +4.6% to +8%, and +0.9% to +1.7%
+            // with the particle's own depth only).
+            let depth = band_depth(f, &members, &local, &nx, &ny, &tables.colour);
+            let mut fallbacks = 0;
+            for (k, &i) in members.iter().enumerate() {
+                let kd = res[k].0;
+                // 1 + dκ_d > 0 for any curve whose radius exceeds the depth; clamp noise
+                curvature[i] = kd / (1.0 + depth[k] * kd).max(0.25);
+                fallbacks += usize::from(res[k].1);
+            }
+            // κ is not filtered again: once carried to the interface every band particle
+            // estimates the same curvature, but a second Shepard filter (as on the normals)
+            // also damps the curvature perturbation that drives capillary waves. Measured with
+            // the filter: mode-2 period +5.1% (oscillating drop, R/22.6), square-drop scatter
+            // 12%; without: +4.3%, scatter 22%.
+            // The smoothed delta function, normalised where it is sampled. |∇c_i|/S is the
+            // surface's delta only where the band's particles sample it as a flat lattice does:
+            // where the surface has just been stretched fewer particles per unit length carry
+            // it, where compressed more, and the particles rearrange with a lag behind the
+            // motion, so the force does work over a cycle of a drop's oscillation. Each band
+            // particle therefore divides by the measure it samples along the surface,
+            // L_i = Σ_j V_j |∇c_j| K(t_ij) ([`surface_sample`]), times the flat lattice's
+            // [`flat_window`], and the force acts along the filtered normal whose divergence is
+            // κ. Measured on the oscillating drop (kgf, R/22.6): the surface-tension share of the
+            // mode-2 decay rate went from −15.1 1/s (feeding the mode nearly as fast as viscosity
+            // damps it) to +0.6 1/s.
+            if let (Some(sigma), Some(acc)) = (sigma, acc) {
+                let window = tables.window;
+                let sample = surface_sample(f, &members, &local, grad_c, &nx, &ny);
+                for (k, &i) in members.iter().enumerate() {
+                    let inward = -Vector2::new(nx[k], ny[k]);
+                    let delta = window * grad_c[i].norm() / sample[k];
+                    acc[i] += inward * (sigma * delta * curvature[i] / f.rho[i]);
+                }
+            }
+            (curvature, fallbacks)
+        }
+
+        /// The band: free-surface particles and their fluid neighbours where the colour
+        /// gradient defines a direction (|∇c| h ≥ [`BAND`]); each fluid slot's index among the
+        /// members (`u32::MAX` outside), and the members' slots.
+        fn band_members(
+            f: &Fields<'_>,
+            grad_c: &[Vector2<f64>],
+            surface: &[bool],
+        ) -> (Vec<u32>, Vec<usize>) {
+            let nf = f.n_fluid;
+            let in_band = crate::physics::free_surface::near_surface(f, surface);
+            let mut local = vec![u32::MAX; nf];
+            let mut members = Vec::new();
+            for i in 0..nf {
+                if in_band[i] && grad_c[i].norm() * f.h[i] >= BAND {
+                    local[i] = members.len() as u32;
+                    members.push(i);
+                }
+            }
+            (local, members)
+        }
+
+        /// Each band member's depth below the interface: read from its colour Σ_j V_j W_ij
+        /// through the flat lattice's `table`, plus how far inward (along −n̂) the band
+        /// neighbours its divergence is fitted over sit (see [`curvature_and_force`]).
+        fn band_depth(
+            f: &Fields<'_>,
+            members: &[usize],
+            local: &[u32],
+            nx: &[f64],
+            ny: &[f64],
+            table: &[(f64, f64)],
+        ) -> Vec<f64> {
+            let nf = f.n_fluid;
+            (0..members.len())
+                .into_par_iter()
+                .map(|k| {
+                    let i = members[k];
+                    let n = Vector2::new(nx[k], ny[k]);
+                    let (mut c, mut cw, mut xw) = (0.0, 0.0, Vector2::zeros());
+                    for &j in f.neighbours.of(i) {
+                        let j = j as usize;
+                        let w = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
+                        c += w;
+                        if j < nf && local[j] != u32::MAX {
+                            cw += w;
+                            xw += (f.x[j] - f.x[i]) * w;
+                        }
+                    }
+                    let inward = if cw > 0.0 { -(n.dot(&xw) / cw) } else { 0.0 };
+                    depth_of_colour(table, c) + inward.max(0.0)
+                })
+                .collect()
+        }
+
+        /// The surface measure each band member samples, Σ_j V_j |∇c_j| K(t_ij) over the band
+        /// members j within its support, t_ij = (x_j − x_i)·t̂_i along the surface (t̂ ⟂ n̂) and
+        /// K the window [`along`]; it includes the member itself, so it is never 0.
+        fn surface_sample(
+            f: &Fields<'_>,
+            members: &[usize],
+            local: &[u32],
+            grad_c: &[Vector2<f64>],
+            nx: &[f64],
+            ny: &[f64],
+        ) -> Vec<f64> {
+            let nf = f.n_fluid;
+            members
+                .par_iter()
+                .enumerate()
+                .map(|(k, &i)| {
+                    let tangent = Vector2::new(-ny[k], nx[k]);
+                    let (h, support) = (f.h[i], f.kernel.support(f.h[i]));
+                    let mut sum = 0.0;
+                    for &j in f.neighbours.of(i) {
+                        let j = j as usize;
+                        if j < nf && local[j] != u32::MAX {
+                            let d = f.x[j] - f.x[i];
+                            if d.norm_squared() < support * support {
+                                sum += f.volume[j] * grad_c[j].norm() * along(d.dot(&tangent), h);
+                            }
+                        }
+                    }
+                    sum
+                })
+                .collect()
+        }
+
+        /// One Shepard filter over the band: Σ_j v_j W_ij V_j / Σ_j W_ij V_j over band neighbours.
+        fn shepard<T>(
+            f: &Fields<'_>,
+            members: &[usize],
+            local: &[u32],
+            zero: T,
+            value: impl Fn(usize) -> T + Sync,
+        ) -> Vec<T>
+        where
+            T: Copy
+                + Send
+                + Sync
+                + std::ops::Add<Output = T>
+                + std::ops::Mul<f64, Output = T>
+                + std::ops::Div<f64, Output = T>,
+        {
+            let nf = f.n_fluid;
+            members
+                .par_iter()
+                .map(|&i| {
+                    let (mut s, mut w) = (zero, 0.0);
+                    for &j in f.neighbours.of(i) {
+                        let j = j as usize;
+                        if j < nf && local[j] != u32::MAX {
+                            let wk = f.kernel.w((f.x[i] - f.x[j]).norm(), f.h[i], 2) * f.volume[j];
+                            s = s + value(j) * wk;
+                            w += wk;
+                        }
+                    }
+                    s / w
+                })
+                .collect()
+        }
+    }
 
     /// Concentric rings at R − (k + ½)Δx (Δx = 1), each evenly filled at a spacing ≈ Δx
     /// and staggered from the next: what the relaxed drop's surface layers look like.
@@ -501,15 +867,102 @@ mod tests {
         h: f64,
         scheme: Scheme,
         sigma: Option<f64>,
-    ) -> (Band, Vec<bool>, Vec<Vector2<f64>>) {
+    ) -> (Vec<f64>, Vec<bool>, Vec<Vector2<f64>>) {
         let rest = Rest::new(x, kernel, h);
         let f = rest.fields(x);
         let (gc, sf) = surface_of(&f);
         let mut acc = vec![Vector2::zeros(); x.len()];
         let approx = Approximation::new(scheme, kernel);
         let tables = Tables::new(kernel, h, 1.0);
-        let band = curvature_and_force(&f, &approx, &gc, &sf, &tables, sigma, Some(&mut acc));
-        (band, sf, acc)
+        let near = super::super::free_surface::near_surface(&f, &sf);
+        let band = Band {
+            f: &f,
+            approx: &approx,
+            grad_c: &gc,
+            near: &near,
+            tables: &tables,
+        };
+        let mut curvature = Vec::new();
+        band.curvature_and_force(sigma, Some(&mut acc), &mut Work::default(), &mut curvature);
+        (curvature, sf, acc)
+    }
+
+    #[test]
+    fn the_fused_band_is_the_same_bits_as_a_pass_per_quantity() {
+        // the band's curvature, force and fallbacks against the passes they were fused
+        // from (one per quantity over every member's whole list), bit for bit: on a
+        // ringed disc and on a jittered square of particles (a surface of every
+        // orientation and spacing), with each scheme and kernel, on one thread and on
+        // two (the members in halves), with one workspace reused across all of them
+        let mut rng = crate::rng::SplitMix64::new(7);
+        let mut square = Vec::new();
+        for a in 0..30 {
+            for b in 0..30 {
+                let jitter = Vector2::new(rng.uniform(-0.15, 0.15), rng.uniform(-0.15, 0.15));
+                square.push(Vector2::new(a as f64, b as f64) + jitter);
+            }
+        }
+        let mut work = Work::default();
+        let mut curvature = Vec::new();
+        let mut compared = 0;
+        for (x, h) in [(ringed_disc(22.6), 2.0), (square, 1.3)] {
+            for scheme in Scheme::ALL {
+                for kernel in Kernel::ALL {
+                    let rest = Rest::new(&x, kernel, h);
+                    let f = rest.fields(&x);
+                    let (gc, sf) = surface_of(&f);
+                    let approx = Approximation::new(scheme, kernel);
+                    let tables = Tables::new(kernel, h, 1.0);
+                    let mut acc0 = vec![Vector2::new(0.5, -0.25); x.len()];
+                    let (curv0, fb0) = reference::curvature_and_force(
+                        &f,
+                        &approx,
+                        &gc,
+                        &sf,
+                        &tables,
+                        Some(0.7),
+                        Some(&mut acc0),
+                    );
+                    let near = super::super::free_surface::near_surface(&f, &sf);
+                    for threads in [1, 2] {
+                        let pool = rayon::ThreadPoolBuilder::new()
+                            .num_threads(threads)
+                            .build()
+                            .unwrap();
+                        let mut acc = vec![Vector2::new(0.5, -0.25); x.len()];
+                        let band = Band {
+                            f: &f,
+                            approx: &approx,
+                            grad_c: &gc,
+                            near: &near,
+                            tables: &tables,
+                        };
+                        let fb = pool.install(|| {
+                            band.curvature_and_force(
+                                Some(0.7),
+                                Some(&mut acc),
+                                &mut work,
+                                &mut curvature,
+                            )
+                        });
+                        let at = format!("{scheme} {kernel} h = {h}, {threads} threads");
+                        assert_eq!(fb, fb0, "{at}: fallbacks");
+                        let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+                        assert_eq!(bits(&curvature), bits(&curv0), "{at}: curvature");
+                        let flat = |v: &[Vector2<f64>]| {
+                            v.iter().flat_map(|a| [a.x, a.y]).collect::<Vec<_>>()
+                        };
+                        assert_eq!(bits(&flat(&acc)), bits(&flat(&acc0)), "{at}: force");
+                        compared += curvature.iter().filter(|k| k.is_finite()).count();
+                    }
+                }
+            }
+        }
+        // every case had a band
+        assert!(
+            compared > 2 * 2 * Scheme::ALL.len() * Kernel::ALL.len() * 100,
+            "{compared}"
+        );
     }
 
     /// Mean and relative scatter of κ R over the free-surface particles of a ringed disc
@@ -517,10 +970,10 @@ mod tests {
     fn disc_curvature(scheme: Scheme, kernel: Kernel, h_dx: f64, r_dx: f64) -> (f64, f64) {
         let x = ringed_disc(r_dx);
         let np = x.len();
-        let (band, sf, _) = at_rest(&x, kernel, h_dx, scheme, None);
+        let (curvature, sf, _) = at_rest(&x, kernel, h_dx, scheme, None);
         let k: Vec<f64> = (0..np)
             .filter(|&i| sf[i])
-            .map(|i| band.curvature[i] * r_dx)
+            .map(|i| curvature[i] * r_dx)
             .collect();
         let mean = k.iter().sum::<f64>() / k.len() as f64;
         let sd = (k.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / k.len() as f64).sqrt();
@@ -622,9 +1075,16 @@ mod tests {
                             members.push(i);
                         }
                     }
-                    let n = members.len();
-                    let (nx, ny) = (vec![0.0; n], vec![1.0; n]);
-                    let sample = surface_sample(&f, &members, &local, &grad_c, &nx, &ny);
+                    // the members' surface measure along the flat surface (n̂ = +y), over
+                    // the band members in each one's list
+                    let band = |j: &u32| local[*j as usize] != u32::MAX;
+                    let sample: Vec<f64> = members
+                        .iter()
+                        .map(|&i| {
+                            let js = f.neighbours.of(i).iter().filter(|j| band(j));
+                            sample(&f, i, Vector2::y(), js.map(|&j| j as usize), &grad_c)
+                        })
+                        .collect();
                     // the column at the centre, top surface only (the strip's bottom is a
                     // surface too): Σ_b V δ_b per length `stretch` of surface
                     let (mut normalised, mut plain) = (0.0, 0.0);

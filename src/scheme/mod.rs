@@ -36,7 +36,7 @@ pub mod sph;
 
 use crate::kernel::Kernel;
 use crate::linalg::{MAX_N, SmallMat};
-use crate::neighbours::Neighbours;
+use crate::neighbours::Lists;
 use nalgebra::{SMatrix, SVector, Vector2};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -186,7 +186,7 @@ pub struct Cloud<'a, const D: usize> {
     /// Smoothing lengths h_i.
     pub h: &'a [f64],
     /// Neighbour lists.
-    pub neighbours: &'a Neighbours,
+    pub neighbours: &'a dyn Lists,
     /// Declared discontinuities (may be empty).
     pub interfaces: &'a [Interface<D>],
 }

@@ -1,4 +1,5 @@
 use super::*;
+use crate::neighbours::Neighbours;
 use crate::rng::SplitMix64;
 use nalgebra::Vector2;
 

@@ -51,8 +51,13 @@ impl Simulation {
         // in this core's cache, from where the other thread fetches them
         halves(acc.len(), &mut acc[..], |_, acc| acc.fill(Vector2::zeros()));
         let by_wall = self.pair_sweep(&mut observe, &mut acc);
+        let corrected = self.settings.scheme != Scheme::Sph;
+        let surface_tension = self.model.surface_tension.is_some();
+        if (corrected && self.model.free_surface_pressure) || surface_tension {
+            self.near_surface("surface_band");
+        }
         let mut fallbacks = 0;
-        if self.settings.scheme != Scheme::Sph {
+        if corrected {
             fallbacks += self.corrected_pressure(&mut observe, &by_wall, &mut acc);
         }
         if let Some(sigma) = self.model.surface_tension {
@@ -299,7 +304,7 @@ impl Simulation {
         let model = &self.model;
         let f = self.state.d.fields(self.settings.kernel, &self.ws.nb);
         let mut symmetric = if model.free_surface_pressure {
-            free_surface::near_surface(&f, &self.ws.surface.flags)
+            self.ws.surface.near.clone()
         } else {
             vec![false; nf]
         };
@@ -366,14 +371,30 @@ impl Simulation {
         let f = self.state.d.fields(kernel, &ws.nb);
         let approx = self.settings.approximation();
         let tables = &ws.st_tables.as_ref().expect("built above").1;
-        let s = &ws.surface;
-        let band = self.times.time(term, || {
-            surface_tension::curvature_and_force(
-                &f, &approx, &s.grad_c, &s.flags, tables, sigma, acc,
-            )
-        });
-        ws.surface.curvature = band.curvature;
-        band.fallbacks
+        let s = &mut ws.surface;
+        let band = surface_tension::Band {
+            f: &f,
+            approx: &approx,
+            grad_c: &s.grad_c,
+            near: &s.near,
+            tables,
+        };
+        let (work, curvature) = (&mut ws.band, &mut s.curvature);
+        self.times.time(term, || {
+            band.curvature_and_force(sigma, acc, work, curvature)
+        })
+    }
+
+    /// The surface band's candidates of the current free-surface flags (free-surface
+    /// particles and their fluid neighbours, [`free_surface::near_surface`]) into the
+    /// workspace, timed as `term`: once an evaluation, for the corrected pressure's
+    /// switch and for the band.
+    pub(super) fn near_surface(&mut self, term: &'static str) {
+        let f = self.state.d.fields(self.settings.kernel, &self.ws.nb);
+        let s = &mut self.ws.surface;
+        s.near = self
+            .times
+            .time(term, || free_surface::near_surface(&f, &s.flags));
     }
 
     /// The density rate alone at the current state (positions, velocities, densities;

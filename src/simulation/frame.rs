@@ -20,6 +20,7 @@ impl Simulation {
             self.detect_surface("diagnostics");
         }
         if curvature && self.model.surface_tension.is_none() {
+            self.near_surface("diagnostics");
             self.curvature_band(None, None, "diagnostics");
         }
         let consistency = fields.needs(Cost::Consistency).then(|| {

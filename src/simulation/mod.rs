@@ -256,6 +256,7 @@ impl Simulation {
                 grad_c: vec![Vector2::zeros(); nf],
                 div_r: vec![0.0; nf],
                 flags: vec![false; nf],
+                near: vec![false; nf],
                 curvature: vec![f64::NAN; nf],
                 fresh: false,
             },
@@ -324,6 +325,7 @@ impl Simulation {
         ws.p_sym = Vec::new();
         ws.moments = Vec::new();
         ws.search = Default::default();
+        ws.band = Default::default();
     }
 
     /// Steps taken.

@@ -67,6 +67,9 @@ pub(crate) struct Surface {
     pub div_r: Vec<f64>,
     /// Free-surface flags.
     pub flags: Vec<bool>,
+    /// The surface band's candidates of these flags (free-surface particles and their
+    /// fluid neighbours), as the evaluation that reads them last found them.
+    pub near: Vec<bool>,
     /// Curvature, 1/m (NaN where not computed).
     pub curvature: Vec<f64>,
     /// The flags belong to the current positions.
@@ -115,6 +118,8 @@ pub(crate) struct Workspace {
     pub rho_half: Vec<f64>,
     /// The surface band's flat-lattice tables and the kernel and h they are for.
     pub st_tables: Option<((Kernel, f64), surface_tension::Tables)>,
+    /// The surface band's buffers.
+    pub band: surface_tension::Work,
 }
 
 /// The scene's bookkeeping beside the particles.
@@ -188,6 +193,8 @@ pub(crate) fn permute_fluid(
         v_half: _,
         rho_half: _,
         st_tables: _,
+        // filled afresh by every band evaluation, from the members found then
+        band: _,
         table,
         table_kept,
     } = ws;
@@ -198,6 +205,8 @@ pub(crate) fn permute_fluid(
         grad_c,
         div_r,
         flags,
+        // found again from the flags before every read
+        near: _,
         curvature,
         fresh: _,
     } = surface;
