@@ -96,7 +96,13 @@ pub fn flat_surface_integral(kernel: Kernel, h: f64, dx: f64) -> f64 {
 /// (support 2h either side).
 #[inline]
 fn along(t: f64, h: f64) -> f64 {
-    Kernel::CubicSpline.w(t.abs(), h, 1)
+    along_scaled(Kernel::CubicSpline.sigma(h, 1), t, h)
+}
+
+/// [`along`] with its normalisation `sigma` (the 1D cubic spline's at h) given.
+#[inline(always)]
+fn along_scaled(sigma: f64, t: f64, h: f64) -> f64 {
+    sigma * Kernel::CubicSpline.shape(t.abs() / h, 1).0
 }
 
 /// The window factor of the delta's normalisation on a flat lattice surface: a band
@@ -217,6 +223,8 @@ pub struct Work {
     ny: Vec<f64>,
     /// The members' sums for their depth ([`Depth`]).
     depth: Vec<Depth>,
+    /// The members' |∇c|.
+    gnorm: Vec<f64>,
 }
 
 /// The band members' neighbour lists: in two parts, each filled by one half of the
@@ -298,6 +306,7 @@ impl Band<'_> {
             nx,
             ny,
             depth,
+            gnorm,
         } = work;
         let (local, members) = (&local[..], &members[..]);
         lists.mid = mid;
@@ -307,12 +316,13 @@ impl Band<'_> {
         }
         x.resize(n, Vector2::zeros());
         depth.resize(n, Depth::default());
+        gnorm.resize(n, 0.0);
         {
             let outs = (
                 &mut lists.spans[..],
                 (&mut x[..], &mut vol[..], &mut h[..]),
                 (&mut nx[..], &mut ny[..]),
-                &mut depth[..],
+                (&mut depth[..], &mut gnorm[..]),
             );
             let [pa, pb] = &mut lists.parts;
             let fill =
@@ -335,49 +345,27 @@ impl Band<'_> {
         let normals = (&nx[..], &ny[..]);
         let ends = (0..mid, mid..n);
         let at = if mid < n { members[mid] } else { nf };
-        let curv = &mut curvature[..];
-        match acc {
-            Some(acc) if sigma.is_some() => {
-                let sigma = sigma.expect("matched");
-                let (ca, cb) = curv.split_at_mut(at);
+        let (ca, cb) = curvature.split_at_mut(at);
+        // the force's σ and accelerations, split where the curvatures are
+        let (fa, fb) = match (sigma, acc) {
+            (Some(sigma), Some(acc)) => {
                 let (aa, ab) = acc[..nf].split_at_mut(at);
-                let run = |ks: std::ops::Range<usize>,
-                           first: usize,
-                           c: &mut [f64],
-                           a: &mut [Vector2<f64>]| {
-                    self.curvatures(
-                        &cloud,
-                        members,
-                        normals,
-                        depth,
-                        ks,
-                        first,
-                        c,
-                        Some((sigma, a)),
-                    )
-                };
-                let (fa, fb) = if mid < n {
-                    crate::simulation::join_awake(
-                        || run(ends.0, 0, ca, aa),
-                        || run(ends.1, at, cb, ab),
-                    )
-                } else {
-                    (run(ends.0, 0, ca, aa), 0)
-                };
-                fa + fb
+                (Some((sigma, aa)), Some((sigma, ab)))
             }
-            _ => {
-                let (ca, cb) = curv.split_at_mut(at);
-                let run = |ks: std::ops::Range<usize>, first: usize, c: &mut [f64]| {
-                    self.curvatures(&cloud, members, normals, depth, ks, first, c, None)
-                };
-                let (fa, fb) = if mid < n {
-                    crate::simulation::join_awake(|| run(ends.0, 0, ca), || run(ends.1, at, cb))
-                } else {
-                    (run(ends.0, 0, ca), 0)
-                };
-                fa + fb
-            }
+            _ => (None, None),
+        };
+        let own = (&depth[..], &gnorm[..]);
+        let run = |ks, first, c: &mut [f64], force: Option<(f64, &mut [Vector2<f64>])>| {
+            self.curvatures(&cloud, members, normals, own, ks, first, c, force)
+        };
+        if mid < n {
+            let (a, b) = crate::simulation::join_awake(
+                || run(ends.0, 0, ca, fa),
+                || run(ends.1, at, cb, fb),
+            );
+            a + b
+        } else {
+            run(ends.0, 0, ca, fa)
         }
     }
 
@@ -410,12 +398,48 @@ impl Band<'_> {
         members: &[usize],
         first: usize,
         part: &mut Vec<u32>,
-        (spans, (x, vol, h), (nx, ny), depth): (
+        (spans, (x, vol, h), (nx, ny), (depth, gnorm)): (
             &mut [[u32; 2]],
             (&mut [Vector2<f64>], &mut [f64], &mut [f64]),
             (&mut [f64], &mut [f64]),
-            &mut [Depth],
+            (&mut [Depth], &mut [f64]),
         ),
+    ) {
+        // the kernel's shape known at compile time in the loop over the pairs (a match
+        // on the kernel per pair otherwise): the same operations as Kernel::w
+        let outs = (spans, (x, vol, h), (nx, ny), (depth, gnorm));
+        match self.f.kernel {
+            Kernel::CubicSpline => self.lists_with(local, members, first, part, outs, |q| {
+                Kernel::CubicSpline.shape(q, 2).0
+            }),
+            Kernel::QuinticSpline => self.lists_with(local, members, first, part, outs, |q| {
+                Kernel::QuinticSpline.shape(q, 2).0
+            }),
+            Kernel::Gaussian => self.lists_with(local, members, first, part, outs, |q| {
+                Kernel::Gaussian.shape(q, 2).0
+            }),
+            Kernel::WendlandC2 => self.lists_with(local, members, first, part, outs, |q| {
+                Kernel::WendlandC2.shape(q, 2).0
+            }),
+        }
+    }
+
+    /// [`Band::lists`] with the kernel's shape f(q) given as `shape`.
+    #[allow(clippy::type_complexity)]
+    #[inline(always)]
+    fn lists_with(
+        &self,
+        local: &[u32],
+        members: &[usize],
+        first: usize,
+        part: &mut Vec<u32>,
+        (spans, (x, vol, h), (nx, ny), (depth, gnorm)): (
+            &mut [[u32; 2]],
+            (&mut [Vector2<f64>], &mut [f64], &mut [f64]),
+            (&mut [f64], &mut [f64]),
+            (&mut [Depth], &mut [f64]),
+        ),
+        shape: impl Fn(f64) -> f64,
     ) {
         let f = self.f;
         let nf = f.n_fluid;
@@ -423,6 +447,7 @@ impl Band<'_> {
         for q in 0..spans.len() {
             let i = members[first + q];
             let (xi, hi) = (f.x[i], f.h[i]);
+            let sigma = f.kernel.sigma(hi, 2);
             // beyond this every kernel value below is exactly 0 (the support's square
             // with a margin far above its rounding)
             let reach = f.kernel.support(hi).powi(2) * (1.0 + 1e-9);
@@ -435,7 +460,7 @@ impl Band<'_> {
                 if r.norm_squared() > reach {
                     continue;
                 }
-                let wk = f.kernel.w(r.norm(), hi, 2) * f.volume[j];
+                let wk = sigma * shape(r.norm() / hi) * f.volume[j];
                 d.colour += wk;
                 if j < nf && local[j] != u32::MAX {
                     part.push(local[j]);
@@ -451,11 +476,13 @@ impl Band<'_> {
             let g = s / w;
             (nx[q], ny[q]) = (-g.x / g.norm(), -g.y / g.norm());
             depth[q] = d;
+            gnorm[q] = self.grad_c[i].norm();
         }
     }
 
-    /// Members `ks`: the divergence of the normals with the scheme over the band
-    /// neighbours (`cloud`), carried to the interface as the curvature into `curv`
+    /// Members `ks` (their depths' sums and |∇c|): the divergence of the normals with
+    /// the scheme over the band neighbours (`cloud`), carried to the interface as the
+    /// curvature into `curv`
     /// (fluid slots from `first`), and with `force` = (σ, the accelerations from slot
     /// `first`) the force; returns the fallbacks.
     #[allow(clippy::too_many_arguments)]
@@ -464,7 +491,7 @@ impl Band<'_> {
         cloud: &Cloud<'_, 2>,
         members: &[usize],
         (nx, ny): (&[f64], &[f64]),
-        depth: &[Depth],
+        (depth, gnorm): (&[Depth], &[f64]),
         ks: std::ops::Range<usize>,
         first: usize,
         curv: &mut [f64],
@@ -519,9 +546,14 @@ impl Band<'_> {
             // −15.1 1/s (feeding the mode nearly as fast as viscosity damps it) to
             // +0.6 1/s.
             if let Some((sigma, acc)) = force.as_mut() {
-                let js = cloud.neighbours.of(k).iter().map(|&l| members[l as usize]);
-                let sample = sample(f, i, n, js, self.grad_c);
-                let delta = self.tables.window * self.grad_c[i].norm() / sample;
+                let js = cloud.neighbours.of(k).iter();
+                let sample = sample(
+                    f,
+                    i,
+                    n,
+                    js.map(|&l| (members[l as usize], gnorm[l as usize])),
+                );
+                let delta = self.tables.window * gnorm[k] / sample;
                 acc[i - first] += -n * (*sigma * delta * kappa / f.rho[i]);
             }
         }
@@ -532,21 +564,21 @@ impl Band<'_> {
 /// The surface measure band member i (outward normal `n`) samples,
 /// Σ_j V_j |∇c_j| K(t_ij) over the band members `js` within its support, in their order,
 /// t_ij = (x_j − x_i)·t̂_i along the surface (t̂ ⟂ n̂) and K the window [`along`]; `js`
-/// includes the member itself, so it is never 0.
+/// (each with its |∇c_j|) includes the member itself, so it is never 0.
 fn sample(
     f: &Fields<'_>,
     i: usize,
     n: Vector2<f64>,
-    js: impl Iterator<Item = usize>,
-    grad_c: &[Vector2<f64>],
+    js: impl Iterator<Item = (usize, f64)>,
 ) -> f64 {
     let tangent = Vector2::new(-n.y, n.x);
     let (h, support) = (f.h[i], f.kernel.support(f.h[i]));
+    let s1 = Kernel::CubicSpline.sigma(h, 1);
     let mut sum = 0.0;
-    for j in js {
+    for (j, grad_c) in js {
         let d = f.x[j] - f.x[i];
         if d.norm_squared() < support * support {
-            sum += f.volume[j] * grad_c[j].norm() * along(d.dot(&tangent), h);
+            sum += f.volume[j] * grad_c * along_scaled(s1, d.dot(&tangent), h);
         }
     }
     sum
@@ -1082,7 +1114,8 @@ mod tests {
                         .iter()
                         .map(|&i| {
                             let js = f.neighbours.of(i).iter().filter(|j| band(j));
-                            sample(&f, i, Vector2::y(), js.map(|&j| j as usize), &grad_c)
+                            let js = js.map(|&j| (j as usize, grad_c[j as usize].norm()));
+                            sample(&f, i, Vector2::y(), js)
                         })
                         .collect();
                     // the column at the centre, top surface only (the strip's bottom is a

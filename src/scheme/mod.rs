@@ -261,6 +261,44 @@ pub(crate) fn moments_shifted<const D: usize, const F: usize>(
     fields: [&[f64]; F],
     shift: impl Fn(usize) -> f64,
 ) -> Moments<F> {
+    // the kernel's shape known at compile time in the loop over the pairs (a match on
+    // the kernel per pair otherwise): the same operations
+    match kernel {
+        Kernel::CubicSpline => {
+            moments_with(c, kernel, split, tests, matrix, i, fields, shift, |q| {
+                Kernel::CubicSpline.shape(q, D)
+            })
+        }
+        Kernel::QuinticSpline => {
+            moments_with(c, kernel, split, tests, matrix, i, fields, shift, |q| {
+                Kernel::QuinticSpline.shape(q, D)
+            })
+        }
+        Kernel::Gaussian => moments_with(c, kernel, split, tests, matrix, i, fields, shift, |q| {
+            Kernel::Gaussian.shape(q, D)
+        }),
+        Kernel::WendlandC2 => {
+            moments_with(c, kernel, split, tests, matrix, i, fields, shift, |q| {
+                Kernel::WendlandC2.shape(q, D)
+            })
+        }
+    }
+}
+
+/// [`moments_shifted`] with the kernel's shape f(q), f′(q) given as `shape`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn moments_with<const D: usize, const F: usize>(
+    c: &Cloud<'_, D>,
+    kernel: Kernel,
+    split: bool,
+    tests: Tests,
+    matrix: bool,
+    i: usize,
+    fields: [&[f64]; F],
+    shift: impl Fn(usize) -> f64,
+    shape: impl Fn(f64) -> (f64, f64),
+) -> Moments<F> {
     // Accumulators in fixed-size locals so they stay in registers; packed at the end.
     let mut m00 = 0.0;
     let mut m_row = SVector::<f64, D>::zeros(); // Σ ξ W V
@@ -281,7 +319,7 @@ pub(crate) fn moments_shifted<const D: usize, const F: usize>(
         }
         let xi_j: SVector<f64, D> = (c.x[j] - xi) * inv_h;
         let q = xi_j.norm();
-        let (f, df) = kernel.shape(q, D);
+        let (f, df) = shape(q);
         let v = c.volume[j];
         let wv = sigma * f * v;
         // the scalar s_j of the test vector t_j = s_j ξ_j (already times V_j)
