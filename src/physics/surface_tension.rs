@@ -202,6 +202,9 @@ pub struct Band<'a> {
     pub near: &'a [bool],
     /// [`Tables`].
     pub tables: &'a Tables,
+    /// Take each member's candidates four at a time with AVX2 (only where the CPU has
+    /// it: [`crate::simd::avx2`]); the same bits as one at a time.
+    pub wide: bool,
 }
 
 /// The band's buffers, kept from one evaluation to the next (a step allocates none of
@@ -452,24 +455,41 @@ impl Band<'_> {
             // with a margin far above its rounding)
             let reach = f.kernel.support(hi).powi(2) * (1.0 + 1e-9);
             let start = part.len();
-            let (mut s, mut w) = (Vector2::zeros(), 0.0);
-            let mut d = Depth::default();
-            for &j in f.neighbours.of(i) {
+            // the colour Σ V W, the filter's Σ ∇c_j V W and Σ V W over the band (also
+            // the depth's), and the depth's Σ (x_j − x_i) V W
+            let (mut colour, mut s, mut w, mut offset) =
+                (0.0, Vector2::zeros(), 0.0, Vector2::zeros());
+            let list = f.neighbours.of(i);
+            let mut done = 0;
+            #[cfg(target_arch = "x86_64")]
+            if self.wide {
+                let mut sums = [colour, s.x, s.y, w, offset.x, offset.y];
+                let at = (xi, hi, sigma, reach);
+                // SAFETY: `wide` only where the CPU has AVX2 (see Band::wide)
+                done = unsafe { wide::quads(self, local, at, list, &mut sums, part) };
+                let [c, sx, sy, ww, ox, oy] = sums;
+                (colour, s, w, offset) = (c, Vector2::new(sx, sy), ww, Vector2::new(ox, oy));
+            }
+            for &j in &list[done..] {
                 let j = j as usize;
                 let r = xi - f.x[j];
                 if r.norm_squared() > reach {
                     continue;
                 }
                 let wk = sigma * shape(r.norm() / hi) * f.volume[j];
-                d.colour += wk;
+                colour += wk;
                 if j < nf && local[j] != u32::MAX {
                     part.push(local[j]);
                     s += self.grad_c[j] * wk;
                     w += wk;
-                    d.band += wk;
-                    d.offset += (f.x[j] - xi) * wk;
+                    offset += (f.x[j] - xi) * wk;
                 }
             }
+            let d = Depth {
+                colour,
+                band: w,
+                offset,
+            };
             let at = |k: usize| u32::try_from(k).expect("a band list part holds < 2^32 entries");
             spans[q] = [at(start), at(part.len())];
             (x[q], vol[q], h[q]) = (xi, f.volume[i], hi);
@@ -558,6 +578,180 @@ impl Band<'_> {
             }
         }
         fallbacks
+    }
+}
+
+/// [`Band::lists_with`]'s candidates four at a time with AVX2.
+#[cfg(target_arch = "x86_64")]
+mod wide {
+    use super::{Band, Kernel};
+    use nalgebra::Vector2;
+    use std::arch::x86_64::*;
+
+    /// The kernel's shape f(q) in two dimensions in four lanes: [`Kernel::shape`]'s
+    /// operations in each (the Gaussian's exponential lane by lane, the same function).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn shape(kernel: Kernel, q: __m256d) -> __m256d {
+        let (v, mul, sub, add) = (_mm256_set1_pd, _mm256_mul_pd, _mm256_sub_pd, _mm256_add_pd);
+        // (c − q)₊: never −0 (c − q is +0 where they are equal), so max's choice
+        // between zeros of both signs cannot arise
+        let t = |c: f64| _mm256_max_pd(sub(v(c), q), _mm256_setzero_pd());
+        match kernel {
+            Kernel::CubicSpline => {
+                let (t2, t1) = (t(2.0), t(1.0));
+                let cube = |t| mul(mul(t, t), t);
+                let four = mul(mul(mul(v(4.0), t1), t1), t1);
+                mul(sub(cube(t2), four), v(1.0 / 6.0))
+            }
+            Kernel::QuinticSpline => {
+                let (t3, t2, t1) = (t(3.0), t(2.0), t(1.0));
+                let p = |t| mul(mul(mul(t, t), t), t);
+                let (p3, p2, p1) = (p(t3), p(t2), p(t1));
+                let six = mul(mul(v(6.0), p2), t2);
+                add(sub(mul(p3, t3), six), mul(mul(v(15.0), p1), t1))
+            }
+            Kernel::WendlandC2 => {
+                let s = mul(v(0.5), q);
+                let tt = _mm256_max_pd(sub(v(1.0), s), _mm256_setzero_pd());
+                let t3 = mul(mul(tt, tt), tt);
+                mul(mul(t3, tt), add(v(1.0), mul(v(4.0), s)))
+            }
+            Kernel::Gaussian => {
+                let mut l = [0.0; 4];
+                // SAFETY: four f64 stored into and loaded from a four-f64 array
+                unsafe { _mm256_storeu_pd(l.as_mut_ptr(), q) };
+                let f = l.map(|q| Kernel::Gaussian.shape(q, 2).0);
+                unsafe { _mm256_loadu_pd(f.as_ptr()) }
+            }
+        }
+    }
+
+    /// The first 4⌊n/4⌋ of member i's `list` (n its length; i at `xi`, smoothing length
+    /// `hi`, the kernel's σ(hi) and the squared reach): each candidate's W_ij V_j added to
+    /// `sums` (colour, the filter's Σ ∇c V W in x and y, Σ V W over the band, the
+    /// offset's x and y) and the band members within reach appended to `part` as
+    /// [`Band::lists_with`]'s plain loop does, four candidates at a time: every value
+    /// formed by the same IEEE operations in the lanes, and each sum's increments
+    /// turned into one vector per candidate (4×4 transposes) and added candidate by
+    /// candidate in order. A candidate beyond reach or outside the band adds an exact
+    /// +0 (its lanes masked), which changes no sum. Returns how many were taken.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn quads(
+        band: &Band<'_>,
+        local: &[u32],
+        (xi, hi, sigma, reach): (Vector2<f64>, f64, f64, f64),
+        list: &[u32],
+        sums: &mut [f64; 6],
+        part: &mut Vec<u32>,
+    ) -> usize {
+        let f = band.f;
+        let (nf, n) = (f.n_fluid, f.x.len());
+        assert!(f.volume.len() == n && local.len() == nf && band.grad_c.len() >= nf);
+        assert!(n <= u32::MAX as usize);
+        let quads = list.len() / 4;
+        if quads == 0 || n == 0 {
+            return 0;
+        }
+        let (v, mul, sub, add) = (_mm256_set1_pd, _mm256_mul_pd, _mm256_sub_pd, _mm256_add_pd);
+        let neg = |a: __m256d| _mm256_xor_pd(a, v(-0.0));
+        let last = _mm_set1_epi32((n - 1) as i32);
+        let base = f.x.as_ptr().cast::<f64>();
+        let gbase = band.grad_c.as_ptr().cast::<f64>();
+        let (xx, xy, inv) = (v(xi.x), v(xi.y), (v(sigma), v(hi), v(reach)));
+        let zero = _mm256_setzero_pd();
+        // SAFETY (the loads below): sums is six f64
+        let mut acc0 = unsafe { _mm256_loadu_pd(sums.as_ptr()) };
+        let mut acc1 = _mm256_set_pd(0.0, 0.0, sums[5], sums[4]);
+        for q in 0..quads {
+            let js = &list[4 * q..4 * q + 4];
+            // SAFETY: the slice above holds four u32
+            let idx = unsafe { _mm_loadu_si128(js.as_ptr().cast::<__m128i>()) };
+            // every index within the particles (checked, as the loads below rely on it)
+            let inside = _mm_cmpeq_epi32(_mm_max_epu32(idx, last), last);
+            assert!(
+                _mm_movemask_epi8(inside) == 0xffff,
+                "a neighbour index beyond the particles"
+            );
+            let j = |l: usize| js[l] as usize;
+            // SAFETY: every j < n (checked above): x[j]'s two f64 at offsets 2j, 2j + 1
+            let (p0, p1, p2, p3) = unsafe {
+                (
+                    _mm_loadu_pd(base.add(2 * j(0))),
+                    _mm_loadu_pd(base.add(2 * j(1))),
+                    _mm_loadu_pd(base.add(2 * j(2))),
+                    _mm_loadu_pd(base.add(2 * j(3))),
+                )
+            };
+            let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p0), p2);
+            let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p1), p3);
+            let (gx, gy) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+            // r = x_i − x_j, |r|² (nalgebra's rx·rx + ry·ry), W V = σ f(|r|/h) V
+            let (rx, ry) = (sub(xx, gx), sub(xy, gy));
+            let r2 = add(mul(rx, rx), mul(ry, ry));
+            let qv = _mm256_div_pd(_mm256_sqrt_pd(r2), inv.1);
+            let vol = _mm256_set_pd(
+                f.volume[j(3)],
+                f.volume[j(2)],
+                f.volume[j(1)],
+                f.volume[j(0)],
+            );
+            let within = _mm256_cmp_pd::<_CMP_LE_OQ>(r2, inv.2);
+            let wk = _mm256_and_pd(mul(mul(inv.0, shape(f.kernel, qv)), vol), within);
+            // the band members among them, and their colour gradients (a lane outside
+            // the band reads its member's own, which its mask then zeroes)
+            let member = |l: usize| j(l) < nf && local[j(l)] != u32::MAX;
+            let inb = [member(0), member(1), member(2), member(3)];
+            let m = |l: usize| if inb[l] { -1i64 } else { 0 };
+            let bm = _mm256_castsi256_pd(_mm256_set_epi64x(m(3), m(2), m(1), m(0)));
+            let wb = _mm256_and_pd(wk, bm);
+            let g = |l: usize| if inb[l] { j(l) } else { 0 };
+            // SAFETY: a band member's j < nf ≤ grad_c.len() (asserted); lane l outside
+            // the band reads grad_c[0] (nf > 0: a band member exists): two f64 each
+            let (c0, c1, c2, c3) = unsafe {
+                (
+                    _mm_loadu_pd(gbase.add(2 * g(0))),
+                    _mm_loadu_pd(gbase.add(2 * g(1))),
+                    _mm_loadu_pd(gbase.add(2 * g(2))),
+                    _mm_loadu_pd(gbase.add(2 * g(3))),
+                )
+            };
+            let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(c0), c2);
+            let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(c1), c3);
+            let (cx, cy) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+            let t0 = crate::simd::transpose([wk, mul(cx, wb), mul(cy, wb), wb]);
+            let t1 = crate::simd::transpose([mul(neg(rx), wb), mul(neg(ry), wb), zero, zero]);
+            for l in 0..4 {
+                acc0 = add(acc0, t0[l]);
+                acc1 = add(acc1, t1[l]);
+            }
+            // the band members within reach, kept in order
+            let keep = _mm256_movemask_pd(_mm256_and_pd(within, bm)) as usize;
+            let loc = |l: usize| if inb[l] { local[j(l)] } else { 0 } as i32;
+            let locs = _mm_set_epi32(loc(3), loc(2), loc(1), loc(0));
+            part.reserve(4);
+            let len = part.len();
+            // SAFETY: the table is a 16-entry array indexed by a 4-bit mask; four u32
+            // written into the spare capacity reserved above, of which the first
+            // popcount are kept (set_len)
+            unsafe {
+                let shuffle =
+                    _mm_loadu_si128(crate::simd::KEEP_U32[keep].as_ptr().cast::<__m128i>());
+                let kept = _mm_shuffle_epi8(locs, shuffle);
+                _mm_storeu_si128(part.as_mut_ptr().add(len).cast::<__m128i>(), kept);
+                part.set_len(len + keep.count_ones() as usize);
+            }
+        }
+        let mut out = [0.0; 4];
+        // SAFETY: four f64 stored into a four-f64 array, twice
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), acc0) };
+        sums[..4].copy_from_slice(&out);
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), acc1) };
+        sums[4..].copy_from_slice(&out[..2]);
+        4 * quads
     }
 }
 
@@ -913,6 +1107,7 @@ mod tests {
             grad_c: &gc,
             near: &near,
             tables: &tables,
+            wide: crate::simd::avx2(),
         };
         let mut curvature = Vec::new();
         band.curvature_and_force(sigma, Some(&mut acc), &mut Work::default(), &mut curvature);
@@ -956,7 +1151,10 @@ mod tests {
                         Some(&mut acc0),
                     );
                     let near = super::super::free_surface::near_surface(&f, &sf);
-                    for threads in [1, 2] {
+                    // both paths where the CPU has AVX2 (the four-at-a-time one then)
+                    let paths = [false, crate::simd::avx2()];
+                    let runs = [1, 2].into_iter().flat_map(|t| paths.map(|w| (t, w)));
+                    for (threads, wide) in runs {
                         let pool = rayon::ThreadPoolBuilder::new()
                             .num_threads(threads)
                             .build()
@@ -968,6 +1166,7 @@ mod tests {
                             grad_c: &gc,
                             near: &near,
                             tables: &tables,
+                            wide,
                         };
                         let fb = pool.install(|| {
                             band.curvature_and_force(
@@ -977,7 +1176,8 @@ mod tests {
                                 &mut curvature,
                             )
                         });
-                        let at = format!("{scheme} {kernel} h = {h}, {threads} threads");
+                        let at =
+                            format!("{scheme} {kernel} h = {h}, {threads} threads, wide {wide}");
                         assert_eq!(fb, fb0, "{at}: fallbacks");
                         let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
                         assert_eq!(bits(&curvature), bits(&curv0), "{at}: curvature");
@@ -992,7 +1192,7 @@ mod tests {
         }
         // every case had a band
         assert!(
-            compared > 2 * 2 * Scheme::ALL.len() * Kernel::ALL.len() * 100,
+            compared > 2 * 4 * Scheme::ALL.len() * Kernel::ALL.len() * 100,
             "{compared}"
         );
     }

@@ -378,6 +378,7 @@ impl Simulation {
             grad_c: &s.grad_c,
             near: &s.near,
             tables,
+            wide: crate::simd::avx2(),
         };
         let (work, curvature) = (&mut ws.band, &mut s.curvature);
         self.times.time(term, || {
