@@ -521,7 +521,18 @@ impl Band<'_> {
         let mut fallbacks = 0;
         for k in ks {
             let i = members[k];
-            let (_, g, _, used) = self.approx.approximate_fields(cloud, k, [nx, ny]);
+            let fi = [nx[k], ny[k]];
+            let (_, g, _, used) = self
+                .approx
+                .approximate_fields_by::<2, 2>(fi, |tests, matrix| {
+                    #[cfg(target_arch = "x86_64")]
+                    if self.wide && matrix {
+                        // SAFETY: `wide` only where the CPU has AVX2 (see Band::wide)
+                        return unsafe { wide::moments(cloud, f.kernel, tests, k, [nx, ny]) };
+                    }
+                    let split = self.approx.split;
+                    crate::scheme::moments(cloud, f.kernel, split, tests, matrix, k, [nx, ny])
+                });
             let kd = g[0].x + g[1].y;
             fallbacks += usize::from(used != self.approx.scheme);
             // ∇·n̂ at a band particle is the curvature of the parallel curve through it,
@@ -585,6 +596,8 @@ impl Band<'_> {
 #[cfg(target_arch = "x86_64")]
 mod wide {
     use super::{Band, Kernel};
+    use crate::linalg::{MAX_N, SmallMat};
+    use crate::scheme::{Cloud, Moments, Tests};
     use nalgebra::Vector2;
     use std::arch::x86_64::*;
 
@@ -625,6 +638,136 @@ mod wide {
                 unsafe { _mm256_loadu_pd(f.as_ptr()) }
             }
         }
+    }
+
+    /// The kernel's shape f(q) and f′(q) in two dimensions in four lanes:
+    /// [`Kernel::shape`]'s operations in each (the Gaussian's lane by lane).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn shape_and_slope(kernel: Kernel, q: __m256d) -> (__m256d, __m256d) {
+        let (v, mul, sub, add) = (_mm256_set1_pd, _mm256_mul_pd, _mm256_sub_pd, _mm256_add_pd);
+        let t = |c: f64| _mm256_max_pd(sub(v(c), q), _mm256_setzero_pd());
+        match kernel {
+            Kernel::CubicSpline => {
+                let (t2, t1) = (t(2.0), t(1.0));
+                let slope = sub(mul(mul(v(2.0), t1), t1), mul(mul(v(0.5), t2), t2));
+                (shape(kernel, q), slope)
+            }
+            Kernel::QuinticSpline => {
+                let (t3, t2, t1) = (t(3.0), t(2.0), t(1.0));
+                let p = |t| mul(mul(mul(t, t), t), t);
+                let (p3, p2, p1) = (p(t3), p(t2), p(t1));
+                let slope = sub(add(mul(v(-5.0), p3), mul(v(30.0), p2)), mul(v(75.0), p1));
+                (shape(kernel, q), slope)
+            }
+            Kernel::WendlandC2 => {
+                let s = mul(v(0.5), q);
+                let tt = _mm256_max_pd(sub(v(1.0), s), _mm256_setzero_pd());
+                let t3 = mul(mul(tt, tt), tt);
+                (shape(kernel, q), mul(mul(v(-10.0), s), t3))
+            }
+            Kernel::Gaussian => {
+                let mut l = [0.0; 4];
+                // SAFETY: four f64 stored into and loaded from four-f64 arrays
+                unsafe { _mm256_storeu_pd(l.as_mut_ptr(), q) };
+                let fd = l.map(|q| Kernel::Gaussian.shape(q, 2));
+                let (f, d) = (fd.map(|p| p.0), fd.map(|p| p.1));
+                unsafe { (_mm256_loadu_pd(f.as_ptr()), _mm256_loadu_pd(d.as_ptr())) }
+            }
+        }
+    }
+
+    /// [`crate::scheme::moments`] of member `i` of the band's `cloud` with the moment
+    /// matrix (`matrix` true) for the two fields `fields`, four neighbours at a time: every
+    /// increment formed by the same IEEE operations in the lanes, turned into one vector
+    /// per neighbour (4×4 transposes) and added neighbour by neighbour in order; the
+    /// last four padded with lanes of the member itself at zero volume and zero fields,
+    /// whose increments are ±0 and change no sum. The same bits.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn moments(
+        c: &Cloud<'_, 2>,
+        kernel: Kernel,
+        tests: Tests,
+        i: usize,
+        fields: [&[f64]; 2],
+    ) -> Moments<2> {
+        let (v, mul, sub, add) = (_mm256_set1_pd, _mm256_mul_pd, _mm256_sub_pd, _mm256_add_pd);
+        let n = c.x.len();
+        assert!(c.volume.len() == n && fields[0].len() == n && fields[1].len() == n);
+        let (xi, h) = (c.x[i], c.h[i]);
+        let inv_h = 1.0 / h;
+        let sigma = kernel.sigma(h, 2);
+        let gradient = tests == Tests::Gradient;
+        let (xx, xy, ih, sg, nsg) = (v(xi.x), v(xi.y), v(inv_h), v(sigma), v(-sigma));
+        let zero = _mm256_setzero_pd();
+        let mut acc = [zero; 4];
+        let list = c.neighbours.of(i);
+        for js in list.chunks(4) {
+            let real = js.len();
+            // a lane past the list is the member itself, at zero volume and fields
+            let l = |k: usize| if k < real { js[k] as usize } else { i };
+            let w = |a: &[f64], k: usize| if k < real { a[l(k)] } else { 0.0 };
+            let four = |a: &[f64]| _mm256_set_pd(w(a, 3), w(a, 2), w(a, 1), w(a, 0));
+            let (gx, gy) = (
+                _mm256_set_pd(c.x[l(3)].x, c.x[l(2)].x, c.x[l(1)].x, c.x[l(0)].x),
+                _mm256_set_pd(c.x[l(3)].y, c.x[l(2)].y, c.x[l(1)].y, c.x[l(0)].y),
+            );
+            // ξ = (x_j − x_i)/h as (x_j − x_i)·(1/h), q = |ξ|
+            let (ex, ey) = (mul(sub(gx, xx), ih), mul(sub(gy, xy), ih));
+            let q = _mm256_sqrt_pd(add(mul(ex, ex), mul(ey, ey)));
+            let (fq, dq) = shape_and_slope(kernel, q);
+            let vol = four(c.volume);
+            let wv = mul(mul(sg, fq), vol);
+            let sv = if gradient {
+                // 1/q, 0 where q = 0
+                let inv_q = _mm256_and_pd(
+                    _mm256_div_pd(v(1.0), q),
+                    _mm256_cmp_pd::<_CMP_GT_OQ>(q, zero),
+                );
+                mul(mul(mul(nsg, dq), vol), inv_q)
+            } else {
+                wv
+            };
+            let (tx, ty) = (mul(ex, sv), mul(ey, sv));
+            let (f0, f1) = (four(fields[0]), four(fields[1]));
+            // m00, the row, the column, the lower block (a, b) = t_a ξ_b, then
+            // b0 and bg of each field (the field values less the shift 0)
+            let (f0, f1) = (sub(f0, zero), sub(f1, zero));
+            let blocks = [
+                [wv, mul(ex, wv), mul(ey, wv), tx],
+                [ty, mul(tx, ex), mul(ty, ex), mul(tx, ey)],
+                [mul(ty, ey), mul(f0, wv), mul(f1, wv), mul(tx, f0)],
+                [mul(ty, f0), mul(tx, f1), mul(ty, f1), zero],
+            ];
+            for (a, b) in acc.iter_mut().zip(blocks) {
+                for t in crate::simd::transpose(b) {
+                    *a = add(*a, t);
+                }
+            }
+        }
+        let mut s = [[0.0; 4]; 4];
+        for (o, a) in s.iter_mut().zip(acc) {
+            // SAFETY: four f64 stored into a four-f64 array
+            unsafe { _mm256_storeu_pd(o.as_mut_ptr(), a) };
+        }
+        let [
+            [m00, rx, ry, cx],
+            [cy, l00, l10, l01],
+            [l11, b00, b10, g0x],
+            [g0y, g1x, g1y, _],
+        ] = s;
+        let mut m = SmallMat::zeros(3);
+        m.a[0][0] = m00;
+        (m.a[0][1], m.a[0][2]) = (rx, ry);
+        (m.a[1][0], m.a[2][0]) = (cx, cy);
+        (m.a[1][1], m.a[2][1], m.a[1][2], m.a[2][2]) = (l00, l10, l01, l11);
+        let mut b = [[0.0; MAX_N]; 2];
+        b[0][..3].copy_from_slice(&[b00, g0x, g0y]);
+        b[1][..3].copy_from_slice(&[b10, g1x, g1y]);
+        Moments { m, b, h }
     }
 
     /// The first 4⌊n/4⌋ of member i's `list` (n its length; i at `xi`, smoothing length
@@ -1133,10 +1276,16 @@ mod tests {
         let mut curvature = Vec::new();
         let mut compared = 0;
         for (x, h) in [(ringed_disc(22.6), 2.0), (square, 1.3)] {
+            let volumes: Vec<f64> = x.iter().map(|_| rng.uniform(0.9, 1.1)).collect();
             for scheme in Scheme::ALL {
                 for kernel in Kernel::ALL {
                     let rest = Rest::new(&x, kernel, h);
-                    let f = rest.fields(&x);
+                    // volumes of ±10% (with equal ones, products with a volume of 1 would
+                    // hide the order of the operations)
+                    let f = Fields {
+                        volume: &volumes,
+                        ..rest.fields(&x)
+                    };
                     let (gc, sf) = surface_of(&f);
                     let approx = Approximation::new(scheme, kernel);
                     let tables = Tables::new(kernel, h, 1.0);

@@ -745,9 +745,20 @@ impl Approximation {
         fields: [&[f64]; F],
     ) -> ([f64; F], [SVector<f64, D>; F], f64, Scheme) {
         let fi: [f64; F] = std::array::from_fn(|k| fields[k][i]);
-        self.solve_falling_back(fi, |tests, matrix| {
+        self.approximate_fields_by(fi, |tests, matrix| {
             moments(c, self.kernel, self.split, tests, matrix, i, fields)
         })
+    }
+
+    /// [`Approximation::approximate_fields`] with the fields' own values `fi` and the
+    /// moments summed by `sums(tests, matrix)`, which must give what [`moments`] gives
+    /// (a pass that sums them its own way: the surface band's, four pairs at a time).
+    pub(crate) fn approximate_fields_by<const D: usize, const F: usize>(
+        &self,
+        fi: [f64; F],
+        sums: impl FnMut(Tests, bool) -> Moments<F>,
+    ) -> ([f64; F], [SVector<f64, D>; F], f64, Scheme) {
+        self.solve_falling_back(fi, sums)
     }
 
     /// Value and gradient of `f` at particle `i` with Liu, Liu & Lam's jump term instead
