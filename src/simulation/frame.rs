@@ -22,6 +22,10 @@ impl Simulation {
         if curvature && self.model.surface_tension.is_none() {
             self.near_surface("diagnostics");
             self.curvature_band(None, None, "diagnostics");
+            // a band for a frame only: its buffers are not kept until the next frame
+            // (the dam break's at 200,000 particles held 2.7 MB of them through its
+            // recording's peak)
+            self.ws.band = Default::default();
         }
         let consistency = fields.needs(Cost::Consistency).then(|| {
             let f = self.state.d.fields(self.settings.kernel, &self.ws.nb);
