@@ -378,20 +378,9 @@ mod wide {
             // SAFETY: k < 4 and 4q + 4 ≤ block.len() (q < quads): block[4q + k] is in
             // bounds (the check per lane cost six instructions of this loop's 66)
             let j = |k: usize| unsafe { *block.get_unchecked(4 * q + k) } as usize;
-            // SAFETY: every j < x.len() (checked above): each load reads x[j]'s two f64,
-            // at f64 offsets 2j and 2j + 1
-            let (p0, p1, p2, p3) = unsafe {
-                (
-                    _mm_loadu_pd(base.add(2 * j(0))),
-                    _mm_loadu_pd(base.add(2 * j(1))),
-                    _mm_loadu_pd(base.add(2 * j(2))),
-                    _mm_loadu_pd(base.add(2 * j(3))),
-                )
-            };
-            // (x0 y0 x2 y2), (x1 y1 x3 y3) -> (x0 x1 x2 x3), (y0 y1 y2 y3)
-            let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p0), p2);
-            let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p1), p3);
-            let (gx, gy) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+            // SAFETY: every j < x.len() (checked above): x[j]'s two f64 at f64 offsets 2j
+            // and 2j + 1
+            let (gx, gy) = unsafe { crate::simd::xy4(base, [j(0), j(1), j(2), j(3)]) };
             let (dx, dy) = (_mm256_sub_pd(xx, gx), _mm256_sub_pd(xy, gy));
             let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
             let keep = _mm256_and_pd(

@@ -257,6 +257,16 @@ struct Depth {
     offset: Vector2<f64>,
 }
 
+/// What [`Band::lists`] writes for each member of its half: its span in its part of the
+/// lists; its position, volume and smoothing length; its normal (x and y); its depth's
+/// sums and its |∇c|.
+type Outs<'a> = (
+    &'a mut [[u32; 2]],
+    (&'a mut [Vector2<f64>], &'a mut [f64], &'a mut [f64]),
+    (&'a mut [f64], &'a mut [f64]),
+    (&'a mut [Depth], &'a mut [f64]),
+);
+
 /// Fewer band members than this are computed on one thread.
 const MIN_SPLIT: usize = 64;
 
@@ -394,23 +404,16 @@ impl Band<'_> {
     /// Shepard-filtered over the band once, W V weights: the raw gradient carries
     /// particle-scale ripples of the layout, and differentiating a rippled direction
     /// over h amplifies them into curvature noise) and its depth's sums.
-    #[allow(clippy::type_complexity)]
     fn lists(
         &self,
         local: &[u32],
         members: &[usize],
         first: usize,
         part: &mut Vec<u32>,
-        (spans, (x, vol, h), (nx, ny), (depth, gnorm)): (
-            &mut [[u32; 2]],
-            (&mut [Vector2<f64>], &mut [f64], &mut [f64]),
-            (&mut [f64], &mut [f64]),
-            (&mut [Depth], &mut [f64]),
-        ),
+        outs: Outs<'_>,
     ) {
         // the kernel's shape known at compile time in the loop over the pairs (a match
         // on the kernel per pair otherwise): the same operations as Kernel::w
-        let outs = (spans, (x, vol, h), (nx, ny), (depth, gnorm));
         match self.f.kernel {
             Kernel::CubicSpline => self.lists_with(local, members, first, part, outs, |q| {
                 Kernel::CubicSpline.shape(q, 2).0
@@ -428,7 +431,6 @@ impl Band<'_> {
     }
 
     /// [`Band::lists`] with the kernel's shape f(q) given as `shape`.
-    #[allow(clippy::type_complexity)]
     #[inline(always)]
     fn lists_with(
         &self,
@@ -436,12 +438,7 @@ impl Band<'_> {
         members: &[usize],
         first: usize,
         part: &mut Vec<u32>,
-        (spans, (x, vol, h), (nx, ny), (depth, gnorm)): (
-            &mut [[u32; 2]],
-            (&mut [Vector2<f64>], &mut [f64], &mut [f64]),
-            (&mut [f64], &mut [f64]),
-            (&mut [Depth], &mut [f64]),
-        ),
+        (spans, (x, vol, h), (nx, ny), (depth, gnorm)): Outs<'_>,
         shape: impl Fn(f64) -> f64,
     ) {
         let f = self.f;
@@ -821,17 +818,7 @@ mod wide {
             );
             let j = |l: usize| js[l] as usize;
             // SAFETY: every j < n (checked above): x[j]'s two f64 at offsets 2j, 2j + 1
-            let (p0, p1, p2, p3) = unsafe {
-                (
-                    _mm_loadu_pd(base.add(2 * j(0))),
-                    _mm_loadu_pd(base.add(2 * j(1))),
-                    _mm_loadu_pd(base.add(2 * j(2))),
-                    _mm_loadu_pd(base.add(2 * j(3))),
-                )
-            };
-            let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p0), p2);
-            let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p1), p3);
-            let (gx, gy) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+            let (gx, gy) = unsafe { crate::simd::xy4(base, [j(0), j(1), j(2), j(3)]) };
             // r = x_i − x_j, |r|² (nalgebra's rx·rx + ry·ry), W V = σ f(|r|/h) V
             let (rx, ry) = (sub(xx, gx), sub(xy, gy));
             let r2 = add(mul(rx, rx), mul(ry, ry));
@@ -854,17 +841,7 @@ mod wide {
             let g = |l: usize| if inb[l] { j(l) } else { 0 };
             // SAFETY: a band member's j < nf ≤ grad_c.len() (asserted); lane l outside
             // the band reads grad_c[0] (nf > 0: a band member exists): two f64 each
-            let (c0, c1, c2, c3) = unsafe {
-                (
-                    _mm_loadu_pd(gbase.add(2 * g(0))),
-                    _mm_loadu_pd(gbase.add(2 * g(1))),
-                    _mm_loadu_pd(gbase.add(2 * g(2))),
-                    _mm_loadu_pd(gbase.add(2 * g(3))),
-                )
-            };
-            let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(c0), c2);
-            let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(c1), c3);
-            let (cx, cy) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+            let (cx, cy) = unsafe { crate::simd::xy4(gbase, [g(0), g(1), g(2), g(3)]) };
             let t0 = crate::simd::transpose([wk, mul(cx, wb), mul(cy, wb), wb]);
             let t1 = crate::simd::transpose([mul(neg(rx), wb), mul(neg(ry), wb), zero, zero]);
             for l in 0..4 {
