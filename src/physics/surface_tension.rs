@@ -92,7 +92,7 @@ pub fn flat_surface_integral(kernel: Kernel, h: f64, dx: f64) -> f64 {
 }
 
 /// The window along the surface over which a band particle samples the surface measure
-/// (see [`surface_sample`]): the 1D cubic spline with the scene's smoothing length
+/// (see [`sample`]): the 1D cubic spline with the scene's smoothing length
 /// (support 2h either side).
 #[inline]
 fn along(t: f64, h: f64) -> f64 {
@@ -107,7 +107,7 @@ fn along_scaled(sigma: f64, t: f64, h: f64) -> f64 {
 
 /// The window factor of the delta's normalisation on a flat lattice surface: a band
 /// particle there samples the surface measure L = Σ_j V_j |∇c_j| K(t_ij) over the band
-/// particles j within its support (K [`along`]; see [`surface_sample`]), and this is
+/// particles j within its support (K [`along`]; see [`sample`]), and this is
 /// L / ∫|∇c| dn with the integral taken over the band's rows (those with |∇c| h ≥
 /// [`BAND`]). It is the same for every row of the band to within 0.1% (the window
 /// reaches all of it) and a little below 1 where the support cuts the window's tails.
