@@ -62,6 +62,34 @@ pub const CUT_BAND: f64 = 1e-9;
 /// Where the truncated Gaussian is cut, in units of h: W = 0 for R ≥ 3(1 − [`CUT_BAND`]).
 pub const GAUSSIAN_CUT: f64 = 3.0 * (1.0 - CUT_BAND);
 
+/// `$body` with `$shape` bound to `$kernel`'s shape f(q), f′(q) in dimension `$dim`
+/// ([`Kernel::shape`]) as a closure whose kernel is known at compile time: one copy of
+/// `$body` per kernel, for a loop over pairs that would otherwise match on the kernel at
+/// every pair (the same operations).
+macro_rules! with_shape {
+    ($kernel:expr, $dim:expr, $shape:ident => $body:expr) => {
+        match $kernel {
+            $crate::kernel::Kernel::CubicSpline => {
+                let $shape = |q: f64| $crate::kernel::Kernel::CubicSpline.shape(q, $dim);
+                $body
+            }
+            $crate::kernel::Kernel::QuinticSpline => {
+                let $shape = |q: f64| $crate::kernel::Kernel::QuinticSpline.shape(q, $dim);
+                $body
+            }
+            $crate::kernel::Kernel::Gaussian => {
+                let $shape = |q: f64| $crate::kernel::Kernel::Gaussian.shape(q, $dim);
+                $body
+            }
+            $crate::kernel::Kernel::WendlandC2 => {
+                let $shape = |q: f64| $crate::kernel::Kernel::WendlandC2.shape(q, $dim);
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_shape;
+
 impl Kernel {
     /// Every kernel, in the order the CLI and the GUI list them.
     pub const ALL: [Kernel; 4] = [

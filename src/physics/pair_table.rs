@@ -14,7 +14,6 @@
 
 use super::Fields;
 use super::pairs::{BATCH, Scale, Sums, each_range, range_len};
-use crate::kernel::Kernel;
 use nalgebra::Vector2;
 
 // the build's compaction masks its indices with BATCH − 1
@@ -151,15 +150,9 @@ impl Part {
         values: bool,
         compact: impl Fn(Vector2<f64>, &[u32], f64, &mut Candidates) -> (usize, bool),
     ) {
-        let (r, v, c) = (range, values, compact);
-        match f.kernel {
-            Kernel::CubicSpline => self.build_with(f, r, v, c, |q| Kernel::CubicSpline.shape(q, 2)),
-            Kernel::QuinticSpline => {
-                self.build_with(f, r, v, c, |q| Kernel::QuinticSpline.shape(q, 2))
-            }
-            Kernel::Gaussian => self.build_with(f, r, v, c, |q| Kernel::Gaussian.shape(q, 2)),
-            Kernel::WendlandC2 => self.build_with(f, r, v, c, |q| Kernel::WendlandC2.shape(q, 2)),
-        }
+        crate::kernel::with_shape!(f.kernel, 2, shape => {
+            self.build_with(f, range, values, compact, shape)
+        })
     }
 
     /// [`Part::build`] with the kernel's shape f(q), f′(q) known at compile time. Per

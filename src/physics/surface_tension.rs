@@ -414,20 +414,9 @@ impl Band<'_> {
     ) {
         // the kernel's shape known at compile time in the loop over the pairs (a match
         // on the kernel per pair otherwise): the same operations as Kernel::w
-        match self.f.kernel {
-            Kernel::CubicSpline => self.lists_with(local, members, first, part, outs, |q| {
-                Kernel::CubicSpline.shape(q, 2).0
-            }),
-            Kernel::QuinticSpline => self.lists_with(local, members, first, part, outs, |q| {
-                Kernel::QuinticSpline.shape(q, 2).0
-            }),
-            Kernel::Gaussian => self.lists_with(local, members, first, part, outs, |q| {
-                Kernel::Gaussian.shape(q, 2).0
-            }),
-            Kernel::WendlandC2 => self.lists_with(local, members, first, part, outs, |q| {
-                Kernel::WendlandC2.shape(q, 2).0
-            }),
-        }
+        crate::kernel::with_shape!(self.f.kernel, 2, shape => {
+            self.lists_with(local, members, first, part, outs, |q| shape(q).0)
+        })
     }
 
     /// [`Band::lists`] with the kernel's shape f(q) given as `shape`.

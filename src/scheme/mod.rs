@@ -263,103 +263,69 @@ pub(crate) fn moments_shifted<const D: usize, const F: usize>(
 ) -> Moments<F> {
     // the kernel's shape known at compile time in the loop over the pairs (a match on
     // the kernel per pair otherwise): the same operations
-    match kernel {
-        Kernel::CubicSpline => {
-            moments_with(c, kernel, split, tests, matrix, i, fields, shift, |q| {
-                Kernel::CubicSpline.shape(q, D)
-            })
+    crate::kernel::with_shape!(kernel, D, shape => {
+        // Accumulators in fixed-size locals so they stay in registers; packed at the end.
+        let mut m00 = 0.0;
+        let mut m_row = SVector::<f64, D>::zeros(); // Σ ξ W V
+        let mut m_col = SVector::<f64, D>::zeros(); // Σ s ξ
+        let mut m_low = SMatrix::<f64, D, D>::zeros(); // Σ s ξ ξᵀ
+        let mut b0 = [0.0; F];
+        let mut bg = [SVector::<f64, D>::zeros(); F];
+        let xi = c.x[i];
+        let h = c.h[i];
+        let inv_h = 1.0 / h;
+        let sigma = kernel.sigma(h, D);
+        let split = split && !c.interfaces.is_empty();
+        let gradient_tests = tests == Tests::Gradient;
+        for &j in c.neighbours.of(i) {
+            let j = j as usize;
+            if split && !c.same_side(i, j) {
+                continue;
+            }
+            let xi_j: SVector<f64, D> = (c.x[j] - xi) * inv_h;
+            let q = xi_j.norm();
+            let (f, df) = shape(q);
+            let v = c.volume[j];
+            let wv = sigma * f * v;
+            // the scalar s_j of the test vector t_j = s_j ξ_j (already times V_j)
+            let sv = if gradient_tests {
+                let inv_q = if q > 0.0 { 1.0 / q } else { 0.0 };
+                -sigma * df * v * inv_q
+            } else {
+                wv
+            };
+            let t = xi_j * sv;
+            if matrix {
+                m00 += wv;
+                m_row += xi_j * wv;
+                m_col += t;
+                m_low += t * xi_j.transpose();
+            }
+            let dj = shift(j);
+            for k in 0..F {
+                let fj = fields[k][j] - dj;
+                b0[k] += fj * wv;
+                bg[k] += t * fj;
+            }
         }
-        Kernel::QuinticSpline => {
-            moments_with(c, kernel, split, tests, matrix, i, fields, shift, |q| {
-                Kernel::QuinticSpline.shape(q, D)
-            })
-        }
-        Kernel::Gaussian => moments_with(c, kernel, split, tests, matrix, i, fields, shift, |q| {
-            Kernel::Gaussian.shape(q, D)
-        }),
-        Kernel::WendlandC2 => {
-            moments_with(c, kernel, split, tests, matrix, i, fields, shift, |q| {
-                Kernel::WendlandC2.shape(q, D)
-            })
-        }
-    }
-}
-
-/// [`moments_shifted`] with the kernel's shape f(q), f′(q) given as `shape`.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn moments_with<const D: usize, const F: usize>(
-    c: &Cloud<'_, D>,
-    kernel: Kernel,
-    split: bool,
-    tests: Tests,
-    matrix: bool,
-    i: usize,
-    fields: [&[f64]; F],
-    shift: impl Fn(usize) -> f64,
-    shape: impl Fn(f64) -> (f64, f64),
-) -> Moments<F> {
-    // Accumulators in fixed-size locals so they stay in registers; packed at the end.
-    let mut m00 = 0.0;
-    let mut m_row = SVector::<f64, D>::zeros(); // Σ ξ W V
-    let mut m_col = SVector::<f64, D>::zeros(); // Σ s ξ
-    let mut m_low = SMatrix::<f64, D, D>::zeros(); // Σ s ξ ξᵀ
-    let mut b0 = [0.0; F];
-    let mut bg = [SVector::<f64, D>::zeros(); F];
-    let xi = c.x[i];
-    let h = c.h[i];
-    let inv_h = 1.0 / h;
-    let sigma = kernel.sigma(h, D);
-    let split = split && !c.interfaces.is_empty();
-    let gradient_tests = tests == Tests::Gradient;
-    for &j in c.neighbours.of(i) {
-        let j = j as usize;
-        if split && !c.same_side(i, j) {
-            continue;
-        }
-        let xi_j: SVector<f64, D> = (c.x[j] - xi) * inv_h;
-        let q = xi_j.norm();
-        let (f, df) = shape(q);
-        let v = c.volume[j];
-        let wv = sigma * f * v;
-        // the scalar s_j of the test vector t_j = s_j ξ_j (already times V_j)
-        let sv = if gradient_tests {
-            let inv_q = if q > 0.0 { 1.0 / q } else { 0.0 };
-            -sigma * df * v * inv_q
-        } else {
-            wv
-        };
-        let t = xi_j * sv;
-        if matrix {
-            m00 += wv;
-            m_row += xi_j * wv;
-            m_col += t;
-            m_low += t * xi_j.transpose();
-        }
-        let dj = shift(j);
-        for k in 0..F {
-            let fj = fields[k][j] - dj;
-            b0[k] += fj * wv;
-            bg[k] += t * fj;
-        }
-    }
-    let mut m = SmallMat::zeros(D + 1);
-    let mut b = [[0.0; MAX_N]; F];
-    m.a[0][0] = m00;
-    for a in 0..D {
-        m.a[0][1 + a] = m_row[a];
-        m.a[1 + a][0] = m_col[a];
-        for bb in 0..D {
-            m.a[1 + a][1 + bb] = m_low[(a, bb)];
-        }
-    }
-    for k in 0..F {
-        b[k][0] = b0[k];
+        let mut m = SmallMat::zeros(D + 1);
+        let mut b = [[0.0; MAX_N]; F];
+        m.a[0][0] = m00;
         for a in 0..D {
-            b[k][1 + a] = bg[k][a];
+            m.a[0][1 + a] = m_row[a];
+            m.a[1 + a][0] = m_col[a];
+            for bb in 0..D {
+                m.a[1 + a][1 + bb] = m_low[(a, bb)];
+            }
         }
-    }
-    Moments { m, b, h }
+        for k in 0..F {
+            b[k][0] = b0[k];
+            for a in 0..D {
+                b[k][1 + a] = bg[k][a];
+            }
+        }
+        Moments { m, b, h }
+    })
 }
 
 /// The approximated value and gradient of one field at one particle.
