@@ -41,7 +41,6 @@ pub mod scene;
 pub mod scheme;
 pub mod session;
 pub mod settings;
-pub mod simd;
 pub mod simulation;
 pub mod sink;
 pub mod space;

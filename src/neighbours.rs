@@ -12,7 +12,9 @@
 //!
 //! [`Neighbours::brute_force`] is the O(n²) oracle the tests compare against.
 
-use nalgebra::SVector;
+use crate::lanes::{Backend, Isa, Pass, Plain};
+use crate::space::{norm2, separation};
+use nalgebra::{SVector, Vector2};
 use rayon::prelude::*;
 
 /// Candidates tested at a time in [`CellGrid::gather`].
@@ -218,14 +220,7 @@ impl Neighbours {
     ) -> (Self, Vec<u32>) {
         let mut nb = Neighbours::default();
         let mut scratch = Search::default();
-        nb.search_counting_into(
-            &mut scratch,
-            x,
-            radius,
-            sources,
-            inner,
-            crate::simd::Backend::best(),
-        );
+        nb.search_counting_into(&mut scratch, x, radius, sources, inner, Backend::best());
         (nb, scratch.counts)
     }
 
@@ -244,13 +239,14 @@ impl Neighbours {
         radius: &[f64],
         sources: usize,
         inner: f64,
-        backend: crate::simd::Backend,
+        backend: Backend,
     ) {
-        self.search_on(scratch, x, radius, sources, inner, backend.avx2());
+        self.search_on(scratch, x, radius, sources, inner, (backend, false));
     }
 
-    /// [`Neighbours::search_counting_into`], its 2D candidates tested four at a time if
-    /// `wide` (only where the CPU has AVX2).
+    /// [`Neighbours::search_counting_into`], its 2D candidates tested on `backend`'s
+    /// lanes ([`lane_row`]), or every row by the reference [`plain_row`] if `reference`
+    /// (the tests compare the two).
     fn search_on<const D: usize>(
         &mut self,
         scratch: &mut Search<D>,
@@ -258,11 +254,8 @@ impl Neighbours {
         radius: &[f64],
         sources: usize,
         inner: f64,
-        wide: bool,
+        (backend, reference): (Backend, bool),
     ) {
-        assert!(!wide || crate::simd::avx2(), "four at a time needs AVX2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = wide;
         let Search { grid, counts } = scratch;
         grid.rebuild(x, radius);
         let grid = &*grid;
@@ -313,15 +306,17 @@ impl Neighbours {
                     inner2,
                     lo,
                 };
-                // the 2D candidates four at a time where the CPU has AVX2 (the same lists)
-                #[cfg(target_arch = "x86_64")]
-                if D == 2 && wide {
-                    // SAFETY: the twin needs a CPU with AVX2, asserted with `wide` above
-                    unsafe { block.fill_avx2(idx, spans, counts) };
-                    trim(idx);
-                    return;
+                // the 2D candidates on the backend's lanes (the same lists)
+                if D == 2 && !reference {
+                    backend.run(Fill {
+                        block: &block,
+                        idx: &mut *idx,
+                        spans,
+                        counts,
+                    });
+                } else {
+                    block.fill(idx, spans, counts, &PlainRow);
                 }
-                block.fill(idx, spans, counts, plain_row);
                 trim(idx);
             });
     }
@@ -349,7 +344,7 @@ impl<const D: usize> Block<'_, D> {
         idx: &mut Vec<u32>,
         spans: &mut [[u32; 3]],
         counts: &mut [u32],
-        row: impl Row<D>,
+        row: &impl Row<D>,
     ) {
         let Block {
             grid,
@@ -369,7 +364,7 @@ impl<const D: usize> Block<'_, D> {
             // the lists of particles `sources..` are not counted
             let inner2 = if i < sources { inner2 } else { 0.0 };
             high.clear();
-            let mut inner = grid.gather(x, i, r, below, inner2.min(r * r), idx, &mut high, &row);
+            let mut inner = grid.gather(x, i, r, below, inner2.min(r * r), idx, &mut high, row);
             // i itself (distance 0) was counted when `inner` > 0
             if inner2 > 0.0 && x[i].iter().all(|v| v.is_finite()) {
                 inner -= 1;
@@ -380,29 +375,23 @@ impl<const D: usize> Block<'_, D> {
             *count = inner;
         }
     }
+}
 
-    /// [`Block::fill`] compiled for AVX2, its 2D rows tested four candidates at a time
-    /// ([`wide::row`]): the same lists and counts.
-    ///
-    /// # Safety
-    /// The CPU has AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn fill_avx2(&self, idx: &mut Vec<u32>, spans: &mut [[u32; 3]], counts: &mut [u32]) {
-        let four = |xs: &[SVector<f64, D>],
-                    js: &[u32],
-                    xi: &SVector<f64, D>,
-                    t: RowTest,
-                    low: &mut Vec<u32>,
-                    high: &mut Vec<u32>| {
-            if D == 2 {
-                // SAFETY: this function runs only on a CPU with AVX2 (its contract)
-                unsafe { wide::row(xs, js, xi, t, low, high) }
-            } else {
-                plain_row(xs, js, xi, t, low, high)
-            }
-        };
-        self.fill(idx, spans, counts, four);
+/// A block's fill with its 2D rows tested on a backend's lanes ([`LaneRow`]).
+struct Fill<'a, 'b, const D: usize> {
+    block: &'a Block<'b, D>,
+    idx: &'a mut Vec<u32>,
+    spans: &'a mut [[u32; 3]],
+    counts: &'a mut [u32],
+}
+
+impl<const D: usize> Pass for Fill<'_, '_, D> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<I: Isa>(self, isa: I) {
+        self.block
+            .fill(self.idx, self.spans, self.counts, &LaneRow(isa))
     }
 }
 
@@ -416,24 +405,62 @@ struct RowTest {
     inner2: f64,
 }
 
-/// A row's test ([`plain_row`] or its AVX2 twin): the kept candidates' indices j ≤ i
-/// into `low` and j > i into `high`, each from its start in row order; returns how
-/// many of each, and how many candidates (kept or not) lie within the inner radius.
-trait Row<const D: usize>:
-    Fn(&[SVector<f64, D>], &[u32], &SVector<f64, D>, RowTest, &mut Vec<u32>, &mut Vec<u32>) -> u32
-{
+/// A row's test ([`PlainRow`] or [`LaneRow`]): the kept candidates' indices j ≤ i into
+/// `low` and j > i into `high`, each from its start in row order; returns how many
+/// candidates (kept or not) lie within the inner radius.
+trait Row<const D: usize> {
+    /// Test the candidates at `xs` (indices `js`) against the particle at `xi`.
+    fn test(
+        &self,
+        xs: &[SVector<f64, D>],
+        js: &[u32],
+        xi: &SVector<f64, D>,
+        t: RowTest,
+        low: &mut Vec<u32>,
+        high: &mut Vec<u32>,
+    ) -> u32;
 }
 
-impl<const D: usize, F> Row<D> for F where
-    F: Fn(
-        &[SVector<f64, D>],
-        &[u32],
-        &SVector<f64, D>,
-        RowTest,
-        &mut Vec<u32>,
-        &mut Vec<u32>,
-    ) -> u32
-{
+/// [`plain_row`], in any dimension.
+struct PlainRow;
+
+impl<const D: usize> Row<D> for PlainRow {
+    #[inline(always)]
+    fn test(
+        &self,
+        xs: &[SVector<f64, D>],
+        js: &[u32],
+        xi: &SVector<f64, D>,
+        t: RowTest,
+        low: &mut Vec<u32>,
+        high: &mut Vec<u32>,
+    ) -> u32 {
+        plain_row(xs, js, xi, t, low, high)
+    }
+}
+
+/// [`lane_row`] on `I`'s lanes for 2D positions ([`plain_row`] in another dimension).
+struct LaneRow<I>(I);
+
+impl<I: Isa, const D: usize> Row<D> for LaneRow<I> {
+    #[inline(always)]
+    fn test(
+        &self,
+        xs: &[SVector<f64, D>],
+        js: &[u32],
+        xi: &SVector<f64, D>,
+        t: RowTest,
+        low: &mut Vec<u32>,
+        high: &mut Vec<u32>,
+    ) -> u32 {
+        if D != 2 {
+            return plain_row(xs, js, xi, t, low, high);
+        }
+        // SAFETY: with D = 2, SVector<f64, D> is the type Vector2<f64>: the same slice
+        let xs =
+            unsafe { std::slice::from_raw_parts(xs.as_ptr().cast::<Vector2<f64>>(), xs.len()) };
+        lane_row(self.0, xs, js, Vector2::new(xi[0], xi[1]), t, (low, high))
+    }
 }
 
 /// Test up to [`ROW`] candidates (positions `xs`, indices `js`) against a particle at
@@ -484,133 +511,85 @@ impl RowTest {
     }
 }
 
-// the AVX2 row test reads a row's 2D positions as two f64 each, in a row
-const _: () = {
-    use std::mem::{align_of, size_of};
-    assert!(size_of::<SVector<f64, 2>>() == 16 && align_of::<SVector<f64, 2>>() == 8);
-};
-
-/// The search's row test four candidates at a time with AVX2.
-#[cfg(target_arch = "x86_64")]
-mod wide {
-    use super::{ROW, RowTest};
-    use nalgebra::SVector;
-    use std::arch::x86_64::*;
-
-    /// [`super::plain_row`] for 2D positions with AVX2: per four candidates one load of
-    /// their indices and two of their positions (the grid keeps them in cell order, so
-    /// a row's are contiguous), sorted into x and y lanes; r² in four lanes (the same
-    /// IEEE operations: dx·dx + dy·dy, a two-term sum being the same in either order);
-    /// the kept lanes j ≤ i and j > i each shuffled to the front and stored whole, straight
-    /// into the two parts' spare capacity, and the inner ones counted; the rest of the row
-    /// (under four) one at a time with the plain row's test ([`super::RowTest`]'s `of`). The
-    /// same entries in the same order, the same count.
-    ///
-    /// # Safety
-    /// The CPU has AVX2. (Every memory access is checked: D = 2, `xs` and `js` are as
-    /// long, at most [`ROW`], asserted; the loads read within them, and the stores within
-    /// the room reserved in `low` and `high`, which are set to their written lengths.)
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    pub(super) unsafe fn row<const D: usize>(
-        xs: &[SVector<f64, D>],
-        js: &[u32],
-        xi: &SVector<f64, D>,
-        t: RowTest,
-        low: &mut Vec<u32>,
-        high: &mut Vec<u32>,
-    ) -> u32 {
-        assert!(D == 2 && xs.len() == js.len() && js.len() <= ROW);
-        // room for every candidate and a whole vector past them in either part
-        low.reserve(js.len() + 4);
-        high.reserve(js.len() + 4);
-        let (l0, h0) = (low.len(), high.len());
-        let (lp, hp) = (
-            low.spare_capacity_mut().as_mut_ptr().cast::<u32>(),
-            high.spare_capacity_mut().as_mut_ptr().cast::<u32>(),
-        );
-        let quads = js.len() / 4;
-        let (cx, cy) = (_mm256_set1_pd(xi[0]), _mm256_set1_pd(xi[1]));
-        let (lim, inner) = (_mm256_set1_pd(t.r2), _mm256_set1_pd(t.inner2));
-        // j < below as j ≤ below − 1 (unsigned); with below = 0 nothing is kept
-        let last = _mm_set1_epi32(t.below.saturating_sub(1).min(u32::MAX as usize) as u32 as i32);
-        let none_below = t.below == 0;
-        // j ≤ i (unsigned)
-        let me = _mm_set1_epi32(t.me.min(u32::MAX as usize) as u32 as i32);
-        // SVector<f64, 2> is two f64 in a row (nalgebra's array storage): xs[k][0] at
-        // f64 offset 2k, xs[k][1] at 2k + 1
-        let base = xs.as_ptr().cast::<f64>();
-        let (mut a, mut b, mut count) = (0usize, 0usize, 0u32);
-        for q in 0..quads {
-            // SAFETY: 4q + 4 ≤ js.len() = xs.len(): the loads read js[4q..4q + 4] and
-            // the eight f64 of xs[4q..4q + 4]
-            let (idx, p01, p23) = unsafe {
-                (
-                    _mm_loadu_si128(js.as_ptr().add(4 * q).cast::<__m128i>()),
-                    _mm256_loadu_pd(base.add(8 * q)),
-                    _mm256_loadu_pd(base.add(8 * q + 4)),
-                )
-            };
-            // (x0 y0 x1 y1), (x2 y2 x3 y3) -> (x0 x2 x1 x3), (y0 y2 y1 y3) -> in order
-            let gx = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpacklo_pd(p01, p23));
-            let gy = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpackhi_pd(p01, p23));
-            let (dx, dy) = (_mm256_sub_pd(gx, cx), _mm256_sub_pd(gy, cy));
-            let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-            let lower = if none_below {
-                _mm_setzero_si128()
-            } else {
-                _mm_cmpeq_epi32(_mm_min_epu32(idx, last), idx)
-            };
-            let keep = _mm256_and_pd(
-                _mm256_castsi256_pd(_mm256_cvtepi32_epi64(lower)),
-                _mm256_cmp_pd::<_CMP_LT_OQ>(d2, lim),
-            );
-            let not_above = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm_cmpeq_epi32(
-                _mm_min_epu32(idx, me),
-                idx,
-            )));
-            let ml = _mm256_movemask_pd(_mm256_and_pd(keep, not_above)) as usize;
-            let mh = _mm256_movemask_pd(_mm256_andnot_pd(not_above, keep)) as usize;
-            count +=
-                (_mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, inner)) as u32).count_ones();
-            // SAFETY: the table is a 16-entry array indexed by a 4-bit mask; a, b ≤ 4q
-            // (at most four kept per quad), so the 4-wide stores at a and b end at or
-            // before 4q + 4 ≤ js.len() + 4, within the parts' spare capacity (reserved)
-            unsafe {
-                let keep_u32 =
-                    |m: usize| _mm_loadu_si128(crate::simd::KEEP_U32[m].as_ptr().cast::<__m128i>());
-                _mm_storeu_si128(
-                    lp.add(a).cast::<__m128i>(),
-                    _mm_shuffle_epi8(idx, keep_u32(ml)),
-                );
-                _mm_storeu_si128(
-                    hp.add(b).cast::<__m128i>(),
-                    _mm_shuffle_epi8(idx, keep_u32(mh)),
-                );
-            }
-            a += ml.count_ones() as usize;
-            b += mh.count_ones() as usize;
-        }
-        // the rest (under four) one at a time, written the same way
-        for (p, &j) in xs[4 * quads..].iter().zip(&js[4 * quads..]) {
-            // SAFETY: a, b < js.len() here, within the reserved spare capacity
-            unsafe {
-                lp.add(a).write(j);
-                hp.add(b).write(j);
-            }
-            let (lower, upper, inner) = t.of(p, j, xi);
-            a += usize::from(lower);
-            b += usize::from(upper);
-            count += u32::from(inner);
-        }
-        // SAFETY: the first a (b) spare entries were written above (every kept one, in
-        // order, and reserve left room for them)
-        unsafe {
-            low.set_len(l0 + a);
-            high.set_len(h0 + b);
-        }
-        count
+/// [`plain_row`] for 2D positions on `isa`'s lanes: per group of candidates one test of
+/// their indices, their positions into lanes (the grid keeps a row's side by side), r²
+/// (the same IEEE operations in every lane: dx·dx + dy·dy), the kept ones j ≤ i and j > i
+/// each stored at the front of a whole group's store straight into their part's spare
+/// capacity, and the inner ones counted; the rest of the row (under a group) on the plain
+/// path. The same entries in the same order, the same count.
+#[inline(always)]
+fn lane_row<I: Isa>(
+    isa: I,
+    xs: &[Vector2<f64>],
+    js: &[u32],
+    xi: Vector2<f64>,
+    t: RowTest,
+    (low, high): (&mut Vec<u32>, &mut Vec<u32>),
+) -> u32 {
+    assert!(xs.len() == js.len() && js.len() <= ROW);
+    // room for every candidate and a whole group past them in either part
+    low.reserve(js.len() + I::WIDTH);
+    high.reserve(js.len() + I::WIDTH);
+    let (l0, h0) = (low.len(), high.len());
+    let parts = (
+        low.spare_capacity_mut().as_mut_ptr().cast::<u32>(),
+        high.spare_capacity_mut().as_mut_ptr().cast::<u32>(),
+    );
+    let whole = js.len() - js.len() % I::WIDTH;
+    let run = (&xs[..whole], &js[..whole]);
+    // SAFETY: the parts' spare capacity holds js.len() + WIDTH entries (reserved above)
+    let (mut ab, mut count) = unsafe { row_groups(isa, run, xi, t, parts, (0, 0)) };
+    if whole < js.len() {
+        let rest = (&xs[whole..], &js[whole..]);
+        // SAFETY: as above
+        let (ab2, c) = unsafe { row_groups(Plain, rest, xi, t, parts, ab) };
+        (ab, count) = (ab2, count + c);
     }
+    // SAFETY: the first ab.0 (ab.1) spare entries were written (every kept one, in order,
+    // within the room reserved for them)
+    unsafe {
+        low.set_len(l0 + ab.0);
+        high.set_len(h0 + ab.1);
+    }
+    count
+}
+
+/// [`lane_row`]'s groups (`xs`, `js` a whole number of them), the kept ones written at
+/// `parts` from entries `ab` on; returns the entries written to and the inner count.
+///
+/// # Safety
+/// Each part is valid for writes of `ab` + `js.len()` entries (every candidate kept in
+/// one part).
+#[inline(always)]
+unsafe fn row_groups<I: Isa>(
+    isa: I,
+    (xs, js): (&[Vector2<f64>], &[u32]),
+    xi: Vector2<f64>,
+    t: RowTest,
+    (lp, hp): (*mut u32, *mut u32),
+    (mut a, mut b): (usize, usize),
+) -> ((usize, usize), u32) {
+    let c = [isa.splat(xi.x), isa.splat(xi.y)];
+    let (lim, inner) = (isa.splat(t.r2), isa.splat(t.inner2));
+    let mut count = 0;
+    let w = I::WIDTH;
+    for (p, j) in xs.chunks_exact(w).zip(js.chunks_exact(w)) {
+        let d2 = norm2(separation(isa.run_of(p), c));
+        let keep = isa.below(j, t.below) & isa.less(d2, lim);
+        // j ≤ i
+        let not_above = isa.below(j, t.me + 1);
+        let (ml, mh) = (keep & not_above, keep & !not_above);
+        count += isa.less(d2, inner).count_ones();
+        // SAFETY: a, b ≤ the candidates before this group, so a group's writes end within
+        // the room the contract gives
+        unsafe {
+            isa.put_kept(lp.add(a), j, ml);
+            isa.put_kept(hp.add(b), j, mh);
+        }
+        a += ml.count_ones() as usize;
+        b += mh.count_ones() as usize;
+    }
+    ((a, b), count)
 }
 
 /// The search's working arrays, kept from one search to the next
@@ -833,7 +812,7 @@ impl<const D: usize> CellGrid<D> {
                 inner2,
             };
             for (xs, js) in self.xs[a..b].chunks(ROW).zip(self.sorted[a..b].chunks(ROW)) {
-                count += test(xs, js, &xi, t, out, high);
+                count += test.test(xs, js, &xi, t, out, high);
             }
             let mut d = 1;
             loop {
@@ -1016,14 +995,7 @@ mod tests {
             [(1, 3000, 0.2, 2000), (2, 700, 0.35, 700), (3, 3000, 0.1, 0)]
         {
             let (x, r) = cloud(seed, n, rmax);
-            nb.search_counting_into(
-                &mut scratch,
-                &x,
-                &r,
-                sources,
-                0.04,
-                crate::simd::Backend::best(),
-            );
+            nb.search_counting_into(&mut scratch, &x, &r, sources, 0.04, Backend::best());
             let (fresh, counts) = Neighbours::search_counting(&x, &r, sources, 0.04);
             assert_eq!(nb, fresh, "seed {seed}");
             assert_eq!(scratch.counts(), &counts[..], "seed {seed}");
@@ -1032,18 +1004,14 @@ mod tests {
     }
 
     #[test]
-    fn the_candidates_four_at_a_time_give_the_plain_lists_and_counts() {
-        // The AVX2 row test must keep the same candidates in the same order and count
-        // the same inner ones as the plain loop: lists compared entry by entry (not
-        // sorted), spans and counts too. A random cloud (rows of candidates of every
-        // length, so the tails under four too), sources below n (the kept test
-        // j < below), a lattice whose neighbours lie at the radius, and coincident
-        // points (r² = 0).
-        if !crate::testing::require_avx2(
-            "the_candidates_four_at_a_time_give_the_plain_lists_and_counts",
-        ) {
-            return;
-        }
+    fn the_candidates_on_lanes_give_the_plain_lists_and_counts() {
+        // The lanes' row test, on the plain path and on the CPU's vector lanes, must keep
+        // the same candidates in the same order and count the same inner ones as the
+        // reference loop: lists compared entry by entry (not sorted), spans and counts
+        // too. A random cloud (rows of candidates of every length, so the tails under a
+        // group too), sources below n (the kept test j < below), a lattice whose
+        // neighbours lie at the radius, and coincident points (r² = 0).
+        crate::testing::require_avx2("the_candidates_on_lanes_give_the_plain_lists_and_counts");
         let mut rng = SplitMix64::new(21);
         let mut x: Vec<SVector<f64, 2>> = (0..3000)
             .map(|_| SVector::from_fn(|_, _| rng.uniform(-1.0, 1.0)))
@@ -1058,16 +1026,19 @@ mod tests {
             (vec![0.1; n], 2000, 0.07),
             ((0..n).map(|_| rng.uniform(0.02, 0.2)).collect(), 1500, 0.04),
         ] {
-            let on = |wide: bool| {
+            let on = |how: (Backend, bool)| {
                 let mut nb = Neighbours::default();
                 let mut scratch = Search::default();
-                nb.search_on(&mut scratch, &x, &radius, sources, inner, wide);
+                nb.search_on(&mut scratch, &x, &radius, sources, inner, how);
                 (nb, scratch.counts)
             };
-            let ((plain, pc), (four, fc)) = (on(false), on(true));
-            assert_eq!(plain, four, "sources {sources}");
-            assert_eq!(pc, fc, "sources {sources}");
-            assert!(fc.iter().any(|&c| c > 1), "sources {sources}");
+            let (reference, rc) = on((Backend::Plain, true));
+            for backend in [Backend::Plain, Backend::best()] {
+                let (lists, counts) = on((backend, false));
+                assert_eq!(reference, lists, "{backend}, sources {sources}");
+                assert_eq!(rc, counts, "{backend}, sources {sources}");
+            }
+            assert!(rc.iter().any(|&c| c > 1), "sources {sources}");
         }
     }
 

@@ -524,7 +524,7 @@ pub struct Settings {
     pub split_terms: bool,
     /// Compute the curvature at frames even without surface tension.
     pub curvature: bool,
-    /// Run the pair passes on the CPU's vector lanes ([`crate::simd::Backend::of`]).
+    /// Run the pair passes on the CPU's vector lanes ([`crate::lanes::Backend::of`]).
     pub simd: bool,
 }
 
@@ -614,9 +614,9 @@ impl Settings {
         self.h_factor * self.spacing
     }
 
-    /// The vector backend the engine's passes run on ([`crate::simd::Backend::of`]).
-    pub fn backend(&self) -> crate::simd::Backend {
-        crate::simd::Backend::of(self.simd)
+    /// The vector backend the engine's passes run on ([`crate::lanes::Backend::of`]).
+    pub fn backend(&self) -> crate::lanes::Backend {
+        crate::lanes::Backend::of(self.simd)
     }
 
     /// Scheme, kernel and split as the schemes take them.

@@ -100,7 +100,7 @@ pub fn require_that(have: bool, what: &str, how: &str, test: &str) -> bool {
 /// with the plain ones.
 pub fn require_avx2(test: &str) -> bool {
     require_that(
-        crate::simd::avx2(),
+        crate::lanes::avx2(),
         "a CPU with AVX2",
         "an x86-64-v3 machine (CI runs on one); the plain path is tested on any CPU",
         test,

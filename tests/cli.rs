@@ -582,7 +582,7 @@ fn the_backend_is_chosen_by_simd_and_shown_in_the_summary() {
     let mut energies = Vec::new();
     for (flag, want) in [
         ("off", "plain"),
-        ("on", sphlab::simd::Backend::best().name()),
+        ("on", sphlab::lanes::Backend::best().name()),
     ] {
         let json = dir.join(format!("{flag}.json"));
         let (code, out, err) = sphlab(&[

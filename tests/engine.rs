@@ -656,7 +656,7 @@ fn whole_runs_are_the_same_bits_on_every_backend_and_thread_count() {
     // particle's position, velocity, density and pressure must be equal bit for bit. A
     // reassociated sum, a fused multiply-add, a lane that differs or a result that depends
     // on which thread summed a pair shows here.
-    use sphlab::simd::Backend;
+    use sphlab::lanes::Backend;
     let lanes = Backend::of(true);
     sphlab::testing::require_that(
         lanes != Backend::Plain,

@@ -16,6 +16,7 @@
 #[cfg(target_arch = "x86_64")]
 pub mod x86;
 
+use nalgebra::Vector2;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// One f64 or a vector of them (see the module docs): the arithmetic a pair formula uses.
@@ -97,6 +98,12 @@ impl Lane for f64 {
     }
 }
 
+// the lanes read a 2D position as two f64 in a row (x at f64 offset 2j, y at 2j + 1)
+const _: () = {
+    use std::mem::{align_of, size_of};
+    assert!(size_of::<Vector2<f64>>() == 16 && align_of::<Vector2<f64>>() == 8);
+};
+
 /// A particle record the lanes read whole: eight f64 in one 64-byte line (x, y, vx, vy,
 /// then four more), as [`Isa::gather`] loads it.
 ///
@@ -160,6 +167,34 @@ pub trait Isa: Copy + Send + Sync {
     /// `values[l]` appended to `out` for each l < [`Isa::WIDTH`] where `keep[l]`, in
     /// order (without a branch per lane where the instruction set has a shuffle).
     fn push_kept(self, out: &mut Vec<u32>, values: [u32; 4], keep: [bool; 4]);
+
+    /// Bit l set for each lane l < [`Isa::WIDTH`] where `js[l] < bound` (`js` at least
+    /// that long).
+    fn below(self, js: &[u32], bound: usize) -> u32;
+
+    /// Bit l set for each lane where `a < b` (clear where either is a NaN).
+    fn less(self, a: Self::L, b: Self::L) -> u32;
+
+    /// The 2D positions `x[js[l]]` (`js` at least [`Isa::WIDTH`] long) as their x lanes
+    /// and their y lanes. Panics if an index is beyond `x`.
+    fn positions(self, x: &[Vector2<f64>], js: &[u32]) -> [Self::L; 2];
+
+    /// The 2D positions `x[..WIDTH]`, side by side, as their x lanes and their y lanes.
+    fn run_of(self, x: &[Vector2<f64>]) -> [Self::L; 2];
+
+    /// `js[..WIDTH]` written at `out`, the lanes whose bit is set in `keep` first, in
+    /// lane order (what follows them is not specified): the kept ones compacted without
+    /// a branch per lane.
+    ///
+    /// # Safety
+    /// `out` is valid for writes of [`Isa::WIDTH`] u32.
+    unsafe fn put_kept(self, out: *mut u32, js: &[u32], keep: u32);
+
+    /// [`Isa::put_kept`] for the lanes of `v`.
+    ///
+    /// # Safety
+    /// `out` is valid for writes of [`Isa::WIDTH`] f64.
+    unsafe fn put_kept_f64(self, out: *mut f64, v: Self::L, keep: u32);
 
     /// The four sums at `s[..4]` as running sums.
     fn four(self, s: &[f64]) -> Self::Four;
@@ -251,6 +286,39 @@ impl Isa for Plain {
         if keep[0] {
             out.push(values[0]);
         }
+    }
+
+    #[inline(always)]
+    fn below(self, js: &[u32], bound: usize) -> u32 {
+        u32::from((js[0] as usize) < bound)
+    }
+
+    #[inline(always)]
+    fn less(self, a: f64, b: f64) -> u32 {
+        u32::from(a < b)
+    }
+
+    #[inline(always)]
+    fn positions(self, x: &[Vector2<f64>], js: &[u32]) -> [f64; 2] {
+        let p = x[js[0] as usize];
+        [p.x, p.y]
+    }
+
+    #[inline(always)]
+    fn run_of(self, x: &[Vector2<f64>]) -> [f64; 2] {
+        [x[0].x, x[0].y]
+    }
+
+    #[inline(always)]
+    unsafe fn put_kept(self, out: *mut u32, js: &[u32], _keep: u32) {
+        // SAFETY: `out` is valid for one write (the contract)
+        unsafe { out.write(js[0]) }
+    }
+
+    #[inline(always)]
+    unsafe fn put_kept_f64(self, out: *mut f64, v: f64, _keep: u32) {
+        // SAFETY: `out` is valid for one write (the contract)
+        unsafe { out.write(v) }
     }
 
     #[inline(always)]

@@ -5,6 +5,7 @@
 //! path's.
 
 use super::{Isa, Lane, Pass, Record};
+use nalgebra::Vector2;
 use pulp::x86::V3;
 use std::arch::x86_64::{__m128d, __m128i, __m256d, __m256i};
 use std::ops::{Add, Div, Mul, Neg, Sub};
@@ -56,6 +57,17 @@ impl Avx2 {
         ]
     }
 
+    /// Four 2D vectors (x, y) as their x lanes and their y lanes.
+    #[inline(always)]
+    fn xy(self, p: [__m128d; 4]) -> [X4; 2] {
+        let x = self.0.avx;
+        // (x0 y0 x2 y2), (x1 y1 x3 y3) -> (x0 x1 x2 x3), (y0 y1 y2 y3)
+        let a = x._mm256_insertf128_pd::<1>(x._mm256_castpd128_pd256(p[0]), p[2]);
+        let b = x._mm256_insertf128_pd::<1>(x._mm256_castpd128_pd256(p[1]), p[3]);
+        let l = |v| X4 { isa: self.0, v };
+        [l(x._mm256_unpacklo_pd(a, b)), l(x._mm256_unpackhi_pd(a, b))]
+    }
+
     /// Two vectors of four lanes into four pairs: lane l of each into pair l.
     #[inline(always)]
     fn pairs(self, a: __m256d, b: __m256d) -> [__m128d; 4] {
@@ -78,21 +90,7 @@ pub struct X4 {
     v: __m256d,
 }
 
-impl Avx2 {
-    /// A raw vector as lanes (for the AVX2 twins not yet written over lanes).
-    #[inline(always)]
-    pub fn lanes_of(self, v: __m256d) -> X4 {
-        X4 { isa: self.0, v }
-    }
-}
-
 impl X4 {
-    /// The raw vector.
-    #[inline(always)]
-    pub fn raw(self) -> __m256d {
-        self.v
-    }
-
     #[inline(always)]
     fn of(&self, v: __m256d) -> X4 {
         X4 { isa: self.isa, v }
@@ -372,6 +370,97 @@ impl Isa for Avx2 {
             let kept = s3._mm_shuffle_epi8(vals, shuffle);
             s2._mm_storeu_si128(out.as_mut_ptr().add(len).cast::<__m128i>(), kept);
             out.set_len(len + bits.count_ones() as usize);
+        }
+    }
+
+    #[inline(always)]
+    fn below(self, js: &[u32], bound: usize) -> u32 {
+        let s = self.0.sse2;
+        let js = &js[..4];
+        // SAFETY: a read of four u32 from a slice of four
+        let idx = unsafe { s._mm_loadu_si128(js.as_ptr().cast::<__m128i>()) };
+        // j < bound unsigned, as a signed compare of both with the top bit flipped
+        // (a bound past u32::MAX: every u32 below it but u32::MAX itself, which no index
+        // into a slice of u32-indexed particles reaches)
+        let flip = s._mm_set1_epi32(i32::MIN);
+        let b = s._mm_set1_epi32(bound.min(u32::MAX as usize) as u32 as i32);
+        let lower = s._mm_cmpgt_epi32(s._mm_xor_si128(b, flip), s._mm_xor_si128(idx, flip));
+        self.0.sse._mm_movemask_ps(s._mm_castsi128_ps(lower)) as u32
+    }
+
+    #[inline(always)]
+    fn less(self, a: X4, b: X4) -> u32 {
+        let x = self.0.avx;
+        // _CMP_LT_OQ
+        x._mm256_movemask_pd(x._mm256_cmp_pd::<0x11>(a.v, b.v)) as u32
+    }
+
+    #[inline(always)]
+    fn positions(self, x: &[Vector2<f64>], js: &[u32]) -> [X4; 2] {
+        assert!(
+            self.below(js, x.len()) == 0b1111,
+            "a neighbour index beyond the particles"
+        );
+        let s = self.0.sse2;
+        let base = x.as_ptr().cast::<f64>();
+        // SAFETY: every js[l] < x.len() (asserted), and a Vector2<f64> is two f64 in a
+        // row (asserted in `super`): x[j]'s two f64 at f64 offsets 2j and 2j + 1
+        let (j, p) = (
+            |l: usize| 2 * unsafe { *js.get_unchecked(l) } as usize,
+            base,
+        );
+        // SAFETY: as above, for each of the four
+        let p = unsafe {
+            [
+                s._mm_loadu_pd(p.add(j(0))),
+                s._mm_loadu_pd(p.add(j(1))),
+                s._mm_loadu_pd(p.add(j(2))),
+                s._mm_loadu_pd(p.add(j(3))),
+            ]
+        };
+        self.xy(p)
+    }
+
+    #[inline(always)]
+    fn run_of(self, x: &[Vector2<f64>]) -> [X4; 2] {
+        let x = &x[..4];
+        let a = self.0.avx;
+        let base = x.as_ptr().cast::<f64>();
+        // SAFETY: the eight f64 of x[..4] (a Vector2<f64> is two f64 in a row)
+        let (p01, p23) = unsafe { (a._mm256_loadu_pd(base), a._mm256_loadu_pd(base.add(4))) };
+        // (x0 y0 x1 y1), (x2 y2 x3 y3) -> (x0 x2 x1 x3), (y0 y2 y1 y3) -> in order
+        let v3 = self.0.avx2;
+        let l = |v| X4 { isa: self.0, v };
+        [
+            l(v3._mm256_permute4x64_pd::<0b11_01_10_00>(a._mm256_unpacklo_pd(p01, p23))),
+            l(v3._mm256_permute4x64_pd::<0b11_01_10_00>(a._mm256_unpackhi_pd(p01, p23))),
+        ]
+    }
+
+    #[inline(always)]
+    unsafe fn put_kept(self, out: *mut u32, js: &[u32], keep: u32) {
+        let (s, s3) = (self.0.sse2, self.0.ssse3);
+        let js = &js[..4];
+        let m = keep as usize & 0b1111;
+        // SAFETY: reads of four u32 from a slice of four and of a 16-entry table's row;
+        // a write of four u32 at `out` (the contract)
+        unsafe {
+            let idx = s._mm_loadu_si128(js.as_ptr().cast::<__m128i>());
+            let shuffle = s._mm_loadu_si128(KEEP_U32[m].as_ptr().cast::<__m128i>());
+            s._mm_storeu_si128(out.cast::<__m128i>(), s3._mm_shuffle_epi8(idx, shuffle));
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn put_kept_f64(self, out: *mut f64, v: X4, keep: u32) {
+        let (a, a2) = (self.0.avx, self.0.avx2);
+        let m = keep as usize & 0b1111;
+        // SAFETY: a read of a 16-entry table's row; a write of four f64 at `out` (the
+        // contract)
+        unsafe {
+            let perm = a._mm256_loadu_si256(KEEP_U64[m].as_ptr().cast::<__m256i>());
+            let kept = a2._mm256_permutevar8x32_ps(a._mm256_castpd_ps(v.v), perm);
+            a._mm256_storeu_pd(out, a._mm256_castps_pd(kept));
         }
     }
 

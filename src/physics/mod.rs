@@ -19,9 +19,9 @@ pub mod viscosity;
 pub mod walls;
 
 use crate::kernel::Kernel;
+use crate::lanes::Backend;
 use crate::neighbours::Neighbours;
 use crate::scheme::Cloud;
-use crate::simd::Backend;
 use crate::space::Space;
 use nalgebra::Vector2;
 use std::collections::BTreeMap;

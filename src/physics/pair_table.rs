@@ -14,19 +14,13 @@
 
 use super::Fields;
 use super::pairs::{BATCH, Scale, Sums, each_range};
+use crate::lanes::{Backend, Isa, Pass, Plain};
 use crate::par::range_len;
-use crate::space::Space;
+use crate::space::{Space, norm2, separation};
 use nalgebra::Vector2;
 
 // the build's compaction masks its indices with BATCH − 1
 const _: () = assert!(BATCH.is_power_of_two());
-
-// the AVX2 compaction reads a position as two f64 in a row (`simd::xy4`: x at f64 offset
-// 2j, y at 2j + 1)
-const _: () = {
-    use std::mem::{align_of, size_of};
-    assert!(size_of::<Vector2<f64>>() == 16 && align_of::<Vector2<f64>>() == 8);
-};
 
 /// One contiguous range of fluid particles' pairs (built by one task). Aligned to 128
 /// bytes (two cache lines, the pair the prefetcher fetches together): the ranges sit side
@@ -135,7 +129,12 @@ impl Part {
     #[inline(never)]
     fn set_space(&mut self, f: &Fields<'_>, range: std::ops::Range<usize>) {
         self.space = f.space;
-        self.support = range.map(|i| f.kernel.support(f.h[i])).fold(0.0, f64::max);
+        // only a periodic box's pairs ask for it
+        self.support = if f.space.is_periodic() {
+            range.map(|i| f.kernel.support(f.h[i])).fold(0.0, f64::max)
+        } else {
+            0.0
+        };
     }
 
     /// The space the pairs of a particle at `x` take their separations in
@@ -158,65 +157,24 @@ impl Part {
         (&self.wall_j[a..b], &self.wall_gw_r[a..b])
     }
 
-    /// Fill with the pairs of particles `range`.
+    /// Fill with the pairs of particles `range`, their candidates compacted on `isa`'s
+    /// lanes, the kernel's shape chosen once per build. In a periodic box a particle by a
+    /// side takes its separations' minimum image; the bulk (and an open space) the plain
+    /// differences.
     #[inline(always)]
-    fn build(&mut self, f: &Fields<'_>, range: std::ops::Range<usize>, values: bool) {
-        let nf = f.n_fluid;
-        let plain = |xi: Vector2<f64>, block: &[u32], s2: f64, c: &mut Candidates| {
-            compact(
-                xi,
-                (f.x, *f.space.around(xi, s2.sqrt())),
-                block,
-                nf,
-                s2,
-                c,
-                0,
-            )
-        };
-        self.build_compacting(f, range, values, plain)
-    }
-
-    /// [`Part::build`] compiled for AVX2 (see [`crate::simd`]), its candidates
-    /// compacted four at a time ([`wide::compact`]): the same pairs in the same order
-    /// with the same values.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn build_avx2(&mut self, f: &Fields<'_>, range: std::ops::Range<usize>, values: bool) {
-        let wide = |xi: Vector2<f64>, block: &[u32], s2: f64, c: &mut Candidates| {
-            // SAFETY: this function runs only on a CPU with AVX2 (its callers check)
-            unsafe { wide::compact(xi, f.x, block, f.n_fluid, s2, c) }
-        };
-        self.build_compacting(f, range, values, wide)
-    }
-
-    /// [`Part::build_avx2`] in a periodic box: a particle by a side compacts on the plain
-    /// path, which takes the minimum image ([`Space::around`]), the bulk four at a time.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn build_avx2_periodic(&mut self, f: &Fields<'_>, range: std::ops::Range<usize>, values: bool) {
-        let periodic = |xi: Vector2<f64>, block: &[u32], s2: f64, c: &mut Candidates| {
-            let space = f.space.around(xi, s2.sqrt());
-            if space.is_periodic() {
-                return compact(xi, (f.x, *space), block, f.n_fluid, s2, c, 0);
-            }
-            // SAFETY: this function runs only on a CPU with AVX2 (its callers check)
-            unsafe { wide::compact(xi, f.x, block, f.n_fluid, s2, c) }
-        };
-        self.build_compacting(f, range, values, periodic)
-    }
-
-    /// [`Part::build_with`] with the kernel's shape chosen once per build and the
-    /// candidates compacted by `compact`.
-    #[inline(always)]
-    fn build_compacting(
+    fn build<I: Isa>(
         &mut self,
+        isa: I,
         f: &Fields<'_>,
         range: std::ops::Range<usize>,
         values: bool,
-        compact: impl Fn(Vector2<f64>, &[u32], f64, &mut Candidates) -> (usize, bool),
     ) {
         crate::kernel::with_shape!(f.kernel, 2, shape => {
-            self.build_with(f, range, values, compact, shape)
+            if f.space.is_periodic() {
+                self.build_with::<I, true>(isa, f, range, values, shape)
+            } else {
+                self.build_with::<I, false>(isa, f, range, values, shape)
+            }
         })
     }
 
@@ -226,12 +184,12 @@ impl Part {
     /// computed in a loop the compiler vectorises; a block that holds walls is read again
     /// for its wall pairs within the support.
     #[inline(always)]
-    fn build_with(
+    fn build_with<I: Isa, const PERIODIC: bool>(
         &mut self,
+        isa: I,
         f: &Fields<'_>,
         range: std::ops::Range<usize>,
         values: bool,
-        compact: impl Fn(Vector2<f64>, &[u32], f64, &mut Candidates) -> (usize, bool),
         shape: impl Fn(f64) -> (f64, f64),
     ) {
         self.first = range.start;
@@ -261,10 +219,14 @@ impl Part {
                 // them (a wall push in this loop spilled its registers at every
                 // candidate); j > i holds for every entry of `above(i)`
                 debug_assert!(block.iter().all(|&j| j as usize > i));
-                let (n, walls) = compact(xi, block, s2, &mut cand);
+                let (n, walls) = if PERIODIC && f.space.around(xi, s2.sqrt()).is_periodic() {
+                    compact::<I, true>(isa, (xi, f.space), (f.x, f.n_fluid), block, s2, &mut cand)
+                } else {
+                    compact::<I, false>(isa, (xi, f.space), (f.x, f.n_fluid), block, s2, &mut cand)
+                };
                 let (cj, cr2) = &cand;
                 if walls {
-                    self.wall_pairs(f, xi, block, (inv_h, s2, c), &shape);
+                    self.wall_pairs::<PERIODIC>(f, xi, block, (inv_h, s2, c), &shape);
                 }
                 // with W: the kernel's loop before the index copy (after it the same
                 // instructions ran 4% slower, measured)
@@ -289,7 +251,7 @@ impl Part {
     /// A block's wall pairs within the support (`inv_h`, s², the gradient's factor c)
     /// into the wall lists, in the block's order.
     #[inline(always)]
-    fn wall_pairs(
+    fn wall_pairs<const PERIODIC: bool>(
         &mut self,
         f: &Fields<'_>,
         xi: Vector2<f64>,
@@ -299,7 +261,12 @@ impl Part {
     ) {
         let nf = f.n_fluid;
         for &j in block.iter().filter(|&&j| j as usize >= nf) {
-            let r2 = f.space.separation_of(xi, f.x[j as usize]).norm_squared();
+            let d = if PERIODIC {
+                f.space.separation_of(xi, f.x[j as usize])
+            } else {
+                crate::space::separation_of(xi, f.x[j as usize])
+            };
+            let r2 = d.norm_squared();
             if r2 < s2 && r2 > 0.0 {
                 let inv_r = 1.0 / r2.sqrt();
                 self.wall_j.push(j);
@@ -371,136 +338,73 @@ impl Part {
 type Candidates = ([u32; BATCH], [f64; BATCH]);
 
 /// Compact the fluid candidates of `block` (particle indices) within the support of a
-/// particle at `xi` (0 < r² < `s2`, j < `nf`) into `c` from entry `start` on (their
-/// indices and r²), in block order; returns how many, and whether the block holds walls
-/// (j ≥ `nf`). `start + block.len()` ≤ [`BATCH`]. Separations of `x` in `space`.
+/// particle at `xi` (0 < r² < `s2`, j < `nf`) into `c` (their indices and r²), in block
+/// order, on `isa`'s lanes (the rest of the block, under a group, on the plain path);
+/// returns how many, and whether the block holds walls (j ≥ `nf`). Separations of `x`
+/// in `space` with `PERIODIC`, else plain differences. Same entries, same order, same
+/// bits on every backend (r² = dx·dx + dy·dy, the same IEEE operations in every lane).
 #[inline(always)]
-fn compact(
-    xi: Vector2<f64>,
-    (x, space): (&[Vector2<f64>], Space),
+fn compact<I: Isa, const PERIODIC: bool>(
+    isa: I,
+    (xi, space): (Vector2<f64>, Space),
+    (x, nf): (&[Vector2<f64>], usize),
     block: &[u32],
-    nf: usize,
+    s2: f64,
+    c: &mut Candidates,
+) -> (usize, bool) {
+    assert!(block.len() <= BATCH);
+    let whole = block.len() - block.len() % I::WIDTH;
+    let (n, walls) =
+        compact_groups::<I, PERIODIC>(isa, (xi, space), (x, nf), &block[..whole], s2, c, 0);
+    if whole == block.len() {
+        return (n, walls);
+    }
+    let rest = &block[whole..];
+    let (m, w) = compact_groups::<Plain, PERIODIC>(Plain, (xi, space), (x, nf), rest, s2, c, n);
+    (n + m, walls | w)
+}
+
+/// [`compact`]'s groups (`block` a whole number of them), from entry `start` of `c` on
+/// (`start + block.len()` ≤ [`BATCH`]): per group one test of the indices, the positions
+/// into lanes, r² and one mask of the three conditions, the kept lanes stored at the
+/// front of a whole group's store (the next store starts where the kept ones end).
+#[inline(always)]
+fn compact_groups<I: Isa, const PERIODIC: bool>(
+    isa: I,
+    (xi, space): (Vector2<f64>, Space),
+    (x, nf): (&[Vector2<f64>], usize),
+    block: &[u32],
     s2: f64,
     c: &mut Candidates,
     start: usize,
 ) -> (usize, bool) {
-    debug_assert!(start + block.len() <= BATCH);
-    let (cj, cr2) = c;
-    let mut n = start;
-    let mut walls = false;
-    for &j in block {
-        let ju = j as usize;
-        let r2 = space.separation_of(xi, x[ju]).norm_squared();
-        // every entry is written, and kept only if it passes; n < start + block.len() ≤
-        // BATCH (a power of two) here: the mask changes no index, and spares a bounds
-        // check per candidate
-        cj[n & (BATCH - 1)] = j;
-        cr2[n & (BATCH - 1)] = r2;
-        walls |= ju >= nf;
-        n += usize::from(ju < nf && r2 < s2 && r2 > 0.0);
+    assert!(start + block.len() <= BATCH);
+    let all = (1u32 << I::WIDTH) - 1;
+    let xi = [isa.splat(xi.x), isa.splat(xi.y)];
+    let (lim, zero) = (isa.splat(s2), isa.splat(0.0));
+    let (cj, cr2) = (c.0.as_mut_ptr(), c.1.as_mut_ptr());
+    let (mut n, mut walls) = (start, false);
+    for js in block.chunks_exact(I::WIDTH) {
+        let fluid = isa.below(js, nf);
+        walls |= fluid != all;
+        let xj = isa.positions(x, js);
+        let d = if PERIODIC {
+            space.separation(xi, xj)
+        } else {
+            separation(xi, xj)
+        };
+        let r2 = norm2(d);
+        let keep = fluid & isa.less(r2, lim) & isa.less(zero, r2);
+        // SAFETY: n ≤ start + the candidates before this group (at most all of them
+        // kept), so a group's writes at n end at or before start + block.len() ≤ BATCH,
+        // the arrays' length (asserted); both pointers come from one borrow of each array
+        unsafe {
+            isa.put_kept(cj.add(n), js, keep);
+            isa.put_kept_f64(cr2.add(n), r2, keep);
+        }
+        n += keep.count_ones() as usize;
     }
     (n - start, walls)
-}
-
-/// The table build's compaction four candidates at a time with AVX2.
-#[cfg(target_arch = "x86_64")]
-mod wide {
-    use nalgebra::Vector2;
-    use std::arch::x86_64::*;
-
-    /// [`super::compact`] with AVX2: per four candidates one load of their indices, four
-    /// 16-byte loads of their positions sorted into x and y lanes, r² in four lanes (the
-    /// same IEEE operations as the plain path: dx·dx + dy·dy, and a two-term sum is
-    /// exact in either order), one compare for the three conditions, and the kept lanes
-    /// shuffled to the front and stored whole (the next store starts where the kept ones
-    /// end). The rest of the block (under four) on the plain path. Same entries, same
-    /// order, same bits. (AVX2's gathers for the positions, tried first, counted fewer
-    /// instructions but ran no faster on this machine's AMD EPYC: the table and
-    /// continuity term 0.620 against 0.622 s, one thread, five rounds interleaved; with
-    /// the plain loads 0.589 against 0.645.)
-    ///
-    /// # Safety
-    /// The CPU has AVX2. (Every memory access is checked: the indices are compared with
-    /// `x.len()` before the loads read `x`, and the stores stay within the candidate
-    /// arrays, of [`super::BATCH`] entries, at least `block.len()` (asserted).)
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    pub(super) unsafe fn compact(
-        xi: Vector2<f64>,
-        x: &[Vector2<f64>],
-        block: &[u32],
-        nf: usize,
-        s2: f64,
-        c: &mut super::Candidates,
-    ) -> (usize, bool) {
-        assert!(block.len() <= super::BATCH);
-        // the bounds below as u32 lanes
-        assert!(x.len() <= u32::MAX as usize && nf <= x.len());
-        let quads = block.len() / 4;
-        if quads == 0 || x.is_empty() {
-            return super::compact(xi, (x, crate::space::Space::OPEN), block, nf, s2, c, 0);
-        }
-        let last = _mm_set1_epi32((x.len() - 1) as i32);
-        // j < nf as j ≤ nf − 1 (unsigned); with no fluid nothing passes
-        let fluid_last = _mm_set1_epi32(nf.saturating_sub(1) as i32);
-        let no_fluid = nf == 0;
-        let (xx, xy) = (_mm256_set1_pd(xi.x), _mm256_set1_pd(xi.y));
-        let (lim, zero) = (_mm256_set1_pd(s2), _mm256_setzero_pd());
-        // Vector2<f64> is two f64 in a row (nalgebra's array storage): x[j].x at f64
-        // offset 2j, x[j].y at 2j + 1
-        let base = x.as_ptr().cast::<f64>();
-        let (mut n, mut walls) = (0usize, false);
-        for q in 0..quads {
-            // SAFETY: 4q + 4 ≤ block.len(): the load reads block[4q..4q + 4]
-            let idx = unsafe { _mm_loadu_si128(block.as_ptr().add(4 * q).cast::<__m128i>()) };
-            // in bounds: max(j, len − 1) = len − 1 (unsigned) in every lane
-            let inside = _mm_cmpeq_epi32(_mm_max_epu32(idx, last), last);
-            assert!(
-                _mm_movemask_epi8(inside) == 0xffff,
-                "a neighbour index beyond the particles"
-            );
-            let fluid32 = if no_fluid {
-                _mm_setzero_si128()
-            } else {
-                _mm_cmpeq_epi32(_mm_min_epu32(idx, fluid_last), idx)
-            };
-            walls |= _mm_movemask_epi8(fluid32) != 0xffff;
-            // four 16-byte loads of (x, y), the lanes then sorted into xs and ys
-            // SAFETY: k < 4 and 4q + 4 ≤ block.len() (q < quads): block[4q + k] is in
-            // bounds (the check per lane cost six instructions of this loop's 66)
-            let j = |k: usize| unsafe { *block.get_unchecked(4 * q + k) } as usize;
-            // SAFETY: every j < x.len() (checked above): x[j]'s two f64 at f64 offsets 2j
-            // and 2j + 1
-            let (gx, gy) = unsafe { crate::simd::xy4(base, [j(0), j(1), j(2), j(3)]) };
-            let (dx, dy) = (_mm256_sub_pd(xx, gx), _mm256_sub_pd(xy, gy));
-            let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-            let keep = _mm256_and_pd(
-                _mm256_castsi256_pd(_mm256_cvtepi32_epi64(fluid32)),
-                _mm256_and_pd(
-                    _mm256_cmp_pd::<_CMP_LT_OQ>(r2, lim),
-                    _mm256_cmp_pd::<_CMP_GT_OQ>(r2, zero),
-                ),
-            );
-            let m = _mm256_movemask_pd(keep) as usize;
-            // SAFETY: the tables are 16-entry arrays indexed by a 4-bit mask; n ≤ 4q (at
-            // most four kept per quad), so the 4-wide stores at n end at or before 4q + 4
-            // ≤ block.len() ≤ BATCH, the arrays' length
-            unsafe {
-                let shuffle = _mm_loadu_si128(crate::simd::KEEP_U32[m].as_ptr().cast::<__m128i>());
-                let kept = _mm_shuffle_epi8(idx, shuffle);
-                _mm_storeu_si128(c.0.as_mut_ptr().add(n).cast::<__m128i>(), kept);
-                let perm = _mm256_loadu_si256(crate::simd::KEEP_U64[m].as_ptr().cast::<__m256i>());
-                let r2s = _mm256_permutevar8x32_ps(_mm256_castpd_ps(r2), perm);
-                _mm256_storeu_pd(c.1.as_mut_ptr().add(n), _mm256_castps_pd(r2s));
-            }
-            n += m.count_ones() as usize;
-        }
-        let done = 4 * quads;
-        // n ≤ done: n + the rest ≤ block.len() ≤ BATCH
-        let open = (x, crate::space::Space::OPEN);
-        let (m, w) = super::compact(xi, open, &block[done..], nf, s2, c, n);
-        (n + m, walls | w)
-    }
 }
 
 /// The pairs within the support of every fluid particle at one set of positions, in
@@ -533,7 +437,7 @@ impl PairTable {
     #[cfg(test)]
     pub(crate) fn of_plain(f: &Fields<'_>, values: bool) -> PairTable {
         let mut t = PairTable::default();
-        t.build_on(f, values, false);
+        t.build_on(f, values, Backend::Plain);
         t
     }
 
@@ -584,13 +488,11 @@ impl PairTable {
     /// Build it for the current positions (in parallel, one task per range, see
     /// [`each_range`]).
     pub fn build(&mut self, f: &Fields<'_>, values: bool) {
-        self.build_on(f, values, f.backend.avx2());
+        self.build_on(f, values, f.backend);
     }
 
-    /// [`PairTable::build`], on the AVX2 twin if `wide` (only where the CPU has AVX2).
-    fn build_on(&mut self, f: &Fields<'_>, values: bool, wide: bool) {
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = wide;
+    /// [`PairTable::build`], on `backend`'s lanes.
+    fn build_on(&mut self, f: &Fields<'_>, values: bool, backend: Backend) {
         let nf = f.n_fluid;
         let chunk = range_len(nf);
         let ranges: Vec<_> = (0..nf.div_ceil(chunk))
@@ -599,18 +501,12 @@ impl PairTable {
         self.parts.resize_with(ranges.len(), Part::default);
         each_range(&ranges, &mut self.parts, &|range, part| {
             part.set_space(f, range.clone());
-            #[cfg(target_arch = "x86_64")]
-            // the twin forms open separations: a periodic box's has a twin of its own
-            if wide && crate::simd::avx2() && f.space.is_periodic() {
-                // SAFETY: as below
-                return unsafe { part.build_avx2_periodic(f, range.clone(), values) };
-            }
-            if wide && crate::simd::avx2() {
-                // SAFETY: the twin's only requirement is a CPU with AVX2, checked on the
-                // line above (see crate::simd)
-                return unsafe { part.build_avx2(f, range.clone(), values) };
-            }
-            part.build(f, range.clone(), values)
+            backend.run(Build {
+                part,
+                f,
+                range: range.clone(),
+                values,
+            })
         });
         self.n_fluid = nf;
         self.values = values;
@@ -630,5 +526,22 @@ impl PairTable {
     /// The ranges and the sum arrays the batched passes fill for them.
     pub(crate) fn parts_and_sums(&mut self) -> (&[Part], &mut Sums) {
         (&self.parts, &mut self.sums)
+    }
+}
+
+/// A range's build on a backend's lanes ([`Part::build`]).
+struct Build<'a, 'f> {
+    part: &'a mut Part,
+    f: &'a Fields<'f>,
+    range: std::ops::Range<usize>,
+    values: bool,
+}
+
+impl Pass for Build<'_, '_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<I: Isa>(self, isa: I) {
+        self.part.build(isa, self.f, self.range, self.values)
     }
 }

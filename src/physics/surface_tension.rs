@@ -1090,7 +1090,7 @@ mod tests {
                 n_fluid: x.len(),
                 neighbours: &self.nb,
                 kernel: self.kernel,
-                backend: crate::simd::Backend::best(),
+                backend: crate::lanes::Backend::best(),
                 space: crate::space::Space::OPEN,
             }
         }

@@ -49,7 +49,7 @@ impl Block {
         self.d.fields(
             self.kernel,
             &self.nb,
-            crate::simd::Backend::best(),
+            crate::lanes::Backend::best(),
             crate::space::Space::OPEN,
         )
     }
@@ -197,7 +197,7 @@ fn artificial_viscosity_acts_only_on_approaching_pairs() {
             n_fluid: 2,
             neighbours: &nb,
             kernel,
-            backend: crate::simd::Backend::best(),
+            backend: crate::lanes::Backend::best(),
             space: crate::space::Space::OPEN,
         };
         let packed = packed_of(&f);

@@ -379,8 +379,8 @@ fn straight_line_3x3_solve_gives_the_general_solves_bits() {
     by_kind.sort_by_key(|c| c.0);
     let wide =
         crate::testing::require_avx2("straight_line_3x3_solve_gives_the_general_solves_bits");
-    for backend in [crate::simd::Backend::Plain, crate::simd::Backend::Avx2] {
-        if backend == crate::simd::Backend::Avx2 && !wide {
+    for backend in [crate::lanes::Backend::Plain, crate::lanes::Backend::Avx2] {
+        if backend == crate::lanes::Backend::Avx2 && !wide {
             continue;
         }
         for group in [&cases, &by_kind] {

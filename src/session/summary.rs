@@ -36,7 +36,7 @@ pub struct Summary {
     /// Particle spacing, m.
     pub spacing: f64,
     /// The instructions the vector passes ran on (`plain`, `avx2`; see
-    /// [`crate::simd::Backend`]) at the end of the run.
+    /// [`crate::lanes::Backend`]) at the end of the run.
     pub backend: String,
     /// The threads the run's pool had.
     pub threads: usize,

@@ -551,9 +551,15 @@ impl Moved {
     /// The displacements `x − x0` (the minimum image in a periodic box), particle by
     /// particle.
     pub(super) fn of(x: &[Vector2<f64>], x0: &[Vector2<f64>], space: Space) -> Moved {
-        x.iter().zip(x0).fold(Moved::default(), |b, (x, x0)| {
-            b.add(space.separation_of(*x, *x0))
-        })
+        if space.is_periodic() {
+            return x.iter().zip(x0).fold(Moved::default(), |b, (x, x0)| {
+                b.add(space.separation_of(*x, *x0))
+            });
+        }
+        let open = crate::space::separation_of;
+        x.iter()
+            .zip(x0)
+            .fold(Moved::default(), |b, (x, x0)| b.add(open(*x, *x0)))
     }
 
     /// With one more displacement.

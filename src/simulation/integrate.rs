@@ -5,6 +5,8 @@ use super::tank::Change;
 use super::{Limit, SKIN, Simulation, StepInfo};
 use crate::par::{halves, halves_reduce};
 use crate::physics::pairs;
+use crate::space::Space;
+use nalgebra::Vector2;
 
 /// What the Verlet step's fused end found (see [`Simulation::verlet`]), per half and
 /// then for all: whether a particle failed the checks' tests, the fluid's kinetic
@@ -194,14 +196,14 @@ impl Simulation {
             let b = halves_reduce(
                 nf,
                 (x, v, vh, vol, out, (read, x0.map(|x0| &x0[..nf]))),
-                |_, (x, v, vh, vol, out, ((a, rho, p, mass), x0))| {
-                    let moving = x.iter_mut().zip(v).zip(vh).zip(a);
-                    let packing = vol.iter_mut().zip(out).zip(rho.iter().zip(p).zip(mass));
-                    for ((((x, v), vh), a), ((vol, out), ((rho, p), mass))) in moving.zip(packing) {
-                        *vh = *v + a * (0.5 * dt);
-                        *x = space.wrap(*x + *vh * dt);
-                        *v = *vh;
-                        *out = pairs::Particle::fluid(*x, *v, *rho, *p, *mass, vol);
+                |_, (x, v, vh, vol, out, (read, x0))| {
+                    // an open space's loop has no wrap in it (its tests of the axes cost
+                    // the loop a third more instructions, counted)
+                    let (x, v) = (&mut *x, &mut *v);
+                    if space.is_periodic() {
+                        kick_drift::<true>(space, dt, (x, v, vh, vol, out), read);
+                    } else {
+                        kick_drift::<false>(space, dt, (x, v, vh, vol, out), read);
                     }
                     // the lists' test on the positions just written (still in this
                     // thread's cache)
@@ -358,3 +360,37 @@ impl Simulation {
         });
     }
 }
+
+/// The fluid particles' (one half's) kick v½ = v + a dt/2, drift x += v½ dt (into the box
+/// along `space`'s periodic axes with `PERIODIC`) and packing, from (a, ρ, p, m).
+#[inline(always)]
+fn kick_drift<const PERIODIC: bool>(
+    space: Space,
+    dt: f64,
+    (x, v, vh, vol, out): Moving<'_>,
+    (a, rho, p, mass): Read<'_>,
+) {
+    let moving = x.iter_mut().zip(v).zip(vh).zip(a);
+    let packing = vol.iter_mut().zip(out).zip(rho.iter().zip(p).zip(mass));
+    for ((((x, v), vh), a), ((vol, out), ((rho, p), mass))) in moving.zip(packing) {
+        *vh = *v + a * (0.5 * dt);
+        *x += *vh * dt;
+        if PERIODIC {
+            *x = space.wrap(*x);
+        }
+        *v = *vh;
+        *out = pairs::Particle::fluid(*x, *v, *rho, *p, *mass, vol);
+    }
+}
+
+/// What [`kick_drift`] reads: a, ρ, p, m.
+type Read<'a> = (&'a [Vector2<f64>], &'a [f64], &'a [f64], &'a [f64]);
+
+/// What [`kick_drift`] writes: x, v, v½, the volumes and the packed particles.
+type Moving<'a> = (
+    &'a mut [Vector2<f64>],
+    &'a mut [Vector2<f64>],
+    &'a mut [Vector2<f64>],
+    &'a mut [f64],
+    &'a mut [pairs::Particle],
+);

@@ -237,7 +237,7 @@ impl Simulation {
     }
 
     /// The instructions the vector passes run on (chosen from the `simd` setting).
-    pub fn backend(&self) -> crate::simd::Backend {
+    pub fn backend(&self) -> crate::lanes::Backend {
         self.settings.backend()
     }
 

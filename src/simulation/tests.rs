@@ -562,9 +562,9 @@ fn the_selection_four_at_a_time_gives_one_at_a_times_bits() {
         let sums = crate::physics::pairs::TableSums(&sim.ws.table);
         let run = |wide: bool| {
             let backend = if wide {
-                crate::simd::Backend::Avx2
+                crate::lanes::Backend::Avx2
             } else {
-                crate::simd::Backend::Plain
+                crate::lanes::Backend::Plain
             };
             let mut acc = vec![nalgebra::Vector2::zeros(); nf];
             let fallbacks = crate::physics::pressure::select(

@@ -52,7 +52,7 @@ fn each_cloud(mut body: impl FnMut(Kernel, &Fields<'_>, &[Particle])) {
         let f = d.fields(
             kernel,
             &nb,
-            crate::simd::Backend::best(),
+            crate::lanes::Backend::best(),
             crate::space::Space::OPEN,
         );
         body(kernel, &f, &packed_of(&f));
@@ -223,7 +223,7 @@ fn the_tables_wide_compaction_keeps_the_plain_entries() {
             let f = d.fields(
                 kernel,
                 &nb,
-                crate::simd::Backend::best(),
+                crate::lanes::Backend::best(),
                 crate::space::Space::OPEN,
             );
             let longest = (0..f.n_fluid).map(|i| nb.above(i).len()).max().unwrap();
@@ -250,9 +250,9 @@ fn the_tables_wide_compaction_keeps_the_plain_entries() {
 /// A batched pass's sums on one backend's lanes, as bits.
 fn on<P: crate::lanes::Pass<Output = ()>>(wide: bool, pass: P) {
     let backend = if wide {
-        crate::simd::Backend::Avx2
+        crate::lanes::Backend::Avx2
     } else {
-        crate::simd::Backend::Plain
+        crate::lanes::Backend::Plain
     };
     backend.run(pass)
 }
