@@ -161,12 +161,28 @@ pub trait Isa: Copy + Send + Sync {
     /// lane vectors: column c of row l in lane l of vector c.
     fn columns(self, rows: &[[f64; 4]]) -> [Self::L; 4];
 
-    /// The lanes of `l` where `keep`, +0.0 in the others.
-    fn keep(self, l: Self::L, keep: [bool; 4]) -> Self::L;
+    /// The lanes of `l` whose bit is set in `keep`, +0.0 in the others.
+    #[inline(always)]
+    fn keep(self, l: Self::L, keep: u32) -> Self::L {
+        let bit = |b: usize| if keep >> b & 1 != 0 { 1.0 } else { 0.0 };
+        let test = [bit(0), bit(1), bit(2), bit(3)];
+        l.where_positive(self.load(&test, Self::WIDTH))
+    }
 
-    /// `values[l]` appended to `out` for each l < [`Isa::WIDTH`] where `keep[l]`, in
-    /// order (without a branch per lane where the instruction set has a shuffle).
-    fn push_kept(self, out: &mut Vec<u32>, values: [u32; 4], keep: [bool; 4]);
+    /// `values[l]` appended to `out` for each l < [`Isa::WIDTH`] whose bit is set in
+    /// `keep`, in order (without a branch per lane where the instruction set has a
+    /// shuffle).
+    #[inline(always)]
+    fn push_kept(self, out: &mut Vec<u32>, values: &[u32], keep: u32) {
+        out.reserve(Self::WIDTH);
+        let len = out.len();
+        // SAFETY: WIDTH entries past the length were reserved just above; the first
+        // popcount(keep) of them are the kept values (put_kept's contract)
+        unsafe {
+            self.put_kept(out.as_mut_ptr().add(len), values, keep);
+            out.set_len(len + keep.count_ones() as usize);
+        }
+    }
 
     /// Bit l set for each lane l < [`Isa::WIDTH`] where `js[l] < bound` (`js` at least
     /// that long).
@@ -274,18 +290,6 @@ impl Isa for Plain {
     #[inline(always)]
     fn columns(self, rows: &[[f64; 4]]) -> [f64; 4] {
         rows[0]
-    }
-
-    #[inline(always)]
-    fn keep(self, l: f64, keep: [bool; 4]) -> f64 {
-        if keep[0] { l } else { 0.0 }
-    }
-
-    #[inline(always)]
-    fn push_kept(self, out: &mut Vec<u32>, values: [u32; 4], keep: [bool; 4]) {
-        if keep[0] {
-            out.push(values[0]);
-        }
     }
 
     #[inline(always)]
@@ -547,11 +551,11 @@ mod tests {
                 }
             }
             // keep and push_kept: every mask of the group's lanes
-            for m in 0..(1usize << w) {
+            for m in 0..(1u32 << w) {
                 let keep = [0, 1, 2, 3].map(|l| l < w && m & (1 << l) != 0);
-                let kept = isa.lanes(isa.keep(isa.splat(-3.0), keep));
+                let kept = isa.lanes(isa.keep(isa.splat(-3.0), m));
                 let mut out = vec![7];
-                isa.push_kept(&mut out, [10, 11, 12, 13], keep);
+                isa.push_kept(&mut out, &[10, 11, 12, 13], m);
                 let want: Vec<u32> = std::iter::once(7)
                     .chain((0..w).filter(|&l| keep[l]).map(|l| 10 + l as u32))
                     .collect();

@@ -335,45 +335,6 @@ impl Isa for Avx2 {
     }
 
     #[inline(always)]
-    fn keep(self, l: X4, keep: [bool; 4]) -> X4 {
-        let x = self.0.avx;
-        let m = |k: bool| if k { -1i64 } else { 0 };
-        let mask = x._mm256_castsi256_pd(x._mm256_set_epi64x(
-            m(keep[3]),
-            m(keep[2]),
-            m(keep[1]),
-            m(keep[0]),
-        ));
-        l.of(x._mm256_and_pd(l.v, mask))
-    }
-
-    #[inline(always)]
-    fn push_kept(self, out: &mut Vec<u32>, values: [u32; 4], keep: [bool; 4]) {
-        let bits = usize::from(keep[0])
-            | usize::from(keep[1]) << 1
-            | usize::from(keep[2]) << 2
-            | usize::from(keep[3]) << 3;
-        let (s2, s3) = (self.0.sse2, self.0.ssse3);
-        let vals = s2._mm_set_epi32(
-            values[3] as i32,
-            values[2] as i32,
-            values[1] as i32,
-            values[0] as i32,
-        );
-        out.reserve(4);
-        let len = out.len();
-        // SAFETY: the table is a 16-entry array indexed by a 4-bit mask; four u32 written
-        // into the spare capacity reserved above, of which the first popcount are kept
-        // (set_len)
-        unsafe {
-            let shuffle = s2._mm_loadu_si128(KEEP_U32[bits].as_ptr().cast::<__m128i>());
-            let kept = s3._mm_shuffle_epi8(vals, shuffle);
-            s2._mm_storeu_si128(out.as_mut_ptr().add(len).cast::<__m128i>(), kept);
-            out.set_len(len + bits.count_ones() as usize);
-        }
-    }
-
-    #[inline(always)]
     fn below(self, js: &[u32], bound: usize) -> u32 {
         let s = self.0.sse2;
         let js = &js[..4];

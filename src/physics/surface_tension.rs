@@ -710,13 +710,13 @@ impl Pass for Candidates<'_, '_> {
         for js in list.chunks(width) {
             let (mut xs, mut ys, mut vol) = ([xi.x; 4], [xi.y; 4], [0.0; 4]);
             let (mut cx, mut cy, mut locals) = ([0.0; 4], [0.0; 4], [0u32; 4]);
-            let mut member = [false; 4];
+            let mut member = 0u32;
             for (l, &j) in js.iter().enumerate() {
                 let j = j as usize;
                 let xj = f.x[j];
                 (xs[l], ys[l], vol[l]) = (xj.x, xj.y, f.volume[j]);
                 if j < nf && local[j] != u32::MAX {
-                    member[l] = true;
+                    member |= 1 << l;
                     (cx[l], cy[l], locals[l]) = (band.grad_c[j].x, band.grad_c[j].y, local[j]);
                 }
             }
@@ -729,12 +729,7 @@ impl Pass for Candidates<'_, '_> {
             let wk = sg * fq * isa.load(&vol, width);
             // within reach (as the plain loop's test: not beyond it)
             let r2s = isa.lanes(r2);
-            let within = [
-                not_beyond(r2s[0], reach),
-                not_beyond(r2s[1], reach),
-                not_beyond(r2s[2], reach),
-                not_beyond(r2s[3], reach),
-            ];
+            let within = (0..width).fold(0, |m, l| m | u32::from(not_beyond(r2s[l], reach)) << l);
             let wk = isa.keep(wk, within);
             let wb = isa.keep(wk, member);
             let (cx, cy) = (isa.load(&cx, width), isa.load(&cy, width));
@@ -750,13 +745,7 @@ impl Pass for Candidates<'_, '_> {
                 );
             }
             // the band members within reach, kept in order
-            let keep = [
-                within[0] && member[0],
-                within[1] && member[1],
-                within[2] && member[2],
-                within[3] && member[3],
-            ];
-            isa.push_kept(part, locals, keep);
+            isa.push_kept(part, &locals, within & member);
         }
         let (mut a, mut b) = ([0.0; 4], [0.0; 4]);
         isa.four_sums(acc0, &mut a);
