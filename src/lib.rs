@@ -5,6 +5,9 @@
 //! discontinuities), FPM-SPH (finite particle method) and KGF-SPH (kernel-gradient-free),
 //! with the cubic spline, quintic spline, Gaussian and Wendland C2 kernels.
 //!
+//! The engine (kernels, schemes, the search, the terms, scenes, the simulation) is the
+//! `sphlab-engine` crate in `engine/`, its modules re-exported here under their names:
+//!
 //! - [`kernel`]: smoothing kernels W, ∂W/∂r and their normalisation in 1–3 dimensions;
 //! - [`scheme`]: the four approximation schemes, their fallback chain and per-particle
 //!   consistency error;
@@ -22,31 +25,16 @@
 
 #![warn(missing_docs)]
 
-pub mod case;
-pub mod colour;
-pub mod diagnostics;
-pub mod fields;
-pub mod frame;
 pub mod gui;
-pub mod kernel;
-pub mod lanes;
-pub mod linalg;
-pub mod load;
-pub mod neighbours;
-pub mod par;
-pub mod physics;
-pub mod plot;
-pub mod rng;
-pub mod scene;
-pub mod scheme;
 pub mod session;
-pub mod settings;
-pub mod simulation;
 pub mod sink;
-pub mod space;
 pub mod study;
-pub mod testing;
-pub mod validation;
+
+// the engine's modules, under the names the program and its users have always used
+pub use sphlab_engine::{
+    case, colour, diagnostics, fields, frame, kernel, lanes, linalg, load, neighbours, par,
+    physics, plot, rng, scene, scheme, settings, simulation, space, testing, validation,
+};
 
 pub use fields::{Field, FieldSet};
 pub use frame::{Frame, Metrics};

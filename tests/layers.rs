@@ -75,17 +75,23 @@ fn imports(text: &str) -> Vec<(usize, String)> {
 
 #[test]
 fn every_module_imports_only_the_layers_below_it() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    // the engine's crate and the program's, whose `crate::` paths name the engine's
+    // modules through its re-exports
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut all = Vec::new();
-    files(&src, &mut all);
+    for dir in [root.join("engine/src"), root.join("src")] {
+        let mut found = Vec::new();
+        files(&dir, &mut found);
+        all.extend(found.into_iter().map(|p| (dir.clone(), p)));
+    }
     let allowed: BTreeMap<&str, BTreeSet<&str>> = MAY_IMPORT
         .iter()
         .map(|(m, ok)| (*m, ok.iter().copied().collect()))
         .collect();
     let mut bad = Vec::new();
     let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
-    for path in &all {
-        let rel = path.strip_prefix(&src).unwrap();
+    for (src, path) in &all {
+        let rel = path.strip_prefix(src).unwrap();
         let top = rel
             .components()
             .next()
@@ -94,7 +100,7 @@ fn every_module_imports_only_the_layers_below_it() {
             .to_string_lossy()
             .trim_end_matches(".rs")
             .to_string();
-        if top == "main" || rel.file_name().is_some_and(|f| f == "tests.rs") {
+        if top == "main" || top == "lib" || rel.file_name().is_some_and(|f| f == "tests.rs") {
             continue;
         }
         let text = std::fs::read_to_string(path).unwrap();

@@ -204,28 +204,6 @@ const _: () = {
     send::<Session>();
 };
 
-/// The session hands its simulation to the case as the case's view of it.
-impl case::Observed for Simulation {
-    fn time(&self) -> f64 {
-        Simulation::time(self)
-    }
-    fn spacing(&self) -> f64 {
-        self.settings().spacing
-    }
-    fn fluid(&self) -> crate::frame::FluidView<'_> {
-        Simulation::fluid(self)
-    }
-    fn scene(&self) -> &Scene {
-        Simulation::scene(self)
-    }
-    fn walls(&self) -> (&[nalgebra::Vector2<f64>], &[f64]) {
-        (Simulation::walls(self).as_slice(), self.wall_pressures())
-    }
-    fn term_accelerations(&self) -> Vec<(&'static str, Vec<nalgebra::Vector2<f64>>)> {
-        Simulation::term_accelerations(self)
-    }
-}
-
 impl Session {
     /// A session of `scene` with `settings`, no sinks, no commands.
     pub fn new(scene: &Scene, settings: Settings, opts: SessionOptions) -> Session {

@@ -378,9 +378,10 @@ fn straight_line_3x3_solve_gives_the_general_solves_bits() {
     let mut by_kind = cases.clone();
     by_kind.sort_by_key(|c| c.0);
     let wide =
-        crate::testing::require_avx2("straight_line_3x3_solve_gives_the_general_solves_bits");
-    for backend in [crate::lanes::Backend::Plain, crate::lanes::Backend::Avx2] {
-        if backend == crate::lanes::Backend::Avx2 && !wide {
+        crate::testing::require_lanes("straight_line_3x3_solve_gives_the_general_solves_bits");
+    let best = crate::lanes::Backend::best();
+    for backend in [crate::lanes::Backend::Plain, best] {
+        if backend == best && !wide {
             continue;
         }
         for group in [&cases, &by_kind] {

@@ -456,30 +456,30 @@ pub const PERIODIC_SPACINGS: f64 = 2.0 * 3.45 * 3.0;
 
 /// The case files built into the binary: name and TOML text.
 pub const BUILTIN: [(&str, &str); 7] = [
-    ("dam_break", include_str!("../../cases/dam_break.toml")),
+    ("dam_break", include_str!("../../../cases/dam_break.toml")),
     (
         "square_droplet",
-        include_str!("../../cases/square_droplet.toml"),
+        include_str!("../../../cases/square_droplet.toml"),
     ),
     (
         "oscillating_droplet",
-        include_str!("../../cases/oscillating_droplet.toml"),
+        include_str!("../../../cases/oscillating_droplet.toml"),
     ),
     (
         "elliptical_drop",
-        include_str!("../../cases/elliptical_drop.toml"),
+        include_str!("../../../cases/elliptical_drop.toml"),
     ),
     (
         "central_drop",
-        include_str!("../../cases/central_drop.toml"),
+        include_str!("../../../cases/central_drop.toml"),
     ),
     (
         "hydrostatic_tank",
-        include_str!("../../cases/hydrostatic_tank.toml"),
+        include_str!("../../../cases/hydrostatic_tank.toml"),
     ),
     (
         "taylor_green",
-        include_str!("../../cases/taylor_green.toml"),
+        include_str!("../../../cases/taylor_green.toml"),
     ),
 ];
 

@@ -65,10 +65,10 @@ impl MartinMoyce {
     pub fn n2() -> Self {
         MartinMoyce {
             front: parse_table(include_str!(
-                "../assets/reference/martin_moyce_1952_front_n2.csv"
+                "../../assets/reference/martin_moyce_1952_front_n2.csv"
             )),
             height: parse_table(include_str!(
-                "../assets/reference/martin_moyce_1952_height_n2.csv"
+                "../../assets/reference/martin_moyce_1952_height_n2.csv"
             )),
         }
     }

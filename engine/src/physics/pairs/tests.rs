@@ -212,7 +212,7 @@ fn the_tables_wide_compaction_keeps_the_plain_entries() {
     // bit — with lists of several blocks (h = 4: ~300 neighbours, blocks of BATCH and
     // a remainder), walls among the candidates, and a coincident pair (r = 0, left
     // out). Skipped (passes) on a CPU without AVX2.
-    if !crate::testing::require_avx2("the_tables_wide_compaction_keeps_the_plain_entries") {
+    if !crate::testing::require_lanes("the_tables_wide_compaction_keeps_the_plain_entries") {
         return;
     }
     for kernel in Kernel::ALL {
@@ -250,7 +250,7 @@ fn the_tables_wide_compaction_keeps_the_plain_entries() {
 /// A batched pass's sums on one backend's lanes, as bits.
 fn on<P: crate::lanes::Pass<Output = ()>>(wide: bool, pass: P) {
     let backend = if wide {
-        crate::lanes::Backend::Avx2
+        crate::lanes::Backend::best()
     } else {
         crate::lanes::Backend::Plain
     };
@@ -316,7 +316,7 @@ fn wide_twins_give_the_same_bits() {
     // otherwise would differ in the last bits. Continuity alone, sph's sweep and the
     // corrected sweep, with and without continuity, both test families, both
     // laminar forms. Skipped (passes) on a CPU without AVX2.
-    if !crate::testing::require_avx2("wide_twins_give_the_same_bits") {
+    if !crate::testing::require_lanes("wide_twins_give_the_same_bits") {
         return;
     }
     each_cloud(|kernel, f, packed| {

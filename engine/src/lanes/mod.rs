@@ -3,16 +3,21 @@
 //! the plain path and for the vector path of the CPU's instruction set ([`Isa`]).
 //!
 //! Lanes use plain IEEE add, sub, mul, div and negation (no fused multiply-add) and a
-//! minimum that behaves like [`f64::min`], so every instruction set gives the same bits
+//! minimum and maximum of one compare-and-select rule ([`Lane::min`]: [`f64::min`]'s
+//! answer, but at zeros of opposite signs always the first, where `f64::min` may return
+//! either and does differ: +0 on x86-64, −0 on aarch64), so every instruction set gives
+//! the same bits
 //! as the plain path: a sum over pairs adds the same increments in the same order
 //! whatever the width (the whole-run tests compare the backends bit for bit). What must
 //! stay per instruction set — reading the neighbours' packed records into lanes, adding a
 //! group of pairs' increments to their sums pair by pair — is behind [`Isa`], in one
-//! module per instruction set ([`x86`]). A pass generic over [`Isa`] is a [`Pass`], run on
+//! module per instruction set (`x86`, `neon`). A pass generic over [`Isa`] is a [`Pass`], run on
 //! the backend a simulation chose once ([`Backend::run`]), the only place that asks the
 //! CPU what it has (with [`crate::simd`]'s pair-table compaction, which has no plain twin
 //! to share a formula with).
 
+#[cfg(target_arch = "aarch64")]
+pub mod neon;
 #[cfg(target_arch = "x86_64")]
 pub mod x86;
 
@@ -66,7 +71,8 @@ impl Lane for f64 {
     }
     #[inline(always)]
     fn min_of(self, c: f64) -> f64 {
-        self.min(c)
+        // the rule's, not f64's inherent min (which may keep either zero)
+        Lane::min(self, c)
     }
     #[inline(always)]
     fn max(self, other: f64) -> f64 {
@@ -78,7 +84,7 @@ impl Lane for f64 {
     }
     #[inline(always)]
     fn max_of(self, c: f64) -> f64 {
-        self.max(c)
+        Lane::max(self, c)
     }
     #[inline(always)]
     fn each(self, f: impl Fn(f64) -> f64) -> f64 {
@@ -407,16 +413,22 @@ pub enum Backend {
     Plain,
     /// Four f64 lanes with AVX2 (x86-64).
     Avx2,
+    /// Two f64 lanes with NEON (aarch64).
+    Neon,
 }
 
 impl Backend {
     /// The fastest backend this CPU has.
     pub fn best() -> Backend {
-        if avx2() {
-            Backend::Avx2
-        } else {
-            Backend::Plain
+        #[cfg(target_arch = "x86_64")]
+        if x86::Avx2::new().is_some() {
+            return Backend::Avx2;
         }
+        #[cfg(target_arch = "aarch64")]
+        if neon::Neon::new().is_some() {
+            return Backend::Neon;
+        }
+        Backend::Plain
     }
 
     /// The backend of a simulation whose `simd` setting is `on`: the fastest the CPU has,
@@ -430,15 +442,8 @@ impl Backend {
         match self {
             Backend::Plain => "plain",
             Backend::Avx2 => "avx2",
+            Backend::Neon => "neon",
         }
-    }
-
-    /// Does it run the AVX2 passes? True only on a CPU with AVX2 (asked again here, from
-    /// a cached answer), so that an `unsafe` call of an AVX2 pass under this test is
-    /// sound whoever made the value.
-    #[inline(always)]
-    pub fn avx2(self) -> bool {
-        self == Backend::Avx2 && avx2()
     }
 
     /// Run `pass` with this backend's lanes (the plain path where the CPU lacks them).
@@ -450,6 +455,12 @@ impl Backend {
         {
             return isa.vectorize(pass);
         }
+        #[cfg(target_arch = "aarch64")]
+        if self == Backend::Neon
+            && let Some(isa) = neon::Neon::new()
+        {
+            return pass.run(isa);
+        }
         pass.run(Plain)
     }
 }
@@ -457,19 +468,6 @@ impl Backend {
 impl std::fmt::Display for Backend {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
-    }
-}
-
-/// Does this CPU have the vector lanes [`Backend::Avx2`] runs on?
-#[inline(always)]
-pub fn avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        x86::Avx2::new().is_some()
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
     }
 }
 
@@ -492,6 +490,34 @@ mod tests {
         7.0e-3,
         -123.456,
     ];
+
+    /// [`Lane::min`]'s rule on two f64: `f64::min`'s answer (checked below) but at zeros
+    /// of opposite signs the first.
+    fn rule_min(a: f64, b: f64) -> f64 {
+        if a == b || b.is_nan() { a } else { a.min(b) }
+    }
+
+    /// [`Lane::max`]'s rule on two f64.
+    fn rule_max(a: f64, b: f64) -> f64 {
+        if a == b || b.is_nan() { a } else { a.max(b) }
+    }
+
+    #[test]
+    fn the_rule_is_f64s_min_and_max_but_at_signed_zeros() {
+        for a in VALUES {
+            for b in VALUES {
+                let zeros = a == 0.0 && b == 0.0;
+                let same =
+                    |x: f64, y: f64| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan());
+                if !zeros {
+                    assert!(same(rule_min(a, b), a.min(b)), "min({a}, {b})");
+                    assert!(same(rule_max(a, b), a.max(b)), "max({a}, {b})");
+                }
+            }
+        }
+        assert_eq!(rule_min(0.0, -0.0).to_bits(), 0.0f64.to_bits());
+        assert_eq!(rule_min(-0.0, 0.0).to_bits(), (-0.0f64).to_bits());
+    }
 
     /// An operation's name, its lanes' result and the f64 operation it must equal.
     type Case<L> = (&'static str, L, fn(f64, f64) -> f64);
@@ -519,8 +545,8 @@ mod tests {
                         ("*", x * y, |a, b| a * b),
                         ("/", x / y, |a, b| a / b),
                         ("neg", -x, |a, _| -a),
-                        ("min", x.min(y), f64::min),
-                        ("max", x.max(y), f64::max),
+                        ("min", x.min(y), rule_min),
+                        ("max", x.max(y), rule_max),
                         ("abs", x.abs(), |a, _| a.abs()),
                         ("sqrt", x.sqrt(), |a, _| a.sqrt()),
                         ("where_positive", x.where_positive(y), |a, b| {
@@ -543,7 +569,7 @@ mod tests {
                     if !b.is_nan() {
                         let (lo, hi) = (isa.lanes(x.min_of(b)), isa.lanes(x.max_of(b)));
                         for (l, &av) in a.iter().enumerate() {
-                            if !same(lo[l], av.min(b)) || !same(hi[l], av.max(b)) {
+                            if !same(lo[l], rule_min(av, b)) || !same(hi[l], rule_max(av, b)) {
                                 bad.push(format!("min_of/max_of({av}, {b})"));
                             }
                         }
@@ -577,9 +603,10 @@ mod tests {
     fn every_lane_operation_is_the_plain_one_bit_for_bit() {
         let plain = Backend::Plain.run(Ops);
         assert!(plain.is_empty(), "plain: {plain:?}");
-        if crate::testing::require_avx2("every_lane_operation_is_the_plain_one_bit_for_bit") {
-            let wide = Backend::Avx2.run(Ops);
-            assert!(wide.is_empty(), "avx2: {wide:?}");
+        if crate::testing::require_lanes("every_lane_operation_is_the_plain_one_bit_for_bit") {
+            let best = Backend::best();
+            let wide = best.run(Ops);
+            assert!(wide.is_empty(), "{best}: {wide:?}");
         }
     }
 }

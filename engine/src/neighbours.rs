@@ -1011,7 +1011,7 @@ mod tests {
         // too. A random cloud (rows of candidates of every length, so the tails under a
         // group too), sources below n (the kept test j < below), a lattice whose
         // neighbours lie at the radius, and coincident points (r² = 0).
-        crate::testing::require_avx2("the_candidates_on_lanes_give_the_plain_lists_and_counts");
+        crate::testing::require_lanes("the_candidates_on_lanes_give_the_plain_lists_and_counts");
         let mut rng = SplitMix64::new(21);
         let mut x: Vec<SVector<f64, 2>> = (0..3000)
             .map(|_| SVector::from_fn(|_, _| rng.uniform(-1.0, 1.0)))

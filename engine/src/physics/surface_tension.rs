@@ -1142,7 +1142,7 @@ mod tests {
         let mut compared = 0;
         // both paths where the CPU has AVX2 (the four-at-a-time one then)
         let avx2 =
-            crate::testing::require_avx2("the_fused_band_is_the_same_bits_as_a_pass_per_quantity");
+            crate::testing::require_lanes("the_fused_band_is_the_same_bits_as_a_pass_per_quantity");
         for (x, h) in [(ringed_disc(22.6), 2.0), (square, 1.3)] {
             let volumes: Vec<f64> = x.iter().map(|_| rng.uniform(0.9, 1.1)).collect();
             for scheme in Scheme::ALL {
@@ -1169,7 +1169,7 @@ mod tests {
                     );
                     let near = super::super::free_surface::near_surface(&f, &sf);
                     let paths = if avx2 {
-                        vec![crate::lanes::Backend::Plain, crate::lanes::Backend::Avx2]
+                        vec![crate::lanes::Backend::Plain, crate::lanes::Backend::best()]
                     } else {
                         vec![crate::lanes::Backend::Plain]
                     };

@@ -32,6 +32,7 @@ mod check;
 mod evaluate;
 mod frame;
 mod integrate;
+mod observed;
 pub(crate) mod state;
 mod tank;
 #[cfg(test)]

@@ -96,13 +96,14 @@ pub fn require_that(have: bool, what: &str, how: &str, test: &str) -> bool {
     have || missing(test, what, how)
 }
 
-/// [`require_that`] for a CPU with AVX2: the tests that compare the x86-64 vector passes
-/// with the plain ones.
-pub fn require_avx2(test: &str) -> bool {
+/// [`require_that`] for a CPU with vector lanes the engine uses (AVX2 on x86-64, NEON on
+/// aarch64): the tests that compare the vector passes with the plain ones.
+pub fn require_lanes(test: &str) -> bool {
     require_that(
-        crate::lanes::avx2(),
-        "a CPU with AVX2",
-        "an x86-64-v3 machine (CI runs on one); the plain path is tested on any CPU",
+        crate::lanes::Backend::best() != crate::lanes::Backend::Plain,
+        "a CPU with vector lanes the engine uses (AVX2 on x86-64, NEON on aarch64)",
+        "an x86-64-v3 or an aarch64 machine (CI runs on both); the plain path is tested on \
+         any CPU",
         test,
     )
 }

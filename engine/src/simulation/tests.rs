@@ -541,7 +541,7 @@ fn the_selection_four_at_a_time_gives_one_at_a_times_bits() {
     // them and a last group of fewer than four. The dam break at its own Δx after a few
     // steps (the table holds the last force sweep's sums), every third particle taken
     // as symmetric.
-    if !crate::testing::require_avx2("the_selection_four_at_a_time_gives_one_at_a_times_bits") {
+    if !crate::testing::require_lanes("the_selection_four_at_a_time_gives_one_at_a_times_bits") {
         return;
     }
     for scheme in [Scheme::Fpm, Scheme::Kgf] {
@@ -562,7 +562,7 @@ fn the_selection_four_at_a_time_gives_one_at_a_times_bits() {
         let sums = crate::physics::pairs::TableSums(&sim.ws.table);
         let run = |wide: bool| {
             let backend = if wide {
-                crate::lanes::Backend::Avx2
+                crate::lanes::Backend::best()
             } else {
                 crate::lanes::Backend::Plain
             };
