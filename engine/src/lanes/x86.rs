@@ -384,18 +384,10 @@ impl Isa for Avx2 {
 
     #[inline(always)]
     fn run_of(self, x: &[Vector2<f64>]) -> [X4; 2] {
-        let x = &x[..4];
-        let a = self.0.avx;
-        let base = x.as_ptr().cast::<f64>();
-        // SAFETY: the eight f64 of x[..4] (a Vector2<f64> is two f64 in a row)
-        let (p01, p23) = unsafe { (a._mm256_loadu_pd(base), a._mm256_loadu_pd(base.add(4))) };
-        // (x0 y0 x1 y1), (x2 y2 x3 y3) -> (x0 x2 x1 x3), (y0 y2 y1 y3) -> in order
-        let v3 = self.0.avx2;
-        let l = |v| X4 { isa: self.0, v };
-        [
-            l(v3._mm256_permute4x64_pd::<0b11_01_10_00>(a._mm256_unpacklo_pd(p01, p23))),
-            l(v3._mm256_permute4x64_pd::<0b11_01_10_00>(a._mm256_unpackhi_pd(p01, p23))),
-        ]
+        let (s, x) = (self.0.sse2, &x[..4]);
+        // SAFETY: the two f64 of each of x[..4] (a Vector2<f64> is two f64 in a row)
+        let p = unsafe { [0, 1, 2, 3].map(|k| s._mm_loadu_pd(x[k].as_ptr())) };
+        self.xy(p)
     }
 
     #[inline(always)]

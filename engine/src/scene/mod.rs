@@ -563,7 +563,35 @@ impl Scene {
         if f.fluid.is_empty() {
             return Err(self.invalid("fluid", "no fluid: give at least one [[fluid]] block"));
         }
-        for (k, shape) in f.fluid.iter().enumerate() {
+        self.check_shapes()?;
+        if let Some(w) = &f.walls {
+            self.finite2("walls.min", w.min)?;
+            self.finite2("walls.max", w.max)?;
+            // the tank is open at the top
+            self.fluid_within("walls", "tank", (w.min, w.max), false)?;
+        }
+        if let Some(d) = &f.domain {
+            self.check_domain(d)?;
+        }
+        self.check_material()?;
+        let p = &f.physics;
+        if let Some(g) = p.gravity {
+            self.finite2("physics.gravity", g)?;
+        }
+        if let Some(s) = p.surface_tension {
+            self.positive("physics.surface_tension", s)?;
+        }
+        if let Some(c) = &p.central {
+            self.positive("physics.central.omega", c.omega)?;
+            self.finite2("physics.central.centre", c.centre)?;
+        }
+        self.check_initial()?;
+        self.check_time()
+    }
+
+    /// The fluid blocks' own fields.
+    fn check_shapes(&self) -> Result<(), SceneError> {
+        for (k, shape) in self.file.fluid.iter().enumerate() {
             match shape {
                 FluidShape::Rectangle {
                     min, max, perturb, ..
@@ -602,15 +630,12 @@ impl Scene {
                 }
             }
         }
-        if let Some(w) = &f.walls {
-            self.finite2("walls.min", w.min)?;
-            self.finite2("walls.max", w.max)?;
-            // the tank is open at the top
-            self.fluid_within("walls", "tank", (w.min, w.max), false)?;
-        }
-        if let Some(d) = &f.domain {
-            self.check_domain(d)?;
-        }
+        Ok(())
+    }
+
+    /// The material's fields (a background pressure only in a box periodic both ways).
+    fn check_material(&self) -> Result<(), SceneError> {
+        let f = &self.file;
         let m = &f.material;
         self.positive("material.density", m.density)?;
         self.non_negative("material.viscosity", m.viscosity)?;
@@ -628,17 +653,12 @@ impl Scene {
                 "a background pressure needs a box periodic along both axes ([domain] periodic = [true, true]): a free surface holds p = 0",
             ));
         }
-        let p = &f.physics;
-        if let Some(g) = p.gravity {
-            self.finite2("physics.gravity", g)?;
-        }
-        if let Some(s) = p.surface_tension {
-            self.positive("physics.surface_tension", s)?;
-        }
-        if let Some(c) = &p.central {
-            self.positive("physics.central.omega", c.omega)?;
-            self.finite2("physics.central.centre", c.centre)?;
-        }
+        Ok(())
+    }
+
+    /// The initial flow's fields and the scene it needs.
+    fn check_initial(&self) -> Result<(), SceneError> {
+        let f = &self.file;
         match &f.initial {
             None => {}
             Some(Initial::Strain { rate, centre }) => {
@@ -672,6 +692,12 @@ impl Scene {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// The time step's factors.
+    fn check_time(&self) -> Result<(), SceneError> {
+        let f = &self.file;
         let t = &f.time;
         for (name, v) in [
             ("time.viscous", t.viscous),
