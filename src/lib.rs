@@ -26,6 +26,7 @@
 #![warn(missing_docs)]
 
 pub mod gui;
+pub mod plot;
 pub mod session;
 pub mod sink;
 pub mod study;
@@ -33,7 +34,7 @@ pub mod study;
 // the engine's modules, under the names the program and its users have always used
 pub use sphlab_engine::{
     case, colour, diagnostics, fields, frame, kernel, lanes, linalg, load, neighbours, par,
-    physics, plot, rng, scene, scheme, settings, simulation, space, testing, validation,
+    physics, rng, scene, scheme, settings, simulation, space, testing, validation,
 };
 
 pub use fields::{Field, FieldSet};

@@ -37,7 +37,6 @@ pub mod load;
 pub mod neighbours;
 pub mod par;
 pub mod physics;
-pub mod plot;
 pub mod rng;
 pub mod scene;
 pub mod scheme;
