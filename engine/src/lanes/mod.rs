@@ -40,11 +40,17 @@ pub trait Lane:
     /// equal values, +0 and −0 among them, `self` is kept).
     fn min(self, other: Self) -> Self;
     /// [`Lane::min`] with the number `c`.
-    fn min_of(self, c: f64) -> Self;
+    #[inline(always)]
+    fn min_of(self, c: f64) -> Self {
+        self.min(self.splat(c))
+    }
     /// The lanes' maxima, as [`Lane::min`] with "larger".
     fn max(self, other: Self) -> Self;
     /// [`Lane::max`] with the number `c`.
-    fn max_of(self, c: f64) -> Self;
+    #[inline(always)]
+    fn max_of(self, c: f64) -> Self {
+        self.max(self.splat(c))
+    }
     /// `f` of each lane (a function the lanes have no instruction for, lane by lane: the
     /// same function, so the same bits).
     fn each(self, f: impl Fn(f64) -> f64) -> Self;
@@ -70,21 +76,12 @@ impl Lane for f64 {
         }
     }
     #[inline(always)]
-    fn min_of(self, c: f64) -> f64 {
-        // the rule's, not f64's inherent min (which may keep either zero)
-        Lane::min(self, c)
-    }
-    #[inline(always)]
     fn max(self, other: f64) -> f64 {
         if other > self || self.is_nan() {
             other
         } else {
             self
         }
-    }
-    #[inline(always)]
-    fn max_of(self, c: f64) -> f64 {
-        Lane::max(self, c)
     }
     #[inline(always)]
     fn each(self, f: impl Fn(f64) -> f64) -> f64 {

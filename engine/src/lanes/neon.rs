@@ -80,16 +80,8 @@ impl Lane for X2 {
         self.or_where(self.0.vcltq_f64(o.1, self.1), o)
     }
     #[inline(always)]
-    fn min_of(self, c: f64) -> X2 {
-        self.min(self.splat(c))
-    }
-    #[inline(always)]
     fn max(self, o: X2) -> X2 {
         self.or_where(self.0.vcgtq_f64(o.1, self.1), o)
-    }
-    #[inline(always)]
-    fn max_of(self, c: f64) -> X2 {
-        self.max(self.splat(c))
     }
     #[inline(always)]
     fn each(self, f: impl Fn(f64) -> f64) -> X2 {

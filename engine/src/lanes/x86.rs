@@ -146,22 +146,12 @@ impl Lane for X4 {
         self.of(a._mm256_blendv_pd(m, o.v, self.nan()))
     }
 
-    #[inline(always)]
-    fn min_of(self, c: f64) -> X4 {
-        self.min(self.splat(c))
-    }
-
     /// As [`X4::min`], with `maxpd`.
     #[inline(always)]
     fn max(self, o: X4) -> X4 {
         let a = self.isa.avx;
         let m = a._mm256_max_pd(o.v, self.v);
         self.of(a._mm256_blendv_pd(m, o.v, self.nan()))
-    }
-
-    #[inline(always)]
-    fn max_of(self, c: f64) -> X4 {
-        self.max(self.splat(c))
     }
 
     #[inline(always)]
@@ -218,21 +208,18 @@ pub static KEEP_U32: [[u8; 16]; 16] = {
 };
 
 /// For each 4-bit mask of kept lanes: the 32-bit permutation that moves the kept
-/// 64-bit lanes to the front, in order (unused lanes take lane 0).
+/// 64-bit lanes to the front, in order (unused lanes take lane 0), read off [`KEEP_U32`]
+/// (whose kth kept 32-bit lane starts at byte 4 × lane).
 pub static KEEP_U64: [[i32; 8]; 16] = {
     let mut t = [[0i32; 8]; 16];
-    let mut m = 0;
-    while m < 16 {
-        let (mut k, mut lane) = (0, 0);
-        while lane < 4 {
-            if m & (1 << lane) != 0 {
-                t[m][2 * k] = 2 * lane;
-                t[m][2 * k + 1] = 2 * lane + 1;
-                k += 1;
-            }
-            lane += 1;
+    let mut e = 0;
+    while e < 16 * 8 {
+        let (m, half) = (e / 8, e % 8);
+        let byte = KEEP_U32[m][4 * (half / 2)];
+        if byte != 0x80 {
+            t[m][half] = (byte / 4 * 2) as i32 + (half % 2) as i32;
         }
-        m += 1;
+        e += 1;
     }
     t
 };
