@@ -924,3 +924,117 @@ fn the_velocity_error_field_is_the_velocity_against_the_exact_flow() {
             .all(|v| v.is_nan())
     );
 }
+
+/// The dam break with `scheme` stepped to t = 0.1 s (its default spacing, 5,000
+/// particles: the column has begun to fall, its surface band and its wall layers are
+/// where the issue says the applied operator is least consistent).
+fn dam_break_at(scheme: Scheme, until: f64) -> Simulation {
+    let scene = Scene::builtin("dam_break").unwrap();
+    let mut sim = Simulation::of(&scene, &[Change::Scheme(scheme)]).unwrap();
+    while sim.time() < until {
+        sim.step().expect("the dam break does not diverge");
+    }
+    sim
+}
+
+/// Per fluid particle: (operator code, pressure_gradient_error, free-surface flag).
+fn applied_fields(sim: &mut Simulation) -> Vec<(f64, f64, bool)> {
+    let fields = FieldSet::of(&[
+        Field::PressureOperator,
+        Field::PressureGradientError,
+        Field::FreeSurface,
+    ]);
+    let f = sim.frame(fields, false);
+    let (op, e, fs) = (
+        f.field(Field::PressureOperator).unwrap(),
+        f.field(Field::PressureGradientError).unwrap(),
+        f.field(Field::FreeSurface).unwrap(),
+    );
+    (0..op.len()).map(|k| (op[k], e[k], fs[k] == 1.0)).collect()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+fn the_applied_pressure_operator_is_exact_where_corrected_and_not_in_the_band() {
+    // fpm's step takes its corrected gradient in the bulk and the symmetric SPH form in
+    // the surface band and beside the walls (physics::pressure): on a constant and a
+    // linear pressure the corrected one is exact to round-off, the symmetric one is not.
+    let mut fpm = dam_break_at(Scheme::Fpm, 0.1);
+    let rows = applied_fields(&mut fpm);
+    let corrected: Vec<f64> = rows.iter().filter(|r| r.0 == 0.0).map(|r| r.1).collect();
+    let symmetric: Vec<f64> = rows.iter().filter(|r| r.0 == 1.0).map(|r| r.1).collect();
+    let surface: Vec<f64> = rows.iter().filter(|r| r.2).map(|r| r.1).collect();
+    let max = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
+    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    // measured at t = 0.1 s: 4,256 of 5,000 corrected, their largest error 2.5e-14
+    // (round-off; the bound is the issue's); the 744 symmetric ones' median 0.136, the
+    // free-surface ones' smallest 0.40
+    assert!(
+        corrected.len() * 10 > rows.len() * 7,
+        "{} corrected",
+        corrected.len()
+    );
+    assert!(max(&corrected) <= 1e-10, "corrected: {:e}", max(&corrected));
+    assert!(
+        median(symmetric.clone()) >= 0.05,
+        "symmetric median {:e}",
+        median(symmetric)
+    );
+    assert!(min(&surface) >= 0.2, "fpm surface {:e}", min(&surface));
+    assert!(
+        rows.iter().all(|r| r.0 != 2.0),
+        "no fallback in the dam break"
+    );
+    // sph: the symmetric form everywhere; order one at the surface, small but not
+    // round-off in the (jittered, moving) interior. Measured: surface smallest 0.37,
+    // median 1.17; interior smallest 2.1e-3, median 1.41e-2
+    let mut sph = dam_break_at(Scheme::Sph, 0.1);
+    let rows = applied_fields(&mut sph);
+    assert!(rows.iter().all(|r| r.0 == 1.0));
+    let surface: Vec<f64> = rows.iter().filter(|r| r.2).map(|r| r.1).collect();
+    let interior: Vec<f64> = rows.iter().filter(|r| !r.2).map(|r| r.1).collect();
+    assert!(
+        min(&surface) >= 0.2 && median(surface.clone()) >= 0.6,
+        "sph surface"
+    );
+    let m = median(interior.clone());
+    assert!((5e-3..5e-2).contains(&m), "sph interior median {m:e}");
+    assert!(
+        min(&interior) >= 5e-4,
+        "sph interior smallest {:e}",
+        min(&interior)
+    );
+}
+
+#[test]
+fn the_applied_operator_is_the_steps_own_pressure_term() {
+    // The fields run the step's pressure operator with its own choice per particle: on
+    // the state's own pressure it gives the step's pressure acceleration (the split
+    // sweep's "pressure" term, the same per-particle code; relative 1e-12 for the
+    // difference of the term's before and after sums).
+    for scheme in [Scheme::Fpm, Scheme::Sph] {
+        let sim = dam_break_at(scheme, 0.05);
+        let f = sim.fluid();
+        let p: Vec<f64> = f.p.iter().chain(sim.wall_pressures()).copied().collect();
+        let applied = sim.pressure_operator_on(&p);
+        let terms = sim.term_accelerations();
+        let Some((_, step)) = terms.iter().find(|(n, _)| *n == "pressure") else {
+            panic!(
+                "{scheme}: no pressure term in {:?}",
+                terms.iter().map(|t| t.0).collect::<Vec<_>>()
+            );
+        };
+        let scale = step.iter().map(|a| a.norm()).fold(0.0, f64::max);
+        for (k, (a, _)) in applied.iter().enumerate() {
+            assert!(
+                (a - step[k]).norm() <= 1e-12 * scale,
+                "{scheme}: particle {k}: {a:?} against the step's {:?}",
+                step[k]
+            );
+        }
+    }
+}

@@ -4,6 +4,7 @@
 //! legend and the CSV output read this list; adding a field is one entry in [`FIELDS`]
 //! (its computation is the entry's `value`).
 
+use crate::physics::pressure::Operator;
 use crate::scheme::{Consistency, Scheme};
 use nalgebra::Vector2;
 use serde::Serialize;
@@ -35,6 +36,10 @@ pub enum Field {
     Spray,
     /// |v − v_exact| against the case's exact flow, m/s.
     VelocityError,
+    /// Which operator turned the particle's pressure into its acceleration.
+    PressureOperator,
+    /// The error of the applied pressure operator on test fields.
+    PressureGradientError,
 }
 
 /// How a field's values map to colours.
@@ -63,6 +68,9 @@ pub enum Cost {
     Consistency,
     /// The case's exact velocity at every particle (cases with an exact solution).
     Exact,
+    /// The step's own pressure operator run on two test fields (a constant and a linear
+    /// pressure): two passes of it ([`crate::physics::pressure::applied`]).
+    Applied,
 }
 
 /// The engine's arrays at one fluid slot, from which a field's value is computed.
@@ -87,6 +95,9 @@ pub struct Sample<'a> {
     pub exact_velocity: Option<Vector2<f64>>,
     /// The scheme in use.
     pub scheme: Scheme,
+    /// The applied pressure operator at the particle and its error (when a field needs
+    /// them).
+    pub applied: Option<(Operator, f64)>,
 }
 
 /// What [`FIELDS`] says of a field.
@@ -117,7 +128,7 @@ fn consistency(s: &Sample<'_>, f: impl Fn(&Consistency) -> f64) -> f64 {
 }
 
 /// Every field, in the order menus list them.
-pub const FIELDS: [FieldInfo; 11] = [
+pub const FIELDS: [FieldInfo; 13] = [
     FieldInfo {
         field: Field::Pressure,
         name: "pressure",
@@ -220,12 +231,32 @@ pub const FIELDS: [FieldInfo; 11] = [
                 .map_or(f64::NAN, |u| (s.velocity - u).norm())
         },
     },
+    FieldInfo {
+        field: Field::PressureOperator,
+        name: "pressure_operator",
+        unit: "",
+        description: "the operator the step turned pressure into acceleration with: 0 the \
+                      scheme's corrected gradient, 1 the symmetric SPH form, 2 a fallback",
+        scale: Scale::Linear,
+        cost: Cost::Applied,
+        value: |s| s.applied.map_or(f64::NAN, |(op, _)| op.code()),
+    },
+    FieldInfo {
+        field: Field::PressureGradientError,
+        name: "pressure_gradient_error",
+        unit: "",
+        description: "error of the applied −∇p/ρ (the step's own operator) on a constant and \
+                      a linear pressure: max(h|∇1|, |∇(b·x) − b|/|b|)",
+        scale: Scale::Log,
+        cost: Cost::Applied,
+        value: |s| s.applied.map_or(f64::NAN, |(_, e)| e),
+    },
 ];
 
 impl Field {
     /// Every field, in the order of [`FIELDS`].
-    pub const ALL: [Field; 11] = {
-        let mut all = [Field::Pressure; 11];
+    pub const ALL: [Field; 13] = {
+        let mut all = [Field::Pressure; 13];
         let mut k = 0;
         while k < FIELDS.len() {
             all[k] = FIELDS[k].field;

@@ -28,6 +28,31 @@ use crate::scheme::{Approximation, Cloud, PairMoments, Scheme};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
+/// Which operator turned a fluid particle's pressure into its acceleration (see the
+/// module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Operator {
+    /// The scheme's corrected gradient −⟨∇p⟩/ρ.
+    Corrected,
+    /// The symmetric SPH form (scheme sph; the surface band and beside walls otherwise).
+    Symmetric,
+    /// The corrected gradient, fallen back to a simpler scheme (its matrix was singular or
+    /// ill-conditioned).
+    Fallback,
+}
+
+impl Operator {
+    /// Its value as a field: 0 corrected, 1 symmetric, 2 fallback.
+    pub fn code(self) -> f64 {
+        match self {
+            Operator::Corrected => 0.0,
+            Operator::Symmetric => 1.0,
+            Operator::Fallback => 2.0,
+        }
+    }
+}
+
 /// Add the pressure acceleration of every fluid particle that takes the scheme's
 /// corrected gradient, or the symmetric form where `symmetric[i]`, to `acc`; returns the
 /// number of particles whose corrected gradient fell back to a simpler scheme. (With
@@ -44,17 +69,65 @@ pub fn accelerate(
         .par_iter_mut()
         .enumerate()
         .map(|(i, a)| {
-            if approx.scheme == Scheme::Sph || symmetric[i] {
-                let s = Symmetric::new(&packed[i]);
-                for_pairs(f, packed, i, |p| *a -= s.pair(p));
-                0
-            } else {
-                let r = approx.approximate(&cloud, i, f.p);
-                *a -= r.grad / f.rho[i];
-                usize::from(r.used != approx.scheme)
-            }
+            let op = one(f, packed, (approx, &cloud), (symmetric[i], i), a);
+            usize::from(op == Operator::Fallback)
         })
         .sum()
+}
+
+/// Particle i's pressure acceleration −∇p/ρ added to `a`, and the operator that gave it:
+/// the symmetric form with scheme sph or where `symmetric`, else the scheme's corrected
+/// gradient (which may fall back).
+#[inline]
+fn one(
+    f: &Fields<'_>,
+    packed: &[Particle],
+    (approx, cloud): (&Approximation, &Cloud<'_, 2>),
+    (symmetric, i): (bool, usize),
+    a: &mut Vector2<f64>,
+) -> Operator {
+    if approx.scheme == Scheme::Sph || symmetric {
+        let s = Symmetric::new(&packed[i]);
+        for_pairs(f, packed, i, |p| *a -= s.pair(p));
+        Operator::Symmetric
+    } else {
+        let r = approx.approximate(cloud, i, f.p);
+        *a -= r.grad / f.rho[i];
+        if r.used != approx.scheme {
+            Operator::Fallback
+        } else {
+            Operator::Corrected
+        }
+    }
+}
+
+/// The pressure operator a step applies (the same per-particle code as [`accelerate`],
+/// the same choice per particle: `symmetric` as the step had it), on a test pressure
+/// field `p` given at every particle, walls included, in place of the state's: per fluid
+/// particle, the applied −∇p/ρ and the operator.
+pub fn applied(
+    f: &Fields<'_>,
+    approx: &Approximation,
+    symmetric: &[bool],
+    p: &[f64],
+) -> Vec<(Vector2<f64>, Operator)> {
+    assert_eq!(p.len(), f.x.len());
+    let test = Fields { p, ..*f };
+    let packed: Vec<Particle> = (0..f.x.len())
+        .map(|j| {
+            let mut volume = f.volume[j];
+            Particle::fluid(f.x[j], f.v[j], f.rho[j], p[j], f.mass[j], &mut volume)
+        })
+        .collect();
+    let cloud = test.cloud();
+    (0..f.n_fluid)
+        .into_par_iter()
+        .map(|i| {
+            let mut a = Vector2::zeros();
+            let op = one(&test, &packed, (approx, &cloud), (symmetric[i], i), &mut a);
+            (a, op)
+        })
+        .collect()
 }
 
 /// A fluid particle's sums from the fused pair sweep (see [`super::pairs::Sweep::moments`])

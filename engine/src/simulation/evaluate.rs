@@ -378,6 +378,7 @@ impl Simulation {
         if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
             obs("pressure", &before, acc);
         }
+        self.ws.symmetric = symmetric;
         fallbacks
     }
 

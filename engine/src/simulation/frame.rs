@@ -4,6 +4,7 @@ use super::Simulation;
 use super::state::slot_of_id;
 use crate::fields::{Cost, FieldSet, Sample};
 use crate::frame::{Frame, Metrics};
+use crate::physics::pressure::{self, Operator};
 use crate::scheme::Probe;
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -58,6 +59,12 @@ impl Simulation {
                     .collect::<Vec<_>>()
             })
         });
+        let applied = fields.needs(Cost::Applied).then(|| {
+            let mut times = std::mem::take(&mut self.times);
+            let a = times.time("diagnostics", || self.applied_pressure());
+            self.times = times;
+            a
+        });
         let t = self.state.time;
         let exact: Option<Vec<Option<Vector2<f64>>>> =
             exact.filter(|_| fields.needs(Cost::Exact)).map(|e| {
@@ -80,6 +87,7 @@ impl Simulation {
             consistency: consistency.as_ref().map(|c| &c[k]),
             exact_velocity: exact.as_ref().and_then(|e| e[k]),
             scheme,
+            applied: applied.as_ref().map(|a| a[k]),
         };
         let values = fields
             .iter()
@@ -142,5 +150,70 @@ impl Simulation {
             m.set("overtopped", overtopped as f64);
         }
         m
+    }
+}
+
+impl Simulation {
+    /// The pressure operator the last evaluation applied at every fluid particle (the
+    /// same code and the same choice per particle, [`pressure::applied`]) and its error
+    /// on two test fields, each given at every particle, walls included: p = 1 Pa, and
+    /// p = b·(x − x₀) with b = (1, 1)/√2 Pa/m and x₀ the particles' lower corner (so that
+    /// p ≥ 0 everywhere: a wall pair's own pressure is clamped at 0, and above it the
+    /// operators are linear in p). From the applied gradients G(1) and G(b·(x − x₀)) —
+    /// G = −ρ a, with a the applied acceleration — the error at particle i is
+    /// max(h |G(1)|, |G(b·(x − x₀)) − b·(x_i − x₀) G(1) − b| / |b|): the gradient of a
+    /// constant, and of the linear field that vanishes at i, against their exact values.
+    /// (In a periodic box, NaN within a support of a periodic side.)
+    pub fn applied_pressure(&self) -> Vec<(Operator, f64)> {
+        let d = &self.state.d;
+        let nf = d.n_fluid;
+        let low =
+            d.x.iter()
+                .fold(Vector2::repeat(f64::INFINITY), |m, x| m.inf(x));
+        let b = Vector2::new(1.0, 1.0) / 2f64.sqrt();
+        let linear: Vec<f64> = d.x.iter().map(|x| b.dot(&(x - low))).collect();
+        let constant = self.pressure_operator_on(&vec![1.0; d.x.len()]);
+        let sloped = self.pressure_operator_on(&linear);
+        (0..nf)
+            .map(|i| {
+                let (g1, gl) = (-constant[i].0 * d.rho[i], -sloped[i].0 * d.rho[i]);
+                let centred = gl - g1 * linear[i];
+                let error = (d.hs[i] * g1.norm()).max((centred - b).norm());
+                // a linear field is not periodic: by a periodic side its pairs read the
+                // jump across the side, not the operator's error
+                let by_side = self
+                    .space
+                    .around(d.x[i], self.settings.kernel.support(d.hs[i]))
+                    .is_periodic();
+                (constant[i].1, if by_side { f64::NAN } else { error })
+            })
+            .collect()
+    }
+
+    /// The pressure operator the last evaluation applied, run on the pressure `p` (every
+    /// particle's, fluid then walls) in place of the state's: per fluid particle the
+    /// applied −∇p/ρ and the operator ([`pressure::applied`], with the evaluation's own
+    /// choice of the symmetric form per particle).
+    pub fn pressure_operator_on(&self, p: &[f64]) -> Vec<(Vector2<f64>, Operator)> {
+        let d = &self.state.d;
+        let f = d.fields(
+            self.settings.kernel,
+            &self.ws.nb,
+            self.settings.backend(),
+            self.space,
+        );
+        // the last evaluation's choice (with sph the symmetric form everywhere)
+        let symmetric = if self.ws.symmetric.len() == d.n_fluid {
+            &self.ws.symmetric[..]
+        } else {
+            &[]
+        };
+        let all = vec![true; if symmetric.is_empty() { d.n_fluid } else { 0 }];
+        let symmetric = if symmetric.is_empty() {
+            &all[..]
+        } else {
+            symmetric
+        };
+        pressure::applied(&f, &self.settings.approximation(), symmetric, p)
     }
 }

@@ -112,6 +112,10 @@ pub(crate) struct Workspace {
     pub p_sym: Vec<Vector2<f64>>,
     /// The fused sweep's pressure moments (corrected schemes).
     pub moments: Vec<PairMoments>,
+    /// Which fluid particles the last evaluation gave the symmetric pressure form (a
+    /// corrected scheme's surface band and wall neighbours; empty with sph, which uses it
+    /// everywhere): what the applied operator's fields repeat.
+    pub symmetric: Vec<bool>,
     /// The integrators' half-step velocities.
     pub v_half: Vec<Vector2<f64>>,
     /// The predictor–corrector's half-step densities.
@@ -190,6 +194,7 @@ pub(crate) fn permute_fluid(
         maxima: _,
         p_sym: _,
         moments: _,
+        symmetric,
         v_half: _,
         rho_half: _,
         st_tables: _,
@@ -214,6 +219,9 @@ pub(crate) fn permute_fluid(
     permute(div_r, order);
     permute(flags, order);
     permute(curvature, order);
+    if symmetric.len() == order.len() {
+        permute(symmetric, order);
+    }
     // the clusters hold slots: found again at the search the cleared lists force
     *spray = spray::Clusters::none(*n_fluid);
     built_at.clear();
