@@ -1038,3 +1038,68 @@ fn the_applied_operator_is_the_steps_own_pressure_term() {
         }
     }
 }
+
+#[test]
+fn each_applied_field_follows_its_own_operator() {
+    // The continuity term's divergence is the plain SPH difference form for every scheme
+    // (physics::continuity); the pressure operator is the scheme's. Switching the scheme
+    // from fpm to sph at one state changes the pressure operator only: pressure_gradient_
+    // error moves (in fpm's corrected bulk from round-off to SPH's error), divergence_error
+    // stays the same bit for bit.
+    let fields = FieldSet::of(&[
+        Field::PressureOperator,
+        Field::PressureGradientError,
+        Field::DivergenceError,
+        Field::FreeSurface,
+    ]);
+    let mut sim = dam_break_at(Scheme::Fpm, 0.1);
+    let before = sim.frame(fields, false);
+    sim.apply(Change::Scheme(Scheme::Sph)).unwrap();
+    let after = sim.frame(fields, false);
+    let get = |f: &sphlab::Frame, field| f.field(field).unwrap().to_vec();
+    let (op, pge0, pge1) = (
+        get(&before, Field::PressureOperator),
+        get(&before, Field::PressureGradientError),
+        get(&after, Field::PressureGradientError),
+    );
+    let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+    assert_eq!(
+        bits(get(&before, Field::DivergenceError)),
+        bits(get(&after, Field::DivergenceError)),
+        "the divergence's error moved with the pressure operator"
+    );
+    let moved: Vec<f64> = (0..op.len())
+        .filter(|&k| op[k] == 0.0)
+        .map(|k| pge1[k] / pge0[k].max(1e-300))
+        .collect();
+    // measured: the corrected bulk's errors grow from round-off to SPH's, by a median
+    // factor of 5.2e12
+    let m = median(moved);
+    assert!(
+        m > 1e10,
+        "the pressure operator's error moved by only {m:e}"
+    );
+    // the divergence's own error, measured at t = 0.1 s: at the free surface at least
+    // 0.40 (the missing neighbours), in the interior median 1.1e-2
+    let (dv, fs) = (
+        get(&before, Field::DivergenceError),
+        get(&before, Field::FreeSurface),
+    );
+    let surface: Vec<f64> = (0..dv.len())
+        .filter(|&k| fs[k] == 1.0)
+        .map(|k| dv[k])
+        .collect();
+    let interior: Vec<f64> = (0..dv.len())
+        .filter(|&k| fs[k] == 0.0)
+        .map(|k| dv[k])
+        .collect();
+    assert!(
+        surface.iter().all(|&e| e >= 0.3),
+        "divergence at the surface"
+    );
+    let m = median(interior);
+    assert!(
+        (5e-3..3e-2).contains(&m),
+        "divergence interior median {m:e}"
+    );
+}

@@ -40,6 +40,8 @@ pub enum Field {
     PressureOperator,
     /// The error of the applied pressure operator on test fields.
     PressureGradientError,
+    /// The error of the continuity term's velocity divergence on a linear velocity.
+    DivergenceError,
 }
 
 /// How a field's values map to colours.
@@ -70,7 +72,10 @@ pub enum Cost {
     Exact,
     /// The step's own pressure operator run on two test fields (a constant and a linear
     /// pressure): two passes of it ([`crate::physics::pressure::applied`]).
-    Applied,
+    AppliedPressure,
+    /// The step's own continuity pass run on three test velocities (a linear field and
+    /// the two constant ones): three passes of it.
+    AppliedDivergence,
 }
 
 /// The engine's arrays at one fluid slot, from which a field's value is computed.
@@ -98,6 +103,9 @@ pub struct Sample<'a> {
     /// The applied pressure operator at the particle and its error (when a field needs
     /// them).
     pub applied: Option<(Operator, f64)>,
+    /// The error of the continuity term's divergence at the particle (when a field needs
+    /// it).
+    pub divergence_error: Option<f64>,
 }
 
 /// What [`FIELDS`] says of a field.
@@ -128,7 +136,7 @@ fn consistency(s: &Sample<'_>, f: impl Fn(&Consistency) -> f64) -> f64 {
 }
 
 /// Every field, in the order menus list them.
-pub const FIELDS: [FieldInfo; 13] = [
+pub const FIELDS: [FieldInfo; 14] = [
     FieldInfo {
         field: Field::Pressure,
         name: "pressure",
@@ -238,7 +246,7 @@ pub const FIELDS: [FieldInfo; 13] = [
         description: "the operator the step turned pressure into acceleration with: 0 the \
                       scheme's corrected gradient, 1 the symmetric SPH form, 2 a fallback",
         scale: Scale::Linear,
-        cost: Cost::Applied,
+        cost: Cost::AppliedPressure,
         value: |s| s.applied.map_or(f64::NAN, |(op, _)| op.code()),
     },
     FieldInfo {
@@ -248,15 +256,25 @@ pub const FIELDS: [FieldInfo; 13] = [
         description: "error of the applied −∇p/ρ (the step's own operator) on a constant and \
                       a linear pressure: max(h|∇1|, |∇(b·x) − b|/|b|)",
         scale: Scale::Log,
-        cost: Cost::Applied,
+        cost: Cost::AppliedPressure,
         value: |s| s.applied.map_or(f64::NAN, |(_, e)| e),
+    },
+    FieldInfo {
+        field: Field::DivergenceError,
+        name: "divergence_error",
+        unit: "",
+        description: "error of the continuity term's ∇·v (the step's own pass) on a linear \
+                      velocity A(x − xᵢ): |⟨∇·v⟩ − tr A|/|A|",
+        scale: Scale::Log,
+        cost: Cost::AppliedDivergence,
+        value: |s| s.divergence_error.unwrap_or(f64::NAN),
     },
 ];
 
 impl Field {
     /// Every field, in the order of [`FIELDS`].
-    pub const ALL: [Field; 13] = {
-        let mut all = [Field::Pressure; 13];
+    pub const ALL: [Field; 14] = {
+        let mut all = [Field::Pressure; 14];
         let mut k = 0;
         while k < FIELDS.len() {
             all[k] = FIELDS[k].field;

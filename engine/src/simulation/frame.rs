@@ -4,6 +4,9 @@ use super::Simulation;
 use super::state::slot_of_id;
 use crate::fields::{Cost, FieldSet, Sample};
 use crate::frame::{Frame, Metrics};
+use crate::physics::continuity;
+use crate::physics::pair_table::PairTable;
+use crate::physics::pairs::{Particle, Sweep};
 use crate::physics::pressure::{self, Operator};
 use crate::scheme::Probe;
 use nalgebra::Vector2;
@@ -59,11 +62,17 @@ impl Simulation {
                     .collect::<Vec<_>>()
             })
         });
-        let applied = fields.needs(Cost::Applied).then(|| {
+        let applied = fields.needs(Cost::AppliedPressure).then(|| {
             let mut times = std::mem::take(&mut self.times);
             let a = times.time("diagnostics", || self.applied_pressure());
             self.times = times;
             a
+        });
+        let divergence = fields.needs(Cost::AppliedDivergence).then(|| {
+            let mut times = std::mem::take(&mut self.times);
+            let e = times.time("diagnostics", || self.applied_divergence());
+            self.times = times;
+            e
         });
         let t = self.state.time;
         let exact: Option<Vec<Option<Vector2<f64>>>> =
@@ -88,6 +97,7 @@ impl Simulation {
             exact_velocity: exact.as_ref().and_then(|e| e[k]),
             scheme,
             applied: applied.as_ref().map(|a| a[k]),
+            divergence_error: divergence.as_ref().map(|e| e[k]),
         };
         let values = fields
             .iter()
@@ -215,5 +225,72 @@ impl Simulation {
             symmetric
         };
         pressure::applied(&f, &self.settings.approximation(), symmetric, p)
+    }
+
+    /// The continuity term's error at every fluid particle on a linear velocity: the
+    /// step's own continuity pass ([`Sweep::continuity`], without its density diffusion)
+    /// run on v = A(x − x₀), A = [[0.6, 0.3], [−0.2, 0.4]] s⁻¹, and on the two constant
+    /// velocities e_x, e_y (walls at rest, as the step has them). With D(v) the applied
+    /// ∇·v (−(dρ/dt)/ρ), the error at particle i is |D(A(x − x₀)) − c_x D(e_x) − c_y D(e_y)
+    /// − tr A| / |A| with c = A(x_i − x₀): the divergence of the linear field that vanishes
+    /// at i, against its exact value. (In a periodic box, NaN within a support of a
+    /// periodic side.)
+    pub fn applied_divergence(&self) -> Vec<f64> {
+        let d = &self.state.d;
+        let nf = d.n_fluid;
+        let a = nalgebra::Matrix2::new(0.6, 0.3, -0.2, 0.4);
+        let low =
+            d.x.iter()
+                .fold(Vector2::repeat(f64::INFINITY), |m, x| m.inf(x));
+        let linear: Vec<Vector2<f64>> = d.x[..nf].iter().map(|x| a * (x - low)).collect();
+        let mut table = PairTable::default();
+        let mut div = |v: &dyn Fn(usize) -> Vector2<f64>| {
+            let v: Vec<Vector2<f64>> = (0..nf).map(v).collect();
+            self.divergence_operator_on(&v, &mut table)
+        };
+        let sloped = div(&|i| linear[i]);
+        let ex = div(&|_| Vector2::x());
+        let ey = div(&|_| Vector2::y());
+        (0..nf)
+            .map(|i| {
+                let c = linear[i];
+                let centred = sloped[i] - c.x * ex[i] - c.y * ey[i];
+                let by_side = self
+                    .space
+                    .around(d.x[i], self.settings.kernel.support(d.hs[i]))
+                    .is_periodic();
+                if by_side {
+                    f64::NAN
+                } else {
+                    (centred - a.trace()).abs() / a.norm()
+                }
+            })
+            .collect()
+    }
+
+    /// The continuity term's ∇·v at every fluid particle for the fluid velocities `v`
+    /// (the walls at rest): the step's continuity pass without density diffusion, −(dρ/dt)/ρ.
+    pub fn divergence_operator_on(&self, v: &[Vector2<f64>], table: &mut PairTable) -> Vec<f64> {
+        let d = &self.state.d;
+        let nf = d.n_fluid;
+        assert_eq!(v.len(), nf);
+        let f = d.fields(
+            self.settings.kernel,
+            &self.ws.nb,
+            self.settings.backend(),
+            self.space,
+        );
+        let packed: Vec<Particle> = (0..d.x.len())
+            .map(|j| {
+                let mut volume = d.volume[j];
+                let vj = if j < nf { v[j] } else { Vector2::zeros() };
+                Particle::fluid(d.x[j], vj, d.rho[j], d.p[j], d.mass[j], &mut volume)
+            })
+            .collect();
+        let m = &self.model;
+        let c = continuity::Params::new(None, m.eos.c0, m.eos.rho0, Vector2::zeros());
+        let mut drho = vec![0.0; nf];
+        Sweep::continuity(c, &f, &packed, table, false, &mut drho);
+        drho.iter().zip(&d.rho).map(|(r, rho)| -r / rho).collect()
     }
 }
