@@ -9,7 +9,7 @@ use sphlab::sink::csv::CsvSink;
 use sphlab::sink::rerun::{self as rr, RerunError, RerunSink, Target};
 use sphlab::study::consistency::{self, ConsistencyConfig, Distribution, Function, SplitChoice};
 use sphlab::study::tradeoff::{self, Family, Mode, batch, report::Report};
-use sphlab::{Field, Integrator, Kernel, Scene, Scheme, Simulation};
+use sphlab::{Field, FieldSet, Integrator, Kernel, Scene, Scheme, Simulation};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -311,8 +311,8 @@ struct RunArgs {
     /// Hand every N-th frame to the recording (the summary still uses every frame).
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     every: u32,
-    /// Also write every recorded frame as a CSV file (one row per particle, every field)
-    /// into this directory.
+    /// Also write every recorded frame as a CSV file (one row per particle, every field but
+    /// the applied operators' errors unless --applied-errors) into this directory.
     #[arg(long, value_name = "DIR")]
     csv: Option<PathBuf>,
     /// The field that colours the particles in the recording.
@@ -321,6 +321,12 @@ struct RunArgs {
     /// Fixed colour range MIN,MAX in the field's units (default: each frame's min..max).
     #[arg(long = "colour-range", alias = "color-range", value_name = "MIN,MAX", value_parser = parse_range)]
     colour_range: Option<(f64, f64)>,
+    /// Also record the errors of the operators the step applied (pressure_operator,
+    /// pressure_gradient_error, divergence_error, laplacian_error): a few passes of each
+    /// term per frame, about a sixth of a recorded dam break's run (the colour field is
+    /// recorded whichever it is).
+    #[arg(long = "applied-errors")]
+    applied_errors: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -593,18 +599,25 @@ fn run_case(a: RunArgs) -> Result<Outcome, Failure> {
     };
     let target = record_target(&a, &scene.file.name)?;
     let mut session = Session::new(&scene, settings, opts);
+    // the colour field always, the applied operators' errors when asked
+    let extra = if a.applied_errors {
+        FieldSet::APPLIED
+    } else {
+        FieldSet::NONE
+    }
+    .with(a.colour);
     if let Some(t) = &target {
         let colouring = Colouring {
             by: a.colour,
             range: a.colour_range,
         };
         let rec = RerunSink::new(t, &scene.file.name, colouring).map_err(rerun_input)?;
-        session = session.with_sink(Box::new(rec));
+        session = session.with_sink(Box::new(rec.with_fields(extra)));
     }
     if let Some(dir) = &a.csv {
         let csv = CsvSink::new(dir.clone())
             .map_err(|e| Failure::Input(anyhow::anyhow!("--csv: {}", e.message)))?;
-        session = session.with_sink(Box::new(csv));
+        session = session.with_sink(Box::new(csv.with_fields(extra)));
     }
     let (tx, rx) = std::sync::mpsc::channel();
     let stop = stop_on_interrupt(tx)?;

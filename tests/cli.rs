@@ -618,3 +618,39 @@ fn the_backend_is_chosen_by_simd_and_shown_in_the_summary() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn the_applied_operators_errors_are_written_when_asked() {
+    // `--csv` leaves the applied operators' error columns empty unless `--applied-errors`
+    // asks for them (their test passes cost a sixth of a recorded run), and a colour field
+    // is written whichever it is.
+    let dir = std::env::temp_dir().join(format!("sphlab-cli-applied-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let column = |args: &[&str], name: &str| -> Vec<String> {
+        let out = dir.join(args.join("_").replace('-', ""));
+        let mut all = vec!["run", "dam_break", "--spacing", "0.05", "--until", "0.01"];
+        all.extend(["-q", "--no-record", "--csv", out.to_str().unwrap()]);
+        all.extend(args);
+        let (code, _, err) = sphlab(&all);
+        assert_eq!(code, 0, "{err}");
+        let text = std::fs::read_to_string(out.join("frame_000001.csv")).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let k = header.iter().position(|h| *h == name).unwrap();
+        lines
+            .map(|l| l.split(',').nth(k).unwrap().to_string())
+            .collect()
+    };
+    let plain = column(&[], "pressure_gradient_error");
+    assert!(plain.iter().all(|v| v.is_empty()), "{:?}", &plain[..3]);
+    let asked = column(&["--applied-errors"], "pressure_gradient_error");
+    let values: Vec<f64> = asked.iter().map(|v| v.parse().unwrap()).collect();
+    assert!(values.iter().all(|v| v.is_finite() && *v >= 0.0));
+    // the case's fpm: its corrected bulk at round-off (measured ≤ 3.6e-15), its band and
+    // wall layers of order one (measured up to 1.26)
+    assert!(values.iter().any(|v| *v < 1e-13), "{values:?}");
+    assert!(values.iter().any(|v| *v > 0.5), "{values:?}");
+    let coloured = column(&["--colour", "divergence_error"], "divergence_error");
+    assert!(coloured.iter().all(|v| v.parse::<f64>().is_ok()));
+    let _ = std::fs::remove_dir_all(&dir);
+}

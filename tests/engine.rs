@@ -1103,3 +1103,64 @@ fn each_applied_field_follows_its_own_operator() {
         "divergence interior median {m:e}"
     );
 }
+
+#[test]
+fn on_the_initial_lattice_the_applied_errors_are_the_lattice_sums() {
+    // At t = 0 the dam break's column is a square lattice (Δx = 0.01 m, h = 1.3Δx, cubic
+    // spline, volumes Δx²): deep inside it every particle's full support is the same
+    // lattice, and the applied operators' errors are lattice sums that a few lines here
+    // compute independently of the engine, from the kernel's W′(r) alone:
+    // - the continuity term's ∇·v of v = A(x − x_i): −Σ V (A x_ij)·x_ij W′/r, against tr A;
+    // - the viscous term (Monaghan–Cleary, K = 8, η² = 0.01h²) on v = ((y − y_i)², (x − x_i)²):
+    //   Σ V 8 (v_ij·x_ij)/(r² + η²) x_ij W′/r, against ∇²v = (2, 2).
+    // (Measured by the engine: 1.308e-2 and 1.367e-1, the same at every deep particle.)
+    let scene = Scene::builtin("dam_break").unwrap();
+    let mut sim = Simulation::of(&scene, &[]).unwrap();
+    let (dx, h) = (0.01, 0.013);
+    let kernel = Kernel::CubicSpline;
+    let (mut div, mut lap) = (0.0, nalgebra::Vector2::zeros());
+    let a = nalgebra::Matrix2::new(0.6, 0.3, -0.2, 0.4);
+    for i in -4i32..=4 {
+        for j in -4i32..=4 {
+            let xij = -nalgebra::Vector2::new(f64::from(i) * dx, f64::from(j) * dx);
+            let r = xij.norm();
+            if r == 0.0 || r >= kernel.support(h) {
+                continue;
+            }
+            let gw = kernel.dw_dr(r, h, 2) / r;
+            div -= dx * dx * (a * xij).dot(&xij) * gw;
+            // v_ij = v_i − v_j with v_i = 0 and x_j − x_i = −x_ij
+            let vij = -nalgebra::Vector2::new(xij.y * xij.y, xij.x * xij.x);
+            lap += xij * (dx * dx * 8.0 * vij.dot(&xij) / (r * r + 0.01 * h * h) * gw);
+        }
+    }
+    let div_error = (div - a.trace()).abs() / a.norm();
+    let two = nalgebra::Vector2::new(2.0, 2.0);
+    let lap_error = (lap - two).norm() / two.norm();
+    let fields = FieldSet::of(&[Field::DivergenceError, Field::LaplacianError]);
+    let f = sim.frame(fields, false);
+    let (dv, lp) = (
+        f.field(Field::DivergenceError).unwrap(),
+        f.field(Field::LaplacianError).unwrap(),
+    );
+    let mut deep = 0;
+    for k in 0..f.position.len() {
+        let x = f.position[k];
+        // at least a support from the column's sides, its top and the floor's walls
+        if (0.05..0.45).contains(&x.x) && (0.05..0.9).contains(&x.y) {
+            deep += 1;
+            // the same sums to rounding: measured within 2.1e-12 relative
+            assert!(
+                (dv[k] - div_error).abs() <= 1e-10 * div_error,
+                "{} against {div_error}",
+                dv[k]
+            );
+            assert!(
+                (lp[k] - lap_error).abs() <= 1e-10 * lap_error,
+                "{} against {lap_error}",
+                lp[k]
+            );
+        }
+    }
+    assert!(deep > 1000, "{deep} deep particles");
+}

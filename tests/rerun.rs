@@ -299,9 +299,12 @@ fn a_short_run_reads_back_with_the_engines_values() {
                 "a position differs from the frame's"
             );
         }
-        // every field the frame carries (all of them: the sink asks for every one), bit
-        // for bit, flags as booleans
-        assert_eq!(row.fields.len(), Field::ALL.len(), "{:?}", row.fields);
+        // every field the frame carries (the sink asks for every one but the applied
+        // operators' errors, which it records only when asked), bit for bit, flags as
+        // booleans
+        let recorded = sphlab::FieldSet::RECORDED.iter().count();
+        assert!(recorded < Field::ALL.len());
+        assert_eq!(row.fields.len(), recorded, "{:?}", row.fields);
         for (field, want) in &f.fields {
             let got = row
                 .field(*field)

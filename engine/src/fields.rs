@@ -42,6 +42,8 @@ pub enum Field {
     PressureGradientError,
     /// The error of the continuity term's velocity divergence on a linear velocity.
     DivergenceError,
+    /// The error of the laminar viscous term's Laplacian on a quadratic velocity.
+    LaplacianError,
 }
 
 /// How a field's values map to colours.
@@ -76,6 +78,20 @@ pub enum Cost {
     /// The step's own continuity pass run on three test velocities (a linear field and
     /// the two constant ones): three passes of it.
     AppliedDivergence,
+    /// The step's own laminar viscous term run on a quadratic velocity and the two
+    /// linear ones that centre it: three passes of it.
+    AppliedLaplacian,
+}
+
+impl Cost {
+    /// Is it one of the applied operators' test passes (a few passes of a term per frame:
+    /// the fields a recording carries only when asked, [`FieldSet::RECORDED`])?
+    pub const fn is_applied(self) -> bool {
+        matches!(
+            self,
+            Cost::AppliedPressure | Cost::AppliedDivergence | Cost::AppliedLaplacian
+        )
+    }
 }
 
 /// The engine's arrays at one fluid slot, from which a field's value is computed.
@@ -106,6 +122,8 @@ pub struct Sample<'a> {
     /// The error of the continuity term's divergence at the particle (when a field needs
     /// it).
     pub divergence_error: Option<f64>,
+    /// The error of the viscous term's Laplacian at the particle (when a field needs it).
+    pub laplacian_error: Option<f64>,
 }
 
 /// What [`FIELDS`] says of a field.
@@ -136,7 +154,7 @@ fn consistency(s: &Sample<'_>, f: impl Fn(&Consistency) -> f64) -> f64 {
 }
 
 /// Every field, in the order menus list them.
-pub const FIELDS: [FieldInfo; 14] = [
+pub const FIELDS: [FieldInfo; 15] = [
     FieldInfo {
         field: Field::Pressure,
         name: "pressure",
@@ -269,12 +287,23 @@ pub const FIELDS: [FieldInfo; 14] = [
         cost: Cost::AppliedDivergence,
         value: |s| s.divergence_error.unwrap_or(f64::NAN),
     },
+    FieldInfo {
+        field: Field::LaplacianError,
+        name: "laplacian_error",
+        unit: "",
+        description: "error of the laminar viscous term's ∇²v (the step's own pass and form) \
+                      on the quadratic velocity ((y − yᵢ)², (x − xᵢ)²): |⟨∇²v⟩ − (2, 2)|/|(2, 2)| \
+                      (NaN without a laminar viscosity)",
+        scale: Scale::Log,
+        cost: Cost::AppliedLaplacian,
+        value: |s| s.laplacian_error.unwrap_or(f64::NAN),
+    },
 ];
 
 impl Field {
     /// Every field, in the order of [`FIELDS`].
-    pub const ALL: [Field; 14] = {
-        let mut all = [Field::Pressure; 14];
+    pub const ALL: [Field; 15] = {
+        let mut all = [Field::Pressure; 15];
         let mut k = 0;
         while k < FIELDS.len() {
             all[k] = FIELDS[k].field;
@@ -314,6 +343,22 @@ impl FieldSet {
     pub const NONE: FieldSet = FieldSet(0);
     /// Every field.
     pub const ALL: FieldSet = FieldSet((1 << FIELDS.len()) - 1);
+    /// The applied operators' error fields ([`Cost::is_applied`]).
+    pub const APPLIED: FieldSet = {
+        let (mut bits, mut k) = (0, 0);
+        while k < FIELDS.len() {
+            if FIELDS[k].cost.is_applied() {
+                bits |= 1 << k;
+            }
+            k += 1;
+        }
+        FieldSet(bits)
+    };
+    /// What a recording and `--csv` carry unless asked for more: every field but the
+    /// applied operators' errors, whose test passes cost a recorded dam break about a
+    /// sixth of its run (`sphlab run --applied-errors` adds them; a colour field is always
+    /// carried).
+    pub const RECORDED: FieldSet = FieldSet(FieldSet::ALL.0 & !FieldSet::APPLIED.0);
 
     /// The set of these fields.
     pub fn of(fields: &[Field]) -> FieldSet {

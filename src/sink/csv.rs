@@ -14,6 +14,7 @@ pub struct CsvSink {
     dir: PathBuf,
     frames: u64,
     index: std::io::BufWriter<std::fs::File>,
+    fields: FieldSet,
 }
 
 /// The index's name in the directory.
@@ -38,7 +39,15 @@ impl CsvSink {
             dir,
             frames: 0,
             index,
+            fields: FieldSet::RECORDED,
         })
+    }
+
+    /// Write these fields too (the colour field, or the applied operators' errors); a
+    /// field a frame does not carry is an empty column.
+    pub fn with_fields(mut self, fields: FieldSet) -> CsvSink {
+        self.fields = self.fields.union(fields);
+        self
     }
 
     /// The header line.
@@ -54,7 +63,7 @@ impl CsvSink {
 
 impl Sink for CsvSink {
     fn fields(&self) -> FieldSet {
-        FieldSet::ALL
+        self.fields
     }
 
     fn frame(&mut self, f: &Frame) -> Result<(), SinkError> {

@@ -123,7 +123,7 @@ pub enum EventKind {
 pub trait Sink: Send {
     /// The fields the sink shows (a frame is built with the union of all sinks').
     fn fields(&self) -> FieldSet {
-        FieldSet::ALL
+        FieldSet::RECORDED
     }
     /// Once, before the first frame: static data (walls, parameters, the plots).
     fn begin(&mut self, _run: &RunInfo) -> Result<(), SinkError> {

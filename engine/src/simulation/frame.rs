@@ -6,8 +6,9 @@ use crate::fields::{Cost, FieldSet, Sample};
 use crate::frame::{Frame, Metrics};
 use crate::physics::continuity;
 use crate::physics::pair_table::PairTable;
-use crate::physics::pairs::{Particle, Sweep};
+use crate::physics::pairs::{Out, Particle, Sweep};
 use crate::physics::pressure::{self, Operator};
+use crate::physics::viscosity;
 use crate::scheme::Probe;
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -74,6 +75,12 @@ impl Simulation {
             self.times = times;
             e
         });
+        let laplacian = fields.needs(Cost::AppliedLaplacian).then(|| {
+            let mut times = std::mem::take(&mut self.times);
+            let e = times.time("diagnostics", || self.applied_laplacian());
+            self.times = times;
+            e
+        });
         let t = self.state.time;
         let exact: Option<Vec<Option<Vector2<f64>>>> =
             exact.filter(|_| fields.needs(Cost::Exact)).map(|e| {
@@ -98,6 +105,7 @@ impl Simulation {
             scheme,
             applied: applied.as_ref().map(|a| a[k]),
             divergence_error: divergence.as_ref().map(|e| e[k]),
+            laplacian_error: laplacian.as_ref().map(|e| e[k]),
         };
         let values = fields
             .iter()
@@ -292,5 +300,103 @@ impl Simulation {
         let mut drho = vec![0.0; nf];
         Sweep::continuity(c, &f, &packed, table, false, &mut drho);
         drho.iter().zip(&d.rho).map(|(r, rho)| -r / rho).collect()
+    }
+
+    /// The laminar viscous term's error at every fluid particle on a quadratic velocity:
+    /// the step's own viscous pass (its form, its μ; the artificial viscosity off) run on
+    /// v = (Y², X²), (Y, 0) and (0, X), with (X, Y) = x − x₀. With L(v) = ρa/μ the applied
+    /// ∇²v, the centred field ((y − y_i)², (x − x_i)²) has L = L((Y², X²)) − 2Y_i L((Y, 0))
+    /// − 2X_i L((0, X)) (a constant velocity gives no viscous force: the term sees
+    /// velocity differences only), against the exact ∇²v = (2, 2) (divergence-free, so
+    /// both forms' continuum limits are ν∇²v). Empty without a laminar viscosity. (In a
+    /// periodic box, NaN within a support of a periodic side.)
+    pub fn applied_laplacian(&self) -> Vec<f64> {
+        let d = &self.state.d;
+        let nf = d.n_fluid;
+        let Some(mu) = self.model.viscosity else {
+            return vec![f64::NAN; nf];
+        };
+        let low =
+            d.x.iter()
+                .fold(Vector2::repeat(f64::INFINITY), |m, x| m.inf(x));
+        let at: Vec<Vector2<f64>> = d.x[..nf].iter().map(|x| x - low).collect();
+        let mut table = PairTable::default();
+        let mut lap = |v: &dyn Fn(Vector2<f64>) -> Vector2<f64>| {
+            let v: Vec<Vector2<f64>> = at.iter().map(|&x| v(x)).collect();
+            self.viscous_operator_on(mu, &v, &mut table)
+        };
+        let square = lap(&|x| Vector2::new(x.y * x.y, x.x * x.x));
+        let ys = lap(&|x| Vector2::new(x.y, 0.0));
+        let xs = lap(&|x| Vector2::new(0.0, x.x));
+        let exact = Vector2::new(2.0, 2.0);
+        (0..nf)
+            .map(|i| {
+                let centred = square[i] - ys[i] * (2.0 * at[i].y) - xs[i] * (2.0 * at[i].x);
+                let by_side = self
+                    .space
+                    .around(d.x[i], self.settings.kernel.support(d.hs[i]))
+                    .is_periodic();
+                if by_side {
+                    f64::NAN
+                } else {
+                    (centred - exact).norm() / exact.norm()
+                }
+            })
+            .collect()
+    }
+
+    /// The laminar viscous term's ∇²v at every fluid particle for the fluid velocities
+    /// `v` with viscosity `mu`: the step's viscous pass alone (its form; no artificial
+    /// viscosity), ρa/μ.
+    pub fn viscous_operator_on(
+        &self,
+        mu: f64,
+        v: &[Vector2<f64>],
+        table: &mut PairTable,
+    ) -> Vec<Vector2<f64>> {
+        let d = &self.state.d;
+        let nf = d.n_fluid;
+        assert_eq!(v.len(), nf);
+        let f = d.fields(
+            self.settings.kernel,
+            &self.ws.nb,
+            self.settings.backend(),
+            self.space,
+        );
+        let packed: Vec<Particle> = (0..d.x.len())
+            .map(|j| {
+                let mut volume = d.volume[j];
+                let vj = if j < nf { v[j] } else { Vector2::zeros() };
+                Particle::fluid(d.x[j], vj, d.rho[j], d.p[j], d.mass[j], &mut volume)
+            })
+            .collect();
+        let m = &self.model;
+        let sweep = Sweep {
+            continuity: None,
+            viscosity: viscosity::Params::new(Some(mu), m.viscous_form, None, m.eos.c0),
+            pressure: false,
+            moments: None,
+            detect: false,
+            split: false,
+        };
+        let mut acc = vec![Vector2::zeros(); nf];
+        let (mut drho, mut grad_c, mut div_r) =
+            (vec![0.0; nf], vec![Vector2::zeros(); nf], vec![0.0; nf]);
+        let (mut by_wall, mut p_sym) = (vec![false; nf], vec![Vector2::zeros(); nf]);
+        let mut moments = Vec::new();
+        let mut out = Out {
+            drho: &mut drho,
+            acc: &mut acc,
+            grad_c: &mut grad_c,
+            div_r: &mut div_r,
+            by_wall: &mut by_wall,
+            p_sym: &mut p_sym,
+            moments: &mut moments,
+        };
+        sweep.run(&f, &packed, table, &mut out);
+        acc.iter()
+            .zip(&d.rho)
+            .map(|(a, rho)| a * (rho / mu))
+            .collect()
     }
 }

@@ -7,7 +7,7 @@ use super::{
 };
 use crate::case::{LateReference, Line, LineValue, Plot};
 use crate::colour::{Colouring, GREY, REFERENCE, VIRIDIS};
-use crate::fields::{FIELDS, Scale};
+use crate::fields::{FIELDS, FieldSet, Scale};
 use crate::frame::Frame;
 use crate::sink::{Ending, Event, EventKind, RunInfo, Sink, SinkError};
 use rerun::blueprint::{
@@ -27,6 +27,9 @@ use std::time::Instant;
 pub struct RerunSink {
     rec: RecordingStream,
     colouring: Colouring,
+    /// The fields recorded besides the colour field ([`FieldSet::RECORDED`] unless more
+    /// were asked for).
+    fields: FieldSet,
     radius: f32,
     plots: Vec<Plot>,
     /// Which run of the session (the lines of later runs get a suffix of their own).
@@ -59,6 +62,7 @@ impl RerunSink {
         RerunSink {
             rec,
             colouring,
+            fields: FieldSet::RECORDED,
             radius: 0.0,
             plots: Vec::new(),
             run: 1,
@@ -67,6 +71,12 @@ impl RerunSink {
             save: None,
             closed: false,
         }
+    }
+
+    /// Record these fields too (the applied operators' errors: `--applied-errors`).
+    pub fn with_fields(mut self, fields: FieldSet) -> Self {
+        self.fields = self.fields.union(fields);
+        self
     }
 
     /// The underlying stream.
@@ -289,6 +299,10 @@ impl RerunSink {
 }
 
 impl Sink for RerunSink {
+    fn fields(&self) -> FieldSet {
+        self.fields.with(self.colouring.by)
+    }
+
     fn begin(&mut self, run: &RunInfo) -> Result<(), SinkError> {
         self.radius = (0.5 * run.settings.spacing) as f32;
         self.plots = run.plots.clone();
