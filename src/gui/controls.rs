@@ -287,8 +287,13 @@ pub fn field_label(f: Field) -> String {
     }
 }
 
-/// A field's value as text (flags as yes/no).
+/// A field's value as text (flags as yes/no, the pressure operator by its name).
 pub fn format_value(f: Field, v: f64) -> String {
+    if f == Field::PressureOperator
+        && let Some(op) = crate::physics::pressure::Operator::of_code(v)
+    {
+        return op.name().into();
+    }
     match f.info().scale {
         crate::fields::Scale::Flag => if v != 0.0 { "yes" } else { "no" }.into(),
         _ if v.is_nan() => "—".into(),

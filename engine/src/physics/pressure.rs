@@ -51,6 +51,22 @@ impl Operator {
             Operator::Fallback => 2.0,
         }
     }
+
+    /// The operator of a field value ([`Operator::code`]).
+    pub fn of_code(v: f64) -> Option<Operator> {
+        [Operator::Corrected, Operator::Symmetric, Operator::Fallback]
+            .into_iter()
+            .find(|o| o.code() == v)
+    }
+
+    /// Its name, as the panel shows it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Operator::Corrected => "corrected",
+            Operator::Symmetric => "symmetric",
+            Operator::Fallback => "fallback",
+        }
+    }
 }
 
 /// Add the pressure acceleration of every fluid particle that takes the scheme's
