@@ -63,24 +63,15 @@ impl Simulation {
                     .collect::<Vec<_>>()
             })
         });
-        let applied = fields.needs(Cost::AppliedPressure).then(|| {
-            let mut times = std::mem::take(&mut self.times);
-            let a = times.time("diagnostics", || self.applied_pressure());
-            self.times = times;
-            a
-        });
-        let divergence = fields.needs(Cost::AppliedDivergence).then(|| {
-            let mut times = std::mem::take(&mut self.times);
-            let e = times.time("diagnostics", || self.applied_divergence());
-            self.times = times;
-            e
-        });
-        let laplacian = fields.needs(Cost::AppliedLaplacian).then(|| {
-            let mut times = std::mem::take(&mut self.times);
-            let e = times.time("diagnostics", || self.applied_laplacian());
-            self.times = times;
-            e
-        });
+        let applied = fields
+            .needs(Cost::AppliedPressure)
+            .then(|| self.diagnose(Simulation::applied_pressure));
+        let divergence = fields
+            .needs(Cost::AppliedDivergence)
+            .then(|| self.diagnose(Simulation::applied_divergence));
+        let laplacian = fields
+            .needs(Cost::AppliedLaplacian)
+            .then(|| self.diagnose(Simulation::applied_laplacian));
         let t = self.state.time;
         let exact: Option<Vec<Option<Vector2<f64>>>> =
             exact.filter(|_| fields.needs(Cost::Exact)).map(|e| {
@@ -185,9 +176,7 @@ impl Simulation {
     pub fn applied_pressure(&self) -> Vec<(Operator, f64)> {
         let d = &self.state.d;
         let nf = d.n_fluid;
-        let low =
-            d.x.iter()
-                .fold(Vector2::repeat(f64::INFINITY), |m, x| m.inf(x));
+        let low = self.lower_corner();
         let b = Vector2::new(1.0, 1.0) / 2f64.sqrt();
         let linear: Vec<f64> = d.x.iter().map(|x| b.dot(&(x - low))).collect();
         let constant = self.pressure_operator_on(&vec![1.0; d.x.len()]);
@@ -197,12 +186,7 @@ impl Simulation {
                 let (g1, gl) = (-constant[i].0 * d.rho[i], -sloped[i].0 * d.rho[i]);
                 let centred = gl - g1 * linear[i];
                 let error = (d.hs[i] * g1.norm()).max((centred - b).norm());
-                // a linear field is not periodic: by a periodic side its pairs read the
-                // jump across the side, not the operator's error
-                let by_side = self
-                    .space
-                    .around(d.x[i], self.settings.kernel.support(d.hs[i]))
-                    .is_periodic();
+                let by_side = self.by_periodic_side(i);
                 (constant[i].1, if by_side { f64::NAN } else { error })
             })
             .collect()
@@ -247,9 +231,7 @@ impl Simulation {
         let d = &self.state.d;
         let nf = d.n_fluid;
         let a = nalgebra::Matrix2::new(0.6, 0.3, -0.2, 0.4);
-        let low =
-            d.x.iter()
-                .fold(Vector2::repeat(f64::INFINITY), |m, x| m.inf(x));
+        let low = self.lower_corner();
         let linear: Vec<Vector2<f64>> = d.x[..nf].iter().map(|x| a * (x - low)).collect();
         let mut table = PairTable::default();
         let mut div = |v: &dyn Fn(usize) -> Vector2<f64>| {
@@ -263,10 +245,7 @@ impl Simulation {
             .map(|i| {
                 let c = linear[i];
                 let centred = sloped[i] - c.x * ex[i] - c.y * ey[i];
-                let by_side = self
-                    .space
-                    .around(d.x[i], self.settings.kernel.support(d.hs[i]))
-                    .is_periodic();
+                let by_side = self.by_periodic_side(i);
                 if by_side {
                     f64::NAN
                 } else {
@@ -288,13 +267,7 @@ impl Simulation {
             self.settings.backend(),
             self.space,
         );
-        let packed: Vec<Particle> = (0..d.x.len())
-            .map(|j| {
-                let mut volume = d.volume[j];
-                let vj = if j < nf { v[j] } else { Vector2::zeros() };
-                Particle::fluid(d.x[j], vj, d.rho[j], d.p[j], d.mass[j], &mut volume)
-            })
-            .collect();
+        let packed = self.packed_with(v);
         let m = &self.model;
         let c = continuity::Params::new(None, m.eos.c0, m.eos.rho0, Vector2::zeros());
         let mut drho = vec![0.0; nf];
@@ -316,9 +289,7 @@ impl Simulation {
         let Some(mu) = self.model.viscosity else {
             return vec![f64::NAN; nf];
         };
-        let low =
-            d.x.iter()
-                .fold(Vector2::repeat(f64::INFINITY), |m, x| m.inf(x));
+        let low = self.lower_corner();
         let at: Vec<Vector2<f64>> = d.x[..nf].iter().map(|x| x - low).collect();
         let mut table = PairTable::default();
         let mut lap = |v: &dyn Fn(Vector2<f64>) -> Vector2<f64>| {
@@ -332,10 +303,7 @@ impl Simulation {
         (0..nf)
             .map(|i| {
                 let centred = square[i] - ys[i] * (2.0 * at[i].y) - xs[i] * (2.0 * at[i].x);
-                let by_side = self
-                    .space
-                    .around(d.x[i], self.settings.kernel.support(d.hs[i]))
-                    .is_periodic();
+                let by_side = self.by_periodic_side(i);
                 if by_side {
                     f64::NAN
                 } else {
@@ -363,13 +331,7 @@ impl Simulation {
             self.settings.backend(),
             self.space,
         );
-        let packed: Vec<Particle> = (0..d.x.len())
-            .map(|j| {
-                let mut volume = d.volume[j];
-                let vj = if j < nf { v[j] } else { Vector2::zeros() };
-                Particle::fluid(d.x[j], vj, d.rho[j], d.p[j], d.mass[j], &mut volume)
-            })
-            .collect();
+        let packed = self.packed_with(v);
         let m = &self.model;
         let sweep = Sweep {
             continuity: None,
@@ -397,6 +359,45 @@ impl Simulation {
         acc.iter()
             .zip(&d.rho)
             .map(|(a, rho)| a * (rho / mu))
+            .collect()
+    }
+
+    /// `what` of this state, timed as the frame's diagnostics.
+    fn diagnose<T>(&mut self, what: impl FnOnce(&Simulation) -> T) -> T {
+        let mut times = std::mem::take(&mut self.times);
+        let out = times.time("diagnostics", || what(self));
+        self.times = times;
+        out
+    }
+
+    /// The particles' lower corner, from which the test fields are laid (the pressure's
+    /// stays positive from it).
+    fn lower_corner(&self) -> Vector2<f64> {
+        let x = &self.state.d.x;
+        x.iter()
+            .fold(Vector2::repeat(f64::INFINITY), |m, x| m.inf(x))
+    }
+
+    /// Is fluid particle `i` within its support of a periodic side? There a test field
+    /// that is not periodic reads its jump across the side, not the operator's error.
+    fn by_periodic_side(&self, i: usize) -> bool {
+        let d = &self.state.d;
+        let support = self.settings.kernel.support(d.hs[i]);
+        self.space.around(d.x[i], support).is_periodic()
+    }
+
+    /// The particles packed with the test velocities `v` for the fluid, the walls at rest
+    /// (as the step has them).
+    fn packed_with(&self, v: &[Vector2<f64>]) -> Vec<Particle> {
+        let d = &self.state.d;
+        let nf = d.n_fluid;
+        assert_eq!(v.len(), nf);
+        (0..d.x.len())
+            .map(|j| {
+                let mut volume = d.volume[j];
+                let vj = if j < nf { v[j] } else { Vector2::zeros() };
+                Particle::fluid(d.x[j], vj, d.rho[j], d.p[j], d.mass[j], &mut volume)
+            })
             .collect()
     }
 }
