@@ -205,16 +205,12 @@ impl Simulation {
             self.space,
         );
         // the last evaluation's choice (with sph the symmetric form everywhere)
+        let all;
         let symmetric = if self.ws.symmetric.len() == d.n_fluid {
             &self.ws.symmetric[..]
         } else {
-            &[]
-        };
-        let all = vec![true; if symmetric.is_empty() { d.n_fluid } else { 0 }];
-        let symmetric = if symmetric.is_empty() {
+            all = vec![true; d.n_fluid];
             &all[..]
-        } else {
-            symmetric
         };
         pressure::applied(&f, &self.settings.approximation(), symmetric, p)
     }
