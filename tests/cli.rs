@@ -459,11 +459,17 @@ fn run_writes_every_recorded_frame_as_a_csv() {
         names,
         [
             "frame_000000.csv",
+            "frame_000000_walls.csv",
             "frame_000001.csv",
+            "frame_000001_walls.csv",
             "frame_000002.csv",
+            "frame_000002_walls.csv",
             "frames.csv"
         ]
     );
+    let walls: Vec<_> = files.iter().skip(1).step_by(2).cloned().collect();
+    let mut files: Vec<_> = files.into_iter().step_by(2).collect();
+    let names: Vec<_> = names.into_iter().step_by(2).collect();
     // the index: each frame's file, step and simulated time, a frame at t = 0 and then the
     // first step at or past each 0.01 s (the steps are ~1 ms here)
     let index = std::fs::read_to_string(files.pop().unwrap()).unwrap();
@@ -524,6 +530,27 @@ fn run_writes_every_recorded_frame_as_a_csv() {
             (p - hydro).abs() < 1e-6 * rho0 * g * top,
             "row {k}: p {p} vs {hydro}"
         );
+    }
+    // the walls' file: a row per wall particle with the values the wall model computes;
+    // at the start the floor under the column extrapolates the hydrostatic pressure
+    // (Adami et al. 2012) to the floor's first layer, ρ0 g (H + Δx/2)
+    let (header, wall_rows) = read(&walls[0]);
+    assert_eq!(
+        header,
+        ["wall", "x", "y", "pressure", "density", "pressure_error"]
+    );
+    let under: Vec<&Vec<f64>> = wall_rows
+        .iter()
+        .filter(|r| (r[2] + 0.5 * dx).abs() < 1e-9 && r[1] > 0.15 && r[1] < 0.35)
+        .collect();
+    assert!(!under.is_empty());
+    for r in under {
+        let hydro = rho0 * g * (top + 0.5 * dx);
+        // measured 2.4e-4 above it: the fluid's densities, from the exact pressure
+        // through the inverse equation of state, are not the constant ρ0 the
+        // extrapolation's hydrostatic term would need to be exact
+        assert!((r[3] / hydro - 1.0).abs() < 1e-3, "{r:?} vs {hydro}");
+        assert!(r[5].is_nan(), "the dam break has no exact pressure");
     }
     let (_, last) = read(&files[2]);
     assert_eq!(last.len(), n);

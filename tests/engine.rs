@@ -884,10 +884,10 @@ fn the_velocity_error_field_is_the_velocity_against_the_exact_flow() {
     // run; NaN in a case without an exact solution.
     let s = Scene::builtin("taylor_green").unwrap();
     let case = sphlab::case::for_scene(&s);
-    let exact = |x, t| case.exact_velocity(x, t);
+    let exact = Some(case.as_ref());
     let mut sim = Simulation::of(&s, &[]).unwrap();
     let fields = FieldSet::of(&[Field::VelocityError]);
-    let f = sim.frame_with(fields, false, Some(&exact));
+    let f = sim.frame_with(fields, false, exact);
     let e = f.field(Field::VelocityError).unwrap();
     assert!(
         e.iter().all(|v| *v < 1e-12),
@@ -897,7 +897,7 @@ fn the_velocity_error_field_is_the_velocity_against_the_exact_flow() {
     while sim.time() < 0.05 {
         sim.step().unwrap();
     }
-    let f = sim.frame_with(fields, false, Some(&exact));
+    let f = sim.frame_with(fields, false, exact);
     let e = f.field(Field::VelocityError).unwrap();
     let t = sim.time();
     let mean_exact = f
@@ -916,7 +916,7 @@ fn the_velocity_error_field_is_the_velocity_against_the_exact_flow() {
     let d = Scene::builtin("dam_break").unwrap();
     let dam = sphlab::case::for_scene(&d);
     let mut sim = Simulation::of(&d, &[Change::Spacing(0.05)]).unwrap();
-    let f = sim.frame_with(fields, false, Some(&|x, t| dam.exact_velocity(x, t)));
+    let f = sim.frame_with(fields, false, Some(dam.as_ref()));
     assert!(
         f.field(Field::VelocityError)
             .unwrap()
@@ -1163,4 +1163,74 @@ fn on_the_initial_lattice_the_applied_errors_are_the_lattice_sums() {
         }
     }
     assert!(deep > 1000, "{deep} deep particles");
+}
+
+#[test]
+fn the_walls_pressure_error_is_the_tanks_wall_metric_particle_by_particle() {
+    // The field `pressure_error` at the wall particles is |p_w − ρ0 g (H − y)|, p_w the
+    // pressure Adami's wall model extrapolated from the fluid. Averaged over the wall
+    // particles the tank's `wall_pressure_l1_error` averages (the first two layers beside
+    // and under the column) and divided by ρ0 g H, it must be that metric, computed apart
+    // from the simulation's wall arrays; the walls' `pressure` field must be the wall
+    // model's pressures, bit for bit; dry wall particles (no fluid within their support)
+    // are NaN in both, and the fluid's own `pressure_error` averages to
+    // `pressure_l1_error`.
+    let s = Scene::builtin("hydrostatic_tank").unwrap();
+    let case = sphlab::case::for_scene(&s);
+    let mut sim = Simulation::of(&s, &[]).unwrap();
+    while sim.time() < 0.3 {
+        sim.step().unwrap();
+    }
+    let fields = FieldSet::of(&[Field::Pressure, Field::PressureError]);
+    let f = sim.frame_with(fields, false, Some(case.as_ref()));
+    let pressure = f.wall_field(Field::Pressure).unwrap();
+    assert_eq!(pressure.len(), f.walls.len());
+    let error = f.wall_field(Field::PressureError).unwrap();
+    // the wall model's pressures where the fluid sees the wall, NaN (with the error)
+    // where it does not
+    assert!(
+        pressure
+            .iter()
+            .zip(sim.wall_pressures())
+            .zip(error)
+            .all(|((a, b), e)| a.to_bits() == b.to_bits() || (a.is_nan() && e.is_nan()))
+    );
+    assert!(pressure.iter().filter(|p| p.is_finite()).count() > 100);
+    let (rho, g, top) = (1000.0, 9.81, 1.0);
+    let (d, lo, hi, bottom) = (0.025, 0.0, 2.0, 0.0);
+    // the metric's wall particles: below the surface, within 2Δx of the column
+    let near: Vec<(_, f64)> = f
+        .walls
+        .iter()
+        .zip(error)
+        .filter(|(x, _)| {
+            let (dx, dy) = ((lo - x.x).max(x.x - hi).max(0.0), (bottom - x.y).max(0.0));
+            x.y < top && dx.hypot(dy) < 2.0 * d
+        })
+        .map(|(x, e)| (x, *e))
+        .collect();
+    let nan: Vec<_> = near.iter().filter(|(_, e)| e.is_nan()).collect();
+    assert!(nan.is_empty(), "wet wall particles are NaN: {nan:?}");
+    let near: Vec<f64> = near.into_iter().map(|(_, e)| e).collect();
+    let field = near.iter().sum::<f64>() / near.len() as f64 / (rho * g * top);
+    let mut m = sphlab::frame::Metrics::default();
+    let mut measured = sphlab::case::for_scene(&s);
+    measured.measure(&sim, &mut m);
+    let metric = m.get("wall_pressure_l1_error").unwrap();
+    assert!((field - metric).abs() < 1e-12, "{field} {metric}");
+    // measured at t = 0.3 s: 0.0084 of ρ0 g H (the density noise of the fluid the walls
+    // extrapolate; the start is exact). The bound above it excludes the metric's earlier
+    // selection, which took in the two corners' diagonal particles the fluid does not
+    // see (left at p = 0, each an error of ρ0 g H): 0.0147 with them
+    assert!(metric > 0.005 && metric < 0.012, "{metric}");
+    let mut dry = f
+        .walls
+        .iter()
+        .zip(error)
+        .filter(|(x, _)| x.y < -0.06 && (x.x < -0.06 || x.x > 2.06));
+    assert!(dry.clone().count() > 0 && dry.all(|(_, e)| e.is_nan()));
+    let fluid = f.field(Field::PressureError).unwrap();
+    let l1 = fluid.iter().sum::<f64>() / f.len() as f64 / (rho * g * top);
+    let want = m.get("pressure_l1_error").unwrap();
+    assert!((l1 - want).abs() < 1e-12, "{l1} {want}");
 }

@@ -13,7 +13,7 @@ use sphlab::session::{
 };
 use sphlab::settings::{Change, Settings};
 use sphlab::sink::EventKind;
-use sphlab::sink::rerun::{PARTICLES, RerunSink, Target};
+use sphlab::sink::rerun::{APPLIED_ERROR, PARTICLES, RerunSink, SCHEME_ERROR, Target, WALLS};
 use sphlab::sink::{Sink, SinkError};
 use sphlab::{Field, FieldSet, Frame, Scene};
 use sphlab::{Kernel, Scheme};
@@ -74,38 +74,47 @@ impl Row {
 
 /// The temporal rows of `fluid/particles`, ordered by step.
 fn particle_rows(chunks: &[Chunk]) -> Vec<Row> {
+    rows_of(chunks, PARTICLES)
+}
+
+/// The temporal rows of a points entity, ordered by step (no positions where a row only
+/// updates the colours and fields of static positions, no colours where it has none).
+fn rows_of(chunks: &[Chunk], entity: &str) -> Vec<Row> {
     use rerun::external::arrow::array::{FixedSizeListArray, Float32Array, UInt32Array};
     let mut rows = Vec::new();
     let positions = ComponentIdentifier::from("Points2D:positions");
     let colors = ComponentIdentifier::from("Points2D:colors");
     for c in chunks
         .iter()
-        .filter(|c| c.entity_path().to_string() == format!("/{PARTICLES}") && !c.is_static())
+        .filter(|c| c.entity_path().to_string() == format!("/{entity}") && !c.is_static())
     {
         let step = c.timelines()[&TimelineName::from_static_str("step")].times_raw();
         let time = c.timelines()[&TimelineName::from_static_str("sim_time")].times_raw();
-        let pos = c.components().get_array(positions).expect("positions");
-        let col = c.components().get_array(colors).expect("colours");
+        let pos = c.components().get_array(positions);
+        let col = c.components().get_array(colors);
         for i in 0..c.num_rows() {
-            let p = pos.value(i);
-            let p = p
-                .as_any()
-                .downcast_ref::<FixedSizeListArray>()
-                .expect("[f32; 2] positions");
-            let xy = p
-                .values()
-                .as_any()
-                .downcast_ref::<Float32Array>()
-                .expect("f32 coordinates")
-                .values()
-                .to_vec();
-            let colours = col.value(i);
-            let colours = colours
-                .as_any()
-                .downcast_ref::<UInt32Array>()
-                .expect("u32 RGBA colours")
-                .values()
-                .to_vec();
+            let xy = pos.map_or_else(Vec::new, |pos| {
+                let p = pos.value(i);
+                let p = p
+                    .as_any()
+                    .downcast_ref::<FixedSizeListArray>()
+                    .expect("[f32; 2] positions");
+                p.values()
+                    .as_any()
+                    .downcast_ref::<Float32Array>()
+                    .expect("f32 coordinates")
+                    .values()
+                    .to_vec()
+            });
+            let colours = col.map_or_else(Vec::new, |col| {
+                let colours = col.value(i);
+                colours
+                    .as_any()
+                    .downcast_ref::<UInt32Array>()
+                    .expect("u32 RGBA colours")
+                    .values()
+                    .to_vec()
+            });
             let mut fields = Vec::new();
             for field in Field::ALL {
                 let Some(a) = c
@@ -219,11 +228,23 @@ fn session(name: &str, changes: &[Change], until: f64) -> Session {
 /// Run `session` recording to `path`: the frames handed to the sinks, the summary and
 /// the session (its recording is finished and complete).
 fn record(session: Session, path: &Path) -> (Vec<Frame>, Summary, Session) {
+    record_with(session, path, Colouring::default(), FieldSet::NONE)
+}
+
+/// [`record`] coloured by `colouring`, recording `fields` besides the default ones.
+fn record_with(
+    session: Session,
+    path: &Path,
+    colouring: Colouring,
+    fields: FieldSet,
+) -> (Vec<Frame>, Summary, Session) {
     let target = Target {
         save: Some(path.to_path_buf()),
         ..Default::default()
     };
-    let rec = RerunSink::new(&target, "test", Colouring::default()).unwrap();
+    let rec = RerunSink::new(&target, "test", colouring)
+        .unwrap()
+        .with_fields(fields);
     let collect = Collect::default();
     let mut session = session
         .with_sink(Box::new(rec))
@@ -321,10 +342,13 @@ fn a_short_run_reads_back_with_the_engines_values() {
             }
         }
         // the colours: viridis over the frame's pressure range (the default colouring),
-        // worked out here from the frame's values
+        // the fluid's and the walls' (one map for both), worked out here from the frame's
+        // values
         let p = f.field(Field::Pressure).unwrap();
         let (lo, hi) = p
             .iter()
+            .chain(f.wall_field(Field::Pressure).unwrap())
+            .filter(|p| p.is_finite())
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
                 (a.min(v), b.max(v))
             });
@@ -355,8 +379,14 @@ fn a_short_run_reads_back_with_the_engines_values() {
     assert_eq!(lo.len(), frames.len());
     for ((f, lo), hi) in frames.iter().zip(&lo).zip(&hi) {
         let p = f.field(Field::Pressure).unwrap();
-        assert_eq!(*lo, p.iter().copied().fold(f64::INFINITY, f64::min));
-        assert_eq!(*hi, p.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        let all = || {
+            p.iter()
+                .chain(f.wall_field(Field::Pressure).unwrap())
+                .copied()
+                .filter(|p| p.is_finite())
+        };
+        assert_eq!(*lo, all().fold(f64::INFINITY, f64::min));
+        assert_eq!(*hi, all().fold(f64::NEG_INFINITY, f64::max));
     }
 
     assert!(events(&chunks).iter().any(|t| t == "run completed"));
@@ -1029,4 +1059,94 @@ fn the_trade_study_recording_holds_every_point_at_its_logarithms_and_the_report(
     assert_eq!(logged, want);
     verify_with_cli(&path);
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn the_walls_carry_their_own_values_and_the_error_views_their_own_fields() {
+    let dir = scratch("walls");
+    // the tank coloured by pressure: the walls' positions once, their values each frame
+    let path = dir.join("tank.rrd");
+    let by = |f| Colouring { by: f, range: None };
+    let tank = session("hydrostatic_tank", &[Change::Spacing(0.05)], 0.2);
+    let (frames, _, _) = record_with(tank, &path, by(Field::Pressure), FieldSet::NONE);
+    let chunks = read_chunks(&path).unwrap();
+    verify_with_cli(&path);
+    let fixed: Vec<&Chunk> = chunks
+        .iter()
+        .filter(|c| c.entity_path().to_string() == format!("/{WALLS}") && c.is_static())
+        .collect();
+    let colors = ComponentIdentifier::from("Points2D:colors");
+    // a static colour would hide every frame's
+    assert!(
+        !fixed.is_empty()
+            && fixed
+                .iter()
+                .all(|c| c.components().get_array(colors).is_none())
+    );
+    let walls = rows_of(&chunks, WALLS);
+    assert_eq!(walls.len(), frames.len());
+    for (row, f) in walls.iter().zip(&frames) {
+        assert_eq!(row.step, f.step as i64);
+        let want = f.wall_field(Field::Pressure).unwrap();
+        let got = row.field(Field::Pressure).unwrap();
+        assert_eq!(got.len(), f.walls.len());
+        assert!(
+            got.iter()
+                .zip(want)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
+        assert_eq!(row.colours.len(), f.walls.len());
+    }
+    // under the column the walls hold the hydrostatic pressure, at its surface none: two
+    // ends of the map, two colours; the wall particles no fluid sees are grey
+    let last = walls.last().unwrap();
+    let f = frames.last().unwrap();
+    let [r, g, b] = sphlab::colour::GREY;
+    let grey = u32::from_be_bytes([r, g, b, 255]);
+    let p = f.wall_field(Field::Pressure).unwrap();
+    assert!(p.iter().any(|p| p.is_nan()));
+    assert!((0..p.len()).all(|k| p[k].is_nan() == (last.colours[k] == grey)));
+    let colour_at = |p: f64| {
+        let k = f
+            .wall_field(Field::Pressure)
+            .unwrap()
+            .iter()
+            .position(|&q| (q - p).abs() < 0.3 * p.abs().max(100.0))
+            .unwrap();
+        last.colours[k]
+    };
+    assert_ne!(colour_at(0.0), colour_at(9810.0));
+
+    // fpm with the applied errors: the scheme's error and the applied operator's, each
+    // particle where the frame has it, differing in the band where fpm's step falls back
+    let path = dir.join("fpm.rrd");
+    let dam = session(
+        "dam_break",
+        &[Change::Spacing(0.05), Change::Scheme(Scheme::Fpm)],
+        0.1,
+    );
+    let (frames, _, _) = record_with(dam, &path, by(Field::Pressure), FieldSet::APPLIED);
+    let chunks = read_chunks(&path).unwrap();
+    let (scheme, applied) = (
+        rows_of(&chunks, SCHEME_ERROR),
+        rows_of(&chunks, APPLIED_ERROR),
+    );
+    assert_eq!(scheme.len(), frames.len());
+    assert_eq!(applied.len(), frames.len());
+    for ((s, a), f) in scheme.iter().zip(&applied).zip(&frames) {
+        let xy: Vec<[f32; 2]> = f
+            .position
+            .iter()
+            .map(|p| [p.x as f32, p.y as f32])
+            .collect();
+        assert_eq!(s.positions, xy);
+        assert_eq!(a.positions, xy);
+        let pge = f.field(Field::PressureGradientError).unwrap();
+        let band: Vec<usize> = (0..f.len()).filter(|&k| pge[k] > 1e-2).collect();
+        assert!(!band.is_empty());
+        assert!(band.iter().all(|&k| s.colours[k] != a.colours[k]));
+        // the corrected interior: both at round-off, colours of the map's bottom decade
+        let bottom = s.colours[(0..f.len()).find(|&k| pge[k] < 1e-12).unwrap()];
+        assert!(band.iter().all(|&k| a.colours[k] != bottom));
+    }
 }

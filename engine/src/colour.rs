@@ -141,19 +141,13 @@ impl Colouring {
     pub fn colours(&self, values: &[f64]) -> (Vec<[u8; 3]>, Option<(f64, f64)>) {
         let mapped = self.mapped(values);
         let ends = self.ends(&mapped);
-        let (lo, hi) = ends.unwrap_or((0.0, 1.0));
-        let span = if hi > lo { hi - lo } else { 1.0 };
-        let colours = mapped
-            .iter()
-            .map(|&v| {
-                if v.is_finite() {
-                    viridis((v - lo) / span)
-                } else {
-                    GREY
-                }
-            })
-            .collect();
-        (colours, ends)
+        (paint(&mapped, ends), ends)
+    }
+
+    /// The colour of every value on a map whose ends another set of values chose (the
+    /// walls on the fluid's map: one colour bar for both).
+    pub fn colours_on(&self, values: &[f64], ends: Option<(f64, f64)>) -> Vec<[u8; 3]> {
+        paint(&self.mapped(values), ends)
     }
 
     /// The unit of the colour bar ("log10" for the logarithmic fields).
@@ -163,6 +157,22 @@ impl Colouring {
             _ => self.by.info().unit,
         }
     }
+}
+
+/// Mapped values' colours between the ends (grey where not finite).
+fn paint(mapped: &[f64], ends: Option<(f64, f64)>) -> Vec<[u8; 3]> {
+    let (lo, hi) = ends.unwrap_or((0.0, 1.0));
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    mapped
+        .iter()
+        .map(|&v| {
+            if v.is_finite() {
+                viridis((v - lo) / span)
+            } else {
+                GREY
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

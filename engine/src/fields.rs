@@ -36,6 +36,8 @@ pub enum Field {
     Spray,
     /// |v − v_exact| against the case's exact flow, m/s.
     VelocityError,
+    /// |p − p_exact| against the case's exact pressure, Pa (at the fluid and the walls).
+    PressureError,
     /// Which operator turned the particle's pressure into its acceleration.
     PressureOperator,
     /// The error of the applied pressure operator on test fields.
@@ -70,7 +72,8 @@ pub enum Cost {
     Curvature,
     /// One moment matrix and solve per particle ([`crate::scheme::Approximation::consistency`]).
     Consistency,
-    /// The case's exact velocity at every particle (cases with an exact solution).
+    /// The case's exact velocity or pressure at every particle (cases with an exact
+    /// solution).
     Exact,
     /// The step's own pressure operator run on two test fields (a constant and a linear
     /// pressure): two passes of it ([`crate::physics::pressure::applied`]).
@@ -124,6 +127,30 @@ pub struct Sample<'a> {
     pub divergence_error: Option<f64>,
     /// The error of the viscous term's Laplacian at the particle (when a field needs it).
     pub laplacian_error: Option<f64>,
+    /// The case's exact pressure at the particle (when a field needs it and the case has
+    /// one).
+    pub exact_pressure: Option<f64>,
+}
+
+/// The engine's arrays at one wall particle, from which a field's wall value is computed.
+#[derive(Clone, Copy)]
+pub struct WallSample {
+    /// The pressure the wall model gave it, Pa.
+    pub pressure: f64,
+    /// Its density, kg/m³.
+    pub density: f64,
+    /// Has it a fluid particle within its support (does the fluid see it)? A dry wall
+    /// particle's values enter no sum.
+    pub wet: bool,
+    /// The case's exact pressure at it (when a field needs it and the case has one).
+    pub exact_pressure: Option<f64>,
+}
+
+impl WallSample {
+    /// `v` where the fluid sees the wall particle, else NaN (grey: a value no sum takes).
+    pub fn seen(&self, v: f64) -> f64 {
+        if self.wet { v } else { f64::NAN }
+    }
 }
 
 /// What [`FIELDS`] says of a field.
@@ -143,6 +170,15 @@ pub struct FieldInfo {
     pub cost: Cost,
     /// Its value at a particle (flags: 0 or 1; NaN where undefined).
     pub value: fn(&Sample<'_>) -> f64,
+    /// Its value at a wall particle, for the fields a wall model computes (None: the field
+    /// is the fluid's only; the walls are drawn grey). NaN at a wall particle that no
+    /// fluid particle sees ([`WallSample::seen`]).
+    pub wall: Option<fn(&WallSample) -> f64>,
+}
+
+/// |p − p_exact|, NaN without an exact pressure.
+fn pressure_error(p: f64, exact: Option<f64>) -> f64 {
+    exact.map_or(f64::NAN, |e| (p - e).abs())
 }
 
 fn flag(b: bool) -> f64 {
@@ -154,7 +190,7 @@ fn consistency(s: &Sample<'_>, f: impl Fn(&Consistency) -> f64) -> f64 {
 }
 
 /// Every field, in the order menus list them.
-pub const FIELDS: [FieldInfo; 15] = [
+pub const FIELDS: [FieldInfo; 16] = [
     FieldInfo {
         field: Field::Pressure,
         name: "pressure",
@@ -163,6 +199,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Linear,
         cost: Cost::State,
         value: |s| s.pressure,
+        wall: Some(|w| w.seen(w.pressure)),
     },
     FieldInfo {
         field: Field::Density,
@@ -172,6 +209,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Linear,
         cost: Cost::State,
         value: |s| s.density,
+        wall: Some(|w| w.seen(w.density)),
     },
     FieldInfo {
         field: Field::Speed,
@@ -181,6 +219,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Linear,
         cost: Cost::State,
         value: |s| s.velocity.norm(),
+        wall: None,
     },
     FieldInfo {
         field: Field::Curvature,
@@ -190,6 +229,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Linear,
         cost: Cost::Curvature,
         value: |s| s.curvature,
+        wall: None,
     },
     FieldInfo {
         field: Field::ZerothError,
@@ -199,6 +239,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Log,
         cost: Cost::Consistency,
         value: |s| consistency(s, |c| c.zeroth),
+        wall: None,
     },
     FieldInfo {
         field: Field::FirstError,
@@ -208,6 +249,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Log,
         cost: Cost::Consistency,
         value: |s| consistency(s, |c| c.first_value.max(c.first_grad)),
+        wall: None,
     },
     FieldInfo {
         field: Field::Condition,
@@ -217,6 +259,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Log,
         cost: Cost::Consistency,
         value: |s| consistency(s, |c| c.cond),
+        wall: None,
     },
     FieldInfo {
         field: Field::FreeSurface,
@@ -226,6 +269,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Flag,
         cost: Cost::Surface,
         value: |s| flag(s.free_surface),
+        wall: None,
     },
     FieldInfo {
         field: Field::Fallback,
@@ -235,6 +279,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Flag,
         cost: Cost::Consistency,
         value: |s| consistency(s, |c| flag(c.used != s.scheme)),
+        wall: None,
     },
     FieldInfo {
         field: Field::Spray,
@@ -244,6 +289,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Flag,
         cost: Cost::State,
         value: |s| flag(s.spray),
+        wall: None,
     },
     FieldInfo {
         field: Field::VelocityError,
@@ -256,6 +302,19 @@ pub const FIELDS: [FieldInfo; 15] = [
             s.exact_velocity
                 .map_or(f64::NAN, |u| (s.velocity - u).norm())
         },
+        wall: None,
+    },
+    FieldInfo {
+        field: Field::PressureError,
+        name: "pressure_error",
+        unit: "Pa",
+        description: "|p − p_exact| against the case's exact pressure (the hydrostatic tank's \
+                      ρ0 g (H − y)); at a wall particle the pressure its wall model \
+                      extrapolated from the fluid (NaN where no fluid sees it)",
+        scale: Scale::Log,
+        cost: Cost::Exact,
+        value: |s| pressure_error(s.pressure, s.exact_pressure),
+        wall: Some(|w| w.seen(pressure_error(w.pressure, w.exact_pressure))),
     },
     FieldInfo {
         field: Field::PressureOperator,
@@ -266,6 +325,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Linear,
         cost: Cost::AppliedPressure,
         value: |s| s.applied.map_or(f64::NAN, |(op, _)| op.code()),
+        wall: None,
     },
     FieldInfo {
         field: Field::PressureGradientError,
@@ -276,6 +336,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Log,
         cost: Cost::AppliedPressure,
         value: |s| s.applied.map_or(f64::NAN, |(_, e)| e),
+        wall: None,
     },
     FieldInfo {
         field: Field::DivergenceError,
@@ -286,6 +347,7 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Log,
         cost: Cost::AppliedDivergence,
         value: |s| s.divergence_error.unwrap_or(f64::NAN),
+        wall: None,
     },
     FieldInfo {
         field: Field::LaplacianError,
@@ -297,13 +359,14 @@ pub const FIELDS: [FieldInfo; 15] = [
         scale: Scale::Log,
         cost: Cost::AppliedLaplacian,
         value: |s| s.laplacian_error.unwrap_or(f64::NAN),
+        wall: None,
     },
 ];
 
 impl Field {
     /// Every field, in the order of [`FIELDS`].
-    pub const ALL: [Field; 15] = {
-        let mut all = [Field::Pressure; 15];
+    pub const ALL: [Field; 16] = {
+        let mut all = [Field::Pressure; 16];
         let mut k = 0;
         while k < FIELDS.len() {
             all[k] = FIELDS[k].field;

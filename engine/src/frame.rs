@@ -114,6 +114,10 @@ pub struct Frame {
     pub fields: Vec<(Field, Vec<f64>)>,
     /// Wall particle positions (static; shared between frames).
     pub walls: Arc<Vec<Vector2<f64>>>,
+    /// The wall values of the fields asked for that a wall model computes (the pressure
+    /// it extrapolated, the density, the error against an exact pressure), in the order
+    /// of `walls` ([`crate::fields::FieldInfo::wall`]); empty without walls.
+    pub wall_fields: Vec<(Field, Vec<f64>)>,
     /// A periodic box's lower-left and upper-right corners (None: no periodic box).
     pub domain: Option<[Vector2<f64>; 2]>,
     /// Scalar metrics.
@@ -124,6 +128,14 @@ impl Frame {
     /// The values of `field`, if the frame carries it.
     pub fn field(&self, field: Field) -> Option<&[f64]> {
         self.fields
+            .iter()
+            .find(|(f, _)| *f == field)
+            .map(|(_, v)| v.as_slice())
+    }
+
+    /// The wall values of `field`, if the frame carries them.
+    pub fn wall_field(&self, field: Field) -> Option<&[f64]> {
+        self.wall_fields
             .iter()
             .find(|(f, _)| *f == field)
             .map(|(_, v)| v.as_slice())

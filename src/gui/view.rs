@@ -134,6 +134,12 @@ fn draw(
     if let Some(b) = &b {
         all.extend_from_slice(b);
     }
+    // and the walls', where a wall model computes the field
+    for f in std::iter::once(&view.frame).chain(&view.twin) {
+        if let Some(w) = f.wall_field(c.by) {
+            all.extend(c.mapped(w));
+        }
+    }
     let ends = c.ends(&all);
     st.view.last_range = ends.map(|(lo, hi)| match c.by.info().scale {
         crate::fields::Scale::Log => (10f64.powf(lo), 10f64.powf(hi)),
@@ -145,6 +151,7 @@ fn draw(
         title: format!("{} + {}", report.settings.scheme, report.settings.kernel),
         frame: &view.frame,
         values: a.clone(),
+        walls: view.frame.wall_field(c.by).map(|v| c.mapped(v)),
         ends,
         diverging: false,
         radius,
@@ -161,6 +168,7 @@ fn draw(
             title: format!("{} + {}", s.scheme, s.kernel),
             frame: t,
             values: b.clone(),
+            walls: t.wall_field(c.by).map(|v| c.mapped(v)),
             ..panes[0].clone()
         });
         if show_difference {
@@ -179,6 +187,7 @@ fn draw(
             panes.push(Pane {
                 title: format!("{} - {}: {of}", report.settings.scheme, s.scheme),
                 values: d,
+                walls: None,
                 ends: Some((-m, m)),
                 diverging: true,
                 ..panes[0].clone()
@@ -226,6 +235,9 @@ struct Pane<'a> {
     frame: &'a Frame,
     /// The mapped values of the colouring's field, one per particle.
     values: Vec<f64>,
+    /// Its mapped values at the wall particles, where a wall model computes the field
+    /// (None: the walls are grey).
+    walls: Option<Vec<f64>>,
     /// The colour map's ends (None: no finite value).
     ends: Option<(f64, f64)>,
     /// A signed difference (blue–white–red) instead of viridis.
@@ -269,6 +281,7 @@ fn pane(
         ref title,
         frame,
         ref values,
+        walls: ref wall_values,
         ends,
         diverging: diverging_map,
         radius,
@@ -307,15 +320,25 @@ fn pane(
     let cam = st.view.camera;
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 0.0, Color32::from_gray(18));
-    // walls: grey squares, one mesh
+    // walls: squares, one mesh, grey unless the field has wall values (then on the
+    // fluid's map)
     let half = (radius * cam.scale).max(0.75) as f32;
+    let (lo, hi) = ends.unwrap_or((0.0, 1.0));
+    let span = if hi > lo { hi - lo } else { 1.0 };
     let mut walls = Mesh::default();
-    for w in frame.walls.iter() {
+    for (k, w) in frame.walls.iter().enumerate() {
         let s = cam.to_screen(rect, *w);
         if rect.expand(half).contains(s) {
+            let colour = match wall_values.as_ref().map(|v| v[k]) {
+                Some(v) if v.is_finite() => {
+                    let [r, g, b] = viridis((v - lo) / span);
+                    Color32::from_rgb(r, g, b)
+                }
+                _ => Color32::from_gray(95),
+            };
             walls.add_colored_rect(
                 Rect::from_center_size(s, vec2(1.8 * half, 1.8 * half)),
-                Color32::from_gray(95),
+                colour,
             );
         }
     }

@@ -267,14 +267,13 @@ impl Session {
         let report = self.report();
         if let Some(r) = m.wants(&report) {
             // the engine's metrics only: the case measures the frames of the series
-            let case = &self.case;
-            let exact = |x, t| case.exact_velocity(x, t);
+            let case = Some(self.case.as_ref());
             let view = View {
-                frame: self.sim.frame_with(r.fields, false, Some(&exact)),
+                frame: self.sim.frame_with(r.fields, false, case),
                 twin: self
                     .twin
                     .as_mut()
-                    .map(|t| t.sim.frame_with(r.fields, false, Some(&exact))),
+                    .map(|t| t.sim.frame_with(r.fields, false, case)),
                 neighbours: r.pick.map(|id| self.sim.neighbours_of_particle(id)),
             };
             m.show(view, &report);
@@ -630,11 +629,10 @@ impl Session {
         if fields != FieldSet::NONE && self.sim.fluid_particles() >= RELEASE_FROM {
             self.sim.release_scratch();
         }
-        let case = &self.case;
-        let exact = |x, t| case.exact_velocity(x, t);
+        let case = self.case.as_ref();
         let mut f = self
             .sim
-            .frame_with(fields, case.needs_surface(), Some(&exact));
+            .frame_with(fields, case.needs_surface(), Some(case));
         let (sim, case) = (&self.sim, &mut self.case);
         self.times
             .time("diagnostics", || case.measure(sim, &mut f.metrics));

@@ -2,6 +2,9 @@
 //! fluid particle (in id order), the columns `id,x,y,vx,vy` and then every field of the
 //! registry ([`crate::fields::FIELDS`]) by name, SI units, flags as 0 and 1. Beside them
 //! `DIR/frames.csv` indexes the frames: `frame,file,step,time,dt` (time and dt in s).
+//! In a scene with walls, `DIR/frame_NNNNNN_walls.csv` beside each frame has one row per
+//! wall particle: `wall,x,y` and the fields a wall model computes
+//! ([`crate::fields::FieldInfo::wall`]: `pressure`, `density`, `pressure_error`).
 
 use super::{Sink, SinkError};
 use crate::fields::{FIELDS, FieldSet};
@@ -50,6 +53,29 @@ impl CsvSink {
         self
     }
 
+    /// The wall particles' file of the frame being written.
+    fn walls(&self, f: &Frame) -> Result<(), SinkError> {
+        let path = self.dir.join(format!("frame_{:06}_walls.csv", self.frames));
+        let err = |e: std::io::Error| SinkError {
+            sink: "csv",
+            message: format!("cannot write {}: {e}", path.display()),
+        };
+        let mut w = std::io::BufWriter::new(std::fs::File::create(&path).map_err(err)?);
+        write!(w, "wall,x,y").map_err(err)?;
+        for (field, _) in &f.wall_fields {
+            write!(w, ",{}", field.name()).map_err(err)?;
+        }
+        writeln!(w).map_err(err)?;
+        for (k, x) in f.walls.iter().enumerate() {
+            write!(w, "{k},{:e},{:e}", x.x, x.y).map_err(err)?;
+            for (_, v) in &f.wall_fields {
+                write!(w, ",{:e}", v[k]).map_err(err)?;
+            }
+            writeln!(w).map_err(err)?;
+        }
+        w.flush().map_err(err)
+    }
+
     /// The header line.
     pub fn header() -> String {
         let mut h = String::from("id,x,y,vx,vy");
@@ -89,6 +115,9 @@ impl Sink for CsvSink {
             writeln!(w).map_err(err)?;
         }
         w.flush().map_err(err)?;
+        if !f.wall_fields.is_empty() {
+            self.walls(f)?;
+        }
         // the index line once the frame's file is whole, flushed so that a run stopped at
         // any point leaves an index of the frames written
         writeln!(

@@ -59,6 +59,13 @@ impl Hydrostatic {
     }
 }
 
+/// The distance from x to the rectangle from `min` to `max` (0 inside).
+fn distance(x: nalgebra::Vector2<f64>, min: [f64; 2], max: [f64; 2]) -> f64 {
+    let dx = (min[0] - x.x).max(x.x - max[0]).max(0.0);
+    let dy = (min[1] - x.y).max(x.y - max[1]).max(0.0);
+    dx.hypot(dy)
+}
+
 impl Case for Hydrostatic {
     fn measure(&mut self, sim: &dyn Observed, m: &mut Metrics) {
         let f = sim.fluid();
@@ -97,15 +104,16 @@ impl Case for Hydrostatic {
             m.set("floor_pressure", p / k);
             m.set("floor_pressure_exact", exact / k);
         }
-        // the wall particles of the first two layers below the surface: every kernel's
-        // support (2h ≥ 2.6Δx at the smallest h/Δx of the shipped cases) reaches them
-        // from the fluid, which the deeper layers' need not
+        // the wall particles of the first two layers below the surface, within 2Δx of
+        // the column: every kernel's support (2h ≥ 2.6Δx at the smallest h/Δx of the
+        // shipped cases) reaches them from the fluid, which the deeper layers' need not
+        // (nor a corner's diagonal neighbour, 2.8Δx from the nearest fluid particle,
+        // whose pressure no fluid particle sees: the wall model leaves it at 0)
         let wet: Vec<f64> = wx
             .iter()
             .zip(wp)
             .filter(|(x, _)| {
-                let out = (lo - x.x).max(x.x - hi).max(self.bottom - x.y);
-                x.y < self.top && out < 2.0 * dx
+                x.y < self.top && distance(**x, [lo, self.bottom], [hi, self.top]) < 2.0 * dx
             })
             .map(|(x, p)| (p - self.exact(x.y)).abs())
             .collect();
@@ -143,6 +151,11 @@ impl Case for Hydrostatic {
     ) -> Option<nalgebra::Vector2<f64>> {
         // at rest
         Some(nalgebra::Vector2::zeros())
+    }
+
+    fn exact_pressure(&self, x: nalgebra::Vector2<f64>, _t: f64) -> Option<f64> {
+        // the air above the column is at p = 0, as the clamped wall pressure is
+        Some(self.exact(x.y).max(0.0))
     }
 
     fn plots(&self, _sim: &dyn Observed) -> Vec<Plot> {

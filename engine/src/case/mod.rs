@@ -140,6 +140,12 @@ pub trait Case: Send {
         None
     }
 
+    /// The exact pressure at x and t, for a case with one (the field `pressure_error`
+    /// compares with it, at the fluid and at the wall particles).
+    fn exact_pressure(&self, _x: Vector2<f64>, _t: f64) -> Option<f64> {
+        None
+    }
+
     /// The case's plots (beyond [`common_plots`]).
     fn plots(&self, sim: &dyn Observed) -> Vec<Plot>;
 

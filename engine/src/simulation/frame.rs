@@ -2,7 +2,8 @@
 
 use super::Simulation;
 use super::state::slot_of_id;
-use crate::fields::{Cost, FieldSet, Sample};
+use crate::case::Case;
+use crate::fields::{Cost, Field, FieldSet, Sample, WallSample};
 use crate::frame::{Frame, Metrics};
 use crate::physics::continuity;
 use crate::physics::pair_table::PairTable;
@@ -12,9 +13,6 @@ use crate::physics::viscosity;
 use crate::scheme::Probe;
 use nalgebra::Vector2;
 use rayon::prelude::*;
-
-/// A case's exact velocity at x and t (None where it has none).
-pub type ExactVelocity<'a> = dyn Fn(Vector2<f64>, f64) -> Option<Vector2<f64>> + 'a;
 
 impl Simulation {
     /// A frame of the current state with `fields` (see [`crate::fields`]): only what they
@@ -27,13 +25,13 @@ impl Simulation {
         self.frame_with(fields, surface, None)
     }
 
-    /// [`Simulation::frame`] with the case's exact velocity `exact(x, t)` for the fields
-    /// that compare with it ([`Cost::Exact`]; without it they are NaN).
+    /// [`Simulation::frame`] with the case's exact solution for the fields that compare
+    /// with it ([`Cost::Exact`]; without one they are NaN).
     pub fn frame_with(
         &mut self,
         fields: FieldSet,
         surface: bool,
-        exact: Option<&ExactVelocity<'_>>,
+        case: Option<&dyn Case>,
     ) -> Frame {
         let curvature = surface || self.settings.curvature || fields.needs(Cost::Curvature);
         if (curvature || fields.needs(Cost::Surface)) && !self.ws.surface.fresh {
@@ -73,13 +71,14 @@ impl Simulation {
             .needs(Cost::AppliedLaplacian)
             .then(|| self.diagnose(Simulation::applied_laplacian));
         let t = self.state.time;
-        let exact: Option<Vec<Option<Vector2<f64>>>> =
-            exact.filter(|_| fields.needs(Cost::Exact)).map(|e| {
-                self.state.d.x[..self.state.d.n_fluid]
-                    .iter()
-                    .map(|x| e(*x, t))
-                    .collect()
-            });
+        let solution = case.filter(|_| fields.needs(Cost::Exact));
+        let wall_fields = self.wall_fields(fields, solution);
+        let exact: Option<Vec<_>> = solution.map(|c| {
+            self.state.d.x[..self.state.d.n_fluid]
+                .iter()
+                .map(|&x| (c.exact_velocity(x, t), c.exact_pressure(x, t)))
+                .collect()
+        });
         let slot = slot_of_id(&self.state.id);
         let d = &self.state.d;
         let (s, spray) = (&self.ws.surface, self.ws.spray.flags());
@@ -92,7 +91,8 @@ impl Simulation {
             free_surface: s.flags[k],
             spray: spray[k],
             consistency: consistency.as_ref().map(|c| &c[k]),
-            exact_velocity: exact.as_ref().and_then(|e| e[k]),
+            exact_velocity: exact.as_ref().and_then(|e| e[k].0),
+            exact_pressure: exact.as_ref().and_then(|e| e[k].1),
             scheme,
             applied: applied.as_ref().map(|a| a[k]),
             divergence_error: divergence.as_ref().map(|e| e[k]),
@@ -119,6 +119,7 @@ impl Simulation {
             velocity: by_id(&d.v),
             fields: values,
             walls: self.walls.clone(),
+            wall_fields,
             domain: self
                 .scene
                 .file
@@ -127,6 +128,45 @@ impl Simulation {
                 .map(|d| [Vector2::from(d.min), Vector2::from(d.max)]),
             metrics: self.metrics(&slot),
         }
+    }
+
+    /// The wall values of the fields of `fields` that a wall model computes
+    /// ([`crate::fields::FieldInfo::wall`]), in the order of [`Simulation::walls`]; with
+    /// the case's exact solution for those that compare with it.
+    fn wall_fields(&self, fields: FieldSet, exact: Option<&dyn Case>) -> Vec<(Field, Vec<f64>)> {
+        let d = &self.state.d;
+        let nf = d.n_fluid;
+        let wanted: Vec<_> = fields
+            .iter()
+            .filter_map(|f| f.info().wall.map(|value| (f, value)))
+            .collect();
+        if wanted.is_empty() || self.walls.is_empty() {
+            return Vec::new();
+        }
+        let kernel = self.settings.kernel;
+        let t = self.state.time;
+        // one pass over the wall particles' short lists, on this thread (a case need not
+        // be shareable between threads)
+        let samples: Vec<WallSample> = (nf..d.x.len())
+            .map(|w| {
+                let s2 = kernel.support(d.hs[w]).powi(2);
+                // a wall particle's list holds its fluid neighbours (with the search's skin)
+                let wet = self.ws.nb.of(w).iter().any(|&j| {
+                    let j = j as usize;
+                    j < nf && (d.x[w] - d.x[j]).norm_squared() < s2
+                });
+                WallSample {
+                    pressure: d.p[w],
+                    density: d.rho[w],
+                    wet,
+                    exact_pressure: exact.and_then(|c| c.exact_pressure(d.x[w], t)),
+                }
+            })
+            .collect();
+        wanted
+            .into_iter()
+            .map(|(f, value)| (f, samples.iter().map(value).collect()))
+            .collect()
     }
 
     /// The engine's metrics (see [`Metrics`]); `slot` is the slot of each particle id.

@@ -7,9 +7,10 @@
 //! | --- | --- | --- |
 //! | `info` | markdown: case, scheme, kernel, Δx, h, c0, physics terms, integrator, colouring | static |
 //! | `fluid` | a transform that flips y (rerun's 2D views draw y downwards) | static |
-//! | `fluid/walls` | wall particles, grey points of radius Δx/2 | static |
+//! | `fluid/walls` | wall particles, points of radius Δx/2: grey, or coloured on the fluid's map by the colour field where a wall model computes it (`pressure`, `density`, `pressure_error`), with those fields per wall particle | static positions / every frame |
+//! | `errors/scheme`, `errors/applied` | with the applied operators' errors recorded (`--applied-errors`): the fluid particles coloured by the scheme's `first_error` and by the applied `pressure_gradient_error`, on one log10 map (`plots/error_range/{min,max}`), in two views side by side (with grey walls, `errors/walls`) | every frame |
 //! | `fluid/domain` | a periodic box's sides, a grey rectangle | static |
-//! | `fluid/particles` | fluid particles, radius Δx/2, coloured by one field through a viridis-like map; per particle every field of the registry ([`crate::fields::FIELDS`]: `pressure` (Pa), `density` (kg/m³), `speed` (m/s), `curvature` (1/m), `zeroth_error`, `first_error`, `condition`, `free_surface`, `fallback`, `spray`) — click a particle to see them | every frame |
+//! | `fluid/particles` | fluid particles, radius Δx/2, coloured by one field through a viridis-like map; per particle the fields of the registry ([`crate::fields::FIELDS`], SI units; all but the applied operators' errors unless `--applied-errors` asks for them) — click a particle to see them | every frame |
 //! | `events` | text log: every applied, pending or refused change of a setting (scheme, kernel, CFL, …) with its step, resets, the divergence, how the run ended | at the step |
 //! | `plots/colour_range/{min,max}` | the field values mapped to the two ends of the colour map | every frame |
 //! | `plots/{kinetic_energy,fluid_volume,fallbacks,spray}/simulation`, `plots/steps_per_second` | time series (`spray`: fluid particles flying in spray clusters) | every frame |
@@ -57,6 +58,14 @@ pub const DEFAULT_CONNECT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
 pub const PARTICLES: &str = "fluid/particles";
 /// The entity of the wall particles.
 pub const WALLS: &str = "fluid/walls";
+/// The parent of the two error views' particles (y flipped like `fluid`).
+pub const ERRORS: &str = "errors";
+/// The fluid particles coloured by the scheme's first-order error (`first_error`), when
+/// the applied operators' errors are recorded.
+pub const SCHEME_ERROR: &str = "errors/scheme";
+/// The fluid particles coloured by the applied pressure operator's error
+/// (`pressure_gradient_error`), beside [`SCHEME_ERROR`] on one map.
+pub const APPLIED_ERROR: &str = "errors/applied";
 /// The entity of a periodic box's sides.
 pub const DOMAIN: &str = "fluid/domain";
 /// The entity of the text events.

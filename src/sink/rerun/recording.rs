@@ -2,12 +2,12 @@
 //! [`crate::sink::rerun`] for what it logs where).
 
 use super::{
-    DOMAIN, PARTICLES, RerunError, SIM_TIME_TIMELINE, STEP_TIMELINE, Target, WALLS, close, open,
-    send_blueprint, y_up,
+    APPLIED_ERROR, DOMAIN, ERRORS, PARTICLES, RerunError, SCHEME_ERROR, SIM_TIME_TIMELINE,
+    STEP_TIMELINE, Target, WALLS, close, open, send_blueprint, y_up,
 };
 use crate::case::{LateReference, Line, LineValue, Plot};
 use crate::colour::{Colouring, GREY, REFERENCE, VIRIDIS};
-use crate::fields::{FIELDS, FieldSet, Scale};
+use crate::fields::{FIELDS, Field, FieldSet, Scale};
 use crate::frame::Frame;
 use crate::sink::{Ending, Event, EventKind, RunInfo, Sink, SinkError};
 use rerun::blueprint::{
@@ -48,6 +48,24 @@ fn rgb(c: [u8; 3]) -> Color {
     Color::from_rgb(c[0], c[1], c[2])
 }
 
+/// Per-point components of fields by their names (flags as booleans), for a click on a
+/// point to show.
+fn components(fields: &[(Field, Vec<f64>)]) -> AnyValues {
+    let mut extras = AnyValues::default();
+    for (field, v) in fields {
+        let array: ArrayRef = match field.info().scale {
+            Scale::Flag => Arc::new(BooleanArray::from(
+                v.iter().map(|&x| x != 0.0).collect::<Vec<_>>(),
+            )),
+            // straight into Arrow's buffer: no copy of the field on the way (at 200,000
+            // particles each copy is 1.6 MB more at the frame's peak)
+            _ => Arc::new(Float64Array::from_iter_values(v.iter().copied())),
+        };
+        extras = extras.with_component_from_data(field.name(), array);
+    }
+    extras
+}
+
 impl RerunSink {
     /// Open a recording to `target` (see [`open`]) named `name`.
     pub fn new(target: &Target, name: &str, colouring: Colouring) -> Result<Self, RerunError> {
@@ -77,6 +95,45 @@ impl RerunSink {
     pub fn with_fields(mut self, fields: FieldSet) -> Self {
         self.fields = self.fields.union(fields);
         self
+    }
+
+    /// Are the scheme's first-order error and the applied pressure operator's recorded
+    /// (then two views show them side by side, [`SCHEME_ERROR`] and [`APPLIED_ERROR`])?
+    fn errors_side_by_side(&self) -> bool {
+        let f = self.fields();
+        f.contains(Field::FirstError) && f.contains(Field::PressureGradientError)
+    }
+
+    /// The particles coloured by the scheme's first-order error and by the applied
+    /// pressure operator's, on one logarithmic map (its ends at `plots/error_range`).
+    fn log_errors(&self, f: &Frame) -> Result<(), SinkError> {
+        let (Some(scheme), Some(applied)) = (
+            f.field(Field::FirstError),
+            f.field(Field::PressureGradientError),
+        ) else {
+            return Ok(());
+        };
+        let map = Colouring {
+            by: Field::FirstError,
+            range: None,
+        };
+        let ends = map.ends(&map.mapped(&[scheme, applied].concat()));
+        let xy: Vec<[f32; 2]> = f
+            .position
+            .iter()
+            .map(|p| [p.x as f32, p.y as f32])
+            .collect();
+        for (entity, v) in [(SCHEME_ERROR, scheme), (APPLIED_ERROR, applied)] {
+            let points = Points2D::new(xy.iter().copied())
+                .with_radii([self.radius])
+                .with_colors(map.colours_on(v, ends).into_iter().map(rgb));
+            self.rec.log(entity, &points).map_err(stream_error)?;
+        }
+        if let Some((lo, hi)) = ends {
+            self.scalar("plots/error_range/min", lo)?;
+            self.scalar("plots/error_range/max", hi)?;
+        }
+        Ok(())
     }
 
     /// The underlying stream.
@@ -243,10 +300,36 @@ impl RerunSink {
             TextLogView::new("events").with_origin("/events").into(),
             TextDocumentView::new("info").with_origin("/info").into(),
         ]);
-        Horizontal::new([
-            Vertical::new([fluid.into(), text.into()])
-                .with_row_shares([3.0, 1.0])
+        let mut left: Vec<ContainerLike> = vec![fluid.into()];
+        let mut shares = vec![3.0];
+        if self.errors_side_by_side() {
+            // the scheme's consistency beside what the step applied, on one map
+            let errors = |name: &str, entity: &str| -> ContainerLike {
+                Spatial2DView::new(name)
+                    .with_origin("/")
+                    .with_contents([format!("+ /{entity}"), format!("+ /{ERRORS}/walls")])
+                    .into()
+            };
+            left.push(
+                Horizontal::new([
+                    errors("the scheme's approximation: first_error", SCHEME_ERROR),
+                    errors(
+                        "the applied pressure gradient: pressure_gradient_error",
+                        APPLIED_ERROR,
+                    ),
+                ])
                 .into(),
+            );
+            shares.push(2.0);
+            plots.push(series(
+                "colour range of the two error views (log10)",
+                "/plots/error_range",
+            ));
+        }
+        left.push(text.into());
+        shares.push(1.0);
+        Horizontal::new([
+            Vertical::new(left).with_row_shares(shares).into(),
             Grid::new(plots).with_grid_columns(2).into(),
         ])
         .with_column_shares([3.0, 2.0])
@@ -254,25 +337,38 @@ impl RerunSink {
 
     fn log_particles(&self, f: &Frame) -> Result<(), SinkError> {
         let c = self.colouring;
-        let (colours, ends) = c.colours(f.field(c.by).unwrap_or_default());
+        let values = f.field(c.by).unwrap_or_default();
+        // one map for the fluid and the walls that have the colour field's values
+        let (colours, ends) = match f.wall_field(c.by) {
+            Some(w) => {
+                let ends = c.ends(&c.mapped(&[values, w].concat()));
+                (c.colours_on(values, ends), ends)
+            }
+            None => c.colours(values),
+        };
         let points = Points2D::new(f.position.iter().map(|p| [p.x as f32, p.y as f32]))
             .with_radii([self.radius])
             .with_colors(colours.into_iter().map(rgb));
-        let mut extras = AnyValues::default();
-        for (field, v) in &f.fields {
-            let array: ArrayRef = match field.info().scale {
-                Scale::Flag => Arc::new(BooleanArray::from(
-                    v.iter().map(|&x| x != 0.0).collect::<Vec<_>>(),
-                )),
-                // straight into Arrow's buffer: no copy of the field on the way (at
-                // 200,000 particles each copy is 1.6 MB more at the frame's peak)
-                _ => Arc::new(Float64Array::from_iter_values(v.iter().copied())),
-            };
-            extras = extras.with_component_from_data(field.name(), array);
-        }
         self.rec
-            .log(PARTICLES, &[&points as &dyn AsComponents, &extras])
+            .log(
+                PARTICLES,
+                &[&points as &dyn AsComponents, &components(&f.fields)],
+            )
             .map_err(stream_error)?;
+        if !f.wall_fields.is_empty() {
+            // the walls' own values at this frame, their positions static (see `begin`);
+            // coloured on the fluid's map when the colour field has wall values
+            let mut walls = Points2D::update_fields();
+            if let Some(v) = f.wall_field(c.by) {
+                walls = walls.with_colors(c.colours_on(v, ends).into_iter().map(rgb));
+            }
+            self.rec
+                .log(
+                    WALLS,
+                    &[&walls as &dyn AsComponents, &components(&f.wall_fields)],
+                )
+                .map_err(stream_error)?;
+        }
         if let Some((lo, hi)) = ends {
             self.scalar("plots/colour_range/min", lo)?;
             self.scalar("plots/colour_range/max", hi)?;
@@ -310,15 +406,26 @@ impl Sink for RerunSink {
         self.rec
             .log_static("info", &TextDocument::from_markdown(self.info(run)))
             .map_err(stream_error)?;
-        if !run.walls.is_empty() {
+        if !run.walls.is_empty() && self.errors_side_by_side() {
+            // the error views' walls: grey, whatever colours the fluid view's
+            let walls = Points2D::new(run.walls.iter().map(|p| [p.x as f32, p.y as f32]))
+                .with_radii([self.radius])
+                .with_colors([rgb(GREY)]);
             self.rec
-                .log_static(
-                    WALLS,
-                    &Points2D::new(run.walls.iter().map(|p| [p.x as f32, p.y as f32]))
-                        .with_radii([self.radius])
-                        .with_colors([rgb(GREY)]),
-                )
+                .log_static(format!("{ERRORS}/walls"), &walls)
                 .map_err(stream_error)?;
+        }
+        if !run.walls.is_empty() {
+            let walls = Points2D::new(run.walls.iter().map(|p| [p.x as f32, p.y as f32]))
+                .with_radii([self.radius]);
+            // grey for good, unless the colour field has wall values: then each frame
+            // colours them (a static colour would hide the frames')
+            let walls = if self.colouring.by.info().wall.is_some() {
+                walls
+            } else {
+                walls.with_colors([rgb(GREY)])
+            };
+            self.rec.log_static(WALLS, &walls).map_err(stream_error)?;
         }
         if let Some([lo, hi]) = run.domain {
             // the periodic box's sides, where the particles leave and come back
@@ -355,12 +462,26 @@ impl Sink for RerunSink {
         self.rec
             .log_static("fluid", &y_up())
             .map_err(stream_error)?;
+        if self.errors_side_by_side() {
+            self.rec.log_static(ERRORS, &y_up()).map_err(stream_error)?;
+            self.line_style(
+                "plots/error_range/min",
+                "error at colour 0 (log10)",
+                VIRIDIS[0],
+            )?;
+            self.line_style(
+                "plots/error_range/max",
+                "error at colour 1 (log10)",
+                VIRIDIS[8],
+            )?;
+        }
         send_blueprint(&self.rec, self.blueprint(), Some(SIM_TIME_TIMELINE)).map_err(stream_error)
     }
 
     fn frame(&mut self, f: &Frame) -> Result<(), SinkError> {
         self.set_time(f.step, f.time);
         self.log_particles(f)?;
+        self.log_errors(f)?;
         self.log_plots(f)?;
         let now = Instant::now();
         if let Some((step, _, then)) = self.last {
