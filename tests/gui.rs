@@ -486,3 +486,23 @@ fn the_trade_study_page_reads_a_study_and_shows_its_front_and_orders() {
     assert!(h.query_by_label_contains("not the tradeoff.json").is_some());
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn every_fields_name_unit_and_description_has_the_panels_glyphs() {
+    // The colour menu shows each field's name and, on hover, its unit and description:
+    // a character the panel's fonts lack is drawn as a box (∇, ⟨⟩ and the subscript ᵢ
+    // were, in egui's default fonts)
+    let mut h = panel(true);
+    h.run();
+    let font = egui::FontId::proportional(14.0);
+    let missing: Vec<(&str, String)> = h.ctx.fonts_mut(|f| {
+        sphlab::fields::FIELDS
+            .iter()
+            .flat_map(|i| [i.name, i.unit, i.description])
+            .flat_map(|s| s.chars().map(move |c| (s, c)))
+            .filter(|&(_, c)| !f.has_glyph(&font, c))
+            .map(|(s, c)| (s, c.to_string()))
+            .collect()
+    });
+    assert!(missing.is_empty(), "{missing:?}");
+}

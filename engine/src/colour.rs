@@ -46,6 +46,11 @@ pub fn scheme_colour(scheme: crate::scheme::Scheme) -> [u8; 3] {
 /// log10 of where a logarithmic field's automatic colour range starts (round-off).
 pub const LOG_FLOOR: f64 = -16.0;
 
+/// What a logarithmic field's 0 is taken as (its log10 is [`ZERO_MAPPED`]).
+const ZERO: f64 = 1e-300;
+/// log10 of [`ZERO`].
+const ZERO_MAPPED: f64 = -300.0;
+
 /// The colour of reference data (experiment, theory): it stands out on a dark
 /// background.
 pub const REFERENCE: [u8; 3] = [0xf0, 0xa0, 0x30];
@@ -106,10 +111,10 @@ impl Colouring {
     /// condition numbers span decades), as they are otherwise.
     pub fn mapped(&self, values: &[f64]) -> Vec<f64> {
         match self.by.info().scale {
-            // NaN stays NaN (grey); 0 is taken as 1e-300
+            // NaN stays NaN (grey); 0 is taken as ZERO
             Scale::Log => values
                 .iter()
-                .map(|&x| if x.is_nan() { x } else { x.max(1e-300).log10() })
+                .map(|&x| if x.is_nan() { x } else { x.max(ZERO).log10() })
                 .collect(),
             Scale::Linear | Scale::Flag => values.to_vec(),
         }
@@ -122,17 +127,27 @@ impl Colouring {
     pub fn ends(&self, mapped: &[f64]) -> Option<(f64, f64)> {
         let scale = self.by.info().scale;
         match (self.range, scale) {
-            (Some((lo, hi)), Scale::Log) => Some((lo.max(1e-300).log10(), hi.max(1e-300).log10())),
+            (Some((lo, hi)), Scale::Log) => Some((lo.max(ZERO).log10(), hi.max(ZERO).log10())),
             (Some(r), _) => Some(r),
             (None, Scale::Flag) => Some((0.0, 1.0)),
-            // a logarithmic field's automatic range starts at round-off (1e-16, about
-            // f64's epsilon): an exact 0 (a consistency error of an exact scheme, taken
-            // as 1e-300) would otherwise stretch the map over 285 decades and show every
-            // error that matters in one colour
-            (None, Scale::Log) => finite_range(mapped).map(|(lo, hi)| {
-                let lo = lo.max(LOG_FLOOR);
-                (lo.min(hi - 1.0), hi)
-            }),
+            // a logarithmic field's automatic range spans its non-zero values, from at
+            // least round-off (1e-16, about f64's epsilon) and over at least a decade. An
+            // exact 0 (a consistency error of an exact scheme, a wall pressure that is its
+            // exact value; taken as 1e-300) is drawn at the map's bottom and does not set
+            // it: it would stretch the map over 285 decades and show every error that
+            // matters in one colour
+            (None, Scale::Log) => {
+                let (lo, hi) = mapped
+                    .iter()
+                    .filter(|v| v.is_finite() && **v > ZERO_MAPPED)
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                        (lo.min(v), hi.max(v))
+                    });
+                (lo <= hi).then(|| {
+                    let lo = lo.max(LOG_FLOOR);
+                    (lo.min(hi - 1.0), hi)
+                })
+            }
             (None, _) => finite_range(mapped),
         }
     }
@@ -247,5 +262,13 @@ mod tests {
         );
         // every error at round-off or below: one decade below the largest
         assert_eq!(c.colours(&[0.0, 1e-17]).1, Some((-18.0, -17.0)));
+        // errors far above round-off beside an exact 0: the map spans the errors, the 0
+        // at its bottom
+        let (col, ends) = c.colours(&[0.0, 1e-3, 1e-1]);
+        assert_eq!(ends, Some((-3.0, -1.0)));
+        assert_eq!(
+            (col[0], col[1], col[2]),
+            (VIRIDIS[0], VIRIDIS[0], VIRIDIS[8])
+        );
     }
 }

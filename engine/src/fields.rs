@@ -235,7 +235,7 @@ pub const FIELDS: [FieldInfo; 16] = [
         field: Field::ZerothError,
         name: "zeroth_error",
         unit: "",
-        description: "zeroth-order consistency error max(|⟨1⟩ − 1|, h|⟨∇1⟩|) of the scheme",
+        description: "zeroth-order consistency error max(|<1> − 1|, h|<grad 1>|) of the scheme",
         scale: Scale::Log,
         cost: Cost::Consistency,
         value: |s| consistency(s, |c| c.zeroth),
@@ -245,7 +245,7 @@ pub const FIELDS: [FieldInfo; 16] = [
         field: Field::FirstError,
         name: "first_error",
         unit: "",
-        description: "first-order consistency error: the worst of |⟨ξ⟩| and |h⟨∇ξ⟩ − I|",
+        description: "first-order consistency error: the worst of |<ξ>| and |h<grad ξ> − I|",
         scale: Scale::Log,
         cost: Cost::Consistency,
         value: |s| consistency(s, |c| c.first_value.max(c.first_grad)),
@@ -265,7 +265,7 @@ pub const FIELDS: [FieldInfo; 16] = [
         field: Field::FreeSurface,
         name: "free_surface",
         unit: "flag",
-        description: "on the free surface (∇·r < 1.5)",
+        description: "on the free surface (div r < 1.5)",
         scale: Scale::Flag,
         cost: Cost::Surface,
         value: |s| flag(s.free_surface),
@@ -331,8 +331,8 @@ pub const FIELDS: [FieldInfo; 16] = [
         field: Field::PressureGradientError,
         name: "pressure_gradient_error",
         unit: "",
-        description: "error of the applied −∇p/ρ (the step's own operator) on a constant and \
-                      a linear pressure: max(h|∇1|, |∇(b·x) − b|/|b|)",
+        description: "error of the applied −grad p/ρ (the step's own operator) on a constant and \
+                      a linear pressure: max(h|grad 1|, |grad(b·x) − b|/|b|)",
         scale: Scale::Log,
         cost: Cost::AppliedPressure,
         value: |s| s.applied.map_or(f64::NAN, |(_, e)| e),
@@ -342,8 +342,8 @@ pub const FIELDS: [FieldInfo; 16] = [
         field: Field::DivergenceError,
         name: "divergence_error",
         unit: "",
-        description: "error of the continuity term's ∇·v (the step's own pass) on a linear \
-                      velocity A(x − xᵢ): |⟨∇·v⟩ − tr A|/|A|",
+        description: "error of the continuity term's div v (the step's own pass) on a linear \
+                      velocity A(x − x_i): |<div v> − tr A|/|A|",
         scale: Scale::Log,
         cost: Cost::AppliedDivergence,
         value: |s| s.divergence_error.unwrap_or(f64::NAN),
@@ -353,8 +353,8 @@ pub const FIELDS: [FieldInfo; 16] = [
         field: Field::LaplacianError,
         name: "laplacian_error",
         unit: "",
-        description: "error of the laminar viscous term's ∇²v (the step's own pass and form) \
-                      on the quadratic velocity ((y − yᵢ)², (x − xᵢ)²): |⟨∇²v⟩ − (2, 2)|/|(2, 2)| \
+        description: "error of the laminar viscous term's Laplacian of v (the step's own pass and form) \
+                      on the quadratic velocity ((y − y_i)², (x − x_i)²): |<lap v> − (2, 2)|/|(2, 2)| \
                       (NaN without a laminar viscosity)",
         scale: Scale::Log,
         cost: Cost::AppliedLaplacian,

@@ -122,10 +122,16 @@ impl Family {
     pub fn metrics(self) -> &'static [(&'static str, &'static str)] {
         match self {
             Family::Smooth1d | Family::Smooth2d => &[
-                ("value_interior", "max |⟨f⟩ − f| / max|f|, interior"),
-                ("value_boundary", "max |⟨f⟩ − f| / max|f|, boundary"),
-                ("grad_interior", "max |⟨∇f⟩ − ∇f| / max|∇f|, interior"),
-                ("grad_boundary", "max |⟨∇f⟩ − ∇f| / max|∇f|, boundary"),
+                ("value_interior", "max |<f> − f| / max|f|, interior"),
+                ("value_boundary", "max |<f> − f| / max|f|, boundary"),
+                (
+                    "grad_interior",
+                    "max |<grad f> − grad f| / max|grad f|, interior",
+                ),
+                (
+                    "grad_boundary",
+                    "max |<grad f> − grad f| / max|grad f|, boundary",
+                ),
             ],
             Family::SquareDroplet => &[
                 ("curvature", "|mean curvature · R − 1|"),
