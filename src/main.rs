@@ -272,6 +272,9 @@ struct RunArgs {
     /// Switch the case's surface tension off (or on).
     #[arg(long = "surface-tension", value_name = "on|off", value_parser = parse_on_off)]
     surface_tension: Option<bool>,
+    /// What the walls do to the viscous term (overrides walls.model).
+    #[arg(long, value_enum)]
+    walls: Option<sphlab::physics::walls::WallModel>,
     /// Simulated time between frames, s (overrides output.frame_interval).
     #[arg(long = "frame-interval", value_name = "T")]
     frame_interval: Option<f64>,
@@ -580,6 +583,7 @@ fn overrides(a: &RunArgs) -> Vec<Change> {
     push(&mut c, a.alpha.map(Change::ArtificialViscosity));
     push(&mut c, a.delta.map(Change::DensityDiffusion));
     push(&mut c, a.surface_tension.map(Change::SurfaceTension));
+    push(&mut c, a.walls.map(Change::Walls));
     push(&mut c, a.frame_interval.map(Change::FrameInterval));
     push(&mut c, a.until.map(Change::End));
     push(&mut c, a.simd.map(Change::Simd));

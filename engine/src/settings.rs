@@ -12,6 +12,7 @@
 //! controls from that list.
 
 use crate::kernel::Kernel;
+use crate::physics::walls::WallModel;
 use crate::scene::{Integrator, Scene};
 use crate::scheme::{Approximation, Scheme};
 use serde::Serialize;
@@ -68,6 +69,8 @@ pub enum Key {
     DensityDiffusion,
     /// Surface tension on or off (σ from the case).
     SurfaceTension,
+    /// What the walls do to the viscous terms (free-slip, no-slip).
+    Walls,
     /// Simulated time between frames.
     FrameInterval,
     /// End time.
@@ -106,9 +109,10 @@ pub struct KeyInfo {
 const SCHEMES: &[&str] = &["sph", "dsph", "fpm", "kgf"];
 const KERNELS: &[&str] = &["cubic_spline", "quintic_spline", "gaussian", "wendland_c2"];
 const INTEGRATORS: &[&str] = &["verlet", "predictor_corrector"];
+const WALL_MODELS: &[&str] = &["free_slip", "no_slip"];
 
 /// Every setting, in the order a panel lists them.
-pub const KEYS: [KeyInfo; 15] = [
+pub const KEYS: [KeyInfo; 16] = [
     KeyInfo {
         key: Key::Scheme,
         name: "scheme",
@@ -240,6 +244,17 @@ pub const KEYS: [KeyInfo; 15] = [
         help: "the case's surface tension on or off",
     },
     KeyInfo {
+        key: Key::Walls,
+        name: "walls",
+        label: "walls",
+        unit: "",
+        field: "walls.model",
+        flag: "--walls",
+        applies: Applies::Live,
+        widget: Widget::Choice(WALL_MODELS),
+        help: "what the walls do to the viscous term: free_slip (none) or no_slip (Adami et al. 2012)",
+    },
+    KeyInfo {
         key: Key::FrameInterval,
         name: "frame_interval",
         label: "frame interval",
@@ -345,6 +360,8 @@ pub enum Change {
     DensityDiffusion(f64),
     /// [`Key::SurfaceTension`].
     SurfaceTension(bool),
+    /// [`Key::Walls`].
+    Walls(WallModel),
     /// [`Key::FrameInterval`], s.
     FrameInterval(f64),
     /// [`Key::End`], s.
@@ -371,6 +388,7 @@ impl Change {
             Change::ArtificialViscosity(_) => Key::ArtificialViscosity,
             Change::DensityDiffusion(_) => Key::DensityDiffusion,
             Change::SurfaceTension(_) => Key::SurfaceTension,
+            Change::Walls(_) => Key::Walls,
             Change::FrameInterval(_) => Key::FrameInterval,
             Change::End(_) => Key::End,
             Change::SplitTerms(_) => Key::SplitTerms,
@@ -386,6 +404,7 @@ impl Change {
             Change::Scheme(s) => s.name().into(),
             Change::Kernel(k) => k.name().into(),
             Change::Integrator(i) => i.to_string(),
+            Change::Walls(w) => w.name().into(),
             Change::Split(b)
             | Change::SurfaceTension(b)
             | Change::SplitTerms(b)
@@ -433,6 +452,11 @@ impl Change {
             Change::Integrator(_) => Change::Integrator(match name {
                 "verlet" => Integrator::Verlet,
                 "predictor_corrector" => Integrator::PredictorCorrector,
+                _ => return None,
+            }),
+            Change::Walls(_) => Change::Walls(match name {
+                "free_slip" => WallModel::FreeSlip,
+                "no_slip" => WallModel::NoSlip,
                 _ => return None,
             }),
             _ => return None,
@@ -516,6 +540,8 @@ pub struct Settings {
     pub density_diffusion: f64,
     /// Surface tension on (with the case's σ).
     pub surface_tension: bool,
+    /// [`Key::Walls`] (the case's `walls.model`; free-slip without walls).
+    pub walls: WallModel,
     /// Simulated time between frames, s.
     pub frame_interval: f64,
     /// End time, s.
@@ -543,6 +569,7 @@ impl Settings {
             artificial_viscosity: f.physics.artificial_viscosity,
             density_diffusion: f.physics.density_diffusion,
             surface_tension: f.physics.surface_tension.is_some(),
+            walls: f.walls.as_ref().map_or(WallModel::FreeSlip, |w| w.model),
             frame_interval: f.output.frame_interval,
             end: f.time.end,
             split_terms: false,
@@ -573,6 +600,7 @@ impl Settings {
             Key::ArtificialViscosity => Change::ArtificialViscosity(self.artificial_viscosity),
             Key::DensityDiffusion => Change::DensityDiffusion(self.density_diffusion),
             Key::SurfaceTension => Change::SurfaceTension(self.surface_tension),
+            Key::Walls => Change::Walls(self.walls),
             Key::FrameInterval => Change::FrameInterval(self.frame_interval),
             Key::End => Change::End(self.end),
             Key::SplitTerms => Change::SplitTerms(self.split_terms),
@@ -595,6 +623,7 @@ impl Settings {
             Change::ArtificialViscosity(v) => self.artificial_viscosity = v,
             Change::DensityDiffusion(v) => self.density_diffusion = v,
             Change::SurfaceTension(b) => self.surface_tension = b,
+            Change::Walls(w) => self.walls = w,
             Change::FrameInterval(v) => self.frame_interval = v,
             Change::End(v) => self.end = v,
             Change::SplitTerms(b) => self.split_terms = b,
@@ -703,6 +732,15 @@ fn check(scene: &Scene, change: Change) -> Result<(), SettingError> {
                 return Err(SettingError::new(
                     key,
                     "the case has no physics.surface_tension (σ) to switch on",
+                ));
+            }
+            Ok(())
+        }
+        Change::Walls(w) => {
+            if w != WallModel::FreeSlip && scene.file.walls.is_none() {
+                return Err(SettingError::new(
+                    key,
+                    format!("the case has no [walls] to be {w}"),
                 ));
             }
             Ok(())

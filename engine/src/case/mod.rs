@@ -14,6 +14,7 @@
 //! - [`hydrostatic`]: water at rest in a tank, against p = ρ0 g (H − y);
 //! - [`taylor_green`]: the Taylor–Green vortex in a periodic box, against its exact decay.
 
+pub mod channel;
 pub mod dam_break;
 mod droplet;
 pub mod ellipse;
@@ -175,7 +176,9 @@ impl Case for Plain {
 type Build = fn(&Scene) -> Result<Box<dyn Case>, String>;
 
 /// The cases by validation kind: adding a case adds a line here.
-pub const REGISTRY: [(ValidationKind, Build); 7] = [
+pub const REGISTRY: [(ValidationKind, Build); 9] = [
+    (ValidationKind::Poiseuille, channel::Channel::poiseuille),
+    (ValidationKind::Couette, channel::Channel::couette),
     (
         ValidationKind::TaylorGreen,
         taylor_green::TaylorGreen::build,

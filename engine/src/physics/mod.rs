@@ -125,6 +125,7 @@ impl Particles {
             rho: rho_w,
             mass: mass_w,
             volume: &self.volume[nf..],
+            slip: None,
         };
         (f, out)
     }
@@ -203,6 +204,8 @@ pub struct Model {
     pub surface_tension: Option<f64>,
     /// Fixed boundary particles present.
     pub walls: bool,
+    /// What the walls do to the viscous terms.
+    pub wall_model: walls::WallModel,
     /// Free-surface pressure condition for corrected pressure gradients.
     pub free_surface_pressure: bool,
 }
@@ -233,7 +236,10 @@ impl Model {
             v.push("surface_tension");
         }
         if self.walls {
-            v.push("walls");
+            v.push(match self.wall_model {
+                walls::WallModel::FreeSlip => "walls (free_slip)",
+                walls::WallModel::NoSlip => "walls (no_slip)",
+            });
         }
         v
     }

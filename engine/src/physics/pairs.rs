@@ -30,7 +30,7 @@ use super::{Fields, continuity, free_surface, pressure, viscosity};
 use crate::kernel::Kernel;
 use crate::par::range_len;
 use crate::scheme::{PairMoments, Tests};
-use crate::space::separation_of;
+use crate::space::{Space, separation_of};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
@@ -803,6 +803,7 @@ fn merge(parts: Vec<(Vec<Acc>, Vec<Corrected>)>) -> (Vec<Acc>, Vec<Corrected>) {
 /// [`Sweep::fused`]: continuity (with `RATE`) and the symmetric pressure `pi`.
 #[inline(always)]
 fn lean_walls<const RATE: bool>(
+    space: &Space,
     cont: Option<&continuity::Params>,
     me: &Particle,
     packed: &[Particle],
@@ -812,7 +813,7 @@ fn lean_walls<const RATE: bool>(
 ) -> Lean {
     let mut ai = Lean::default();
     for (j, gw_r) in wall_pairs(part, k) {
-        let p = wall_pair(me, packed, j, gw_r);
+        let p = wall_pair(space, me, packed, j, gw_r);
         if let (true, Some(c)) = (RATE, cont) {
             ai.rate.add(c, me, &p);
         }
@@ -828,12 +829,23 @@ fn wall_pairs(part: &Part, k: usize) -> impl Iterator<Item = (usize, f64)> + '_ 
     js.iter().zip(gws).map(|(&j, &g)| (j as usize, g))
 }
 
-/// The [`Pair`] of fluid particle `me` and wall particle `j` with W′(r)/r `gw_r`.
+/// The [`Pair`] of fluid particle `me` and wall particle `j` with W′(r)/r `gw_r`, their
+/// separation the nearest image's in `space` (a channel's walls run along a periodic
+/// axis).
 #[inline(always)]
-fn wall_pair<'p>(me: &Particle, packed: &'p [Particle], j: usize, gw_r: f64) -> Pair<'p> {
+fn wall_pair<'p>(
+    space: &Space,
+    me: &Particle,
+    packed: &'p [Particle],
+    j: usize,
+    gw_r: f64,
+) -> Pair<'p> {
     let pj = &packed[j];
-    // walls are open: a periodic box holds none (the scene refuses both)
-    let xij = separation_of(me.x, pj.x);
+    let xij = if space.is_periodic() {
+        space.separation_of(me.x, pj.x)
+    } else {
+        separation_of(me.x, pj.x)
+    };
     Pair {
         j,
         pj,

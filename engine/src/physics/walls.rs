@@ -6,16 +6,58 @@
 //! p_w = [Σ_f p_f W_wf + (g − a_w)·Σ_f ρ_f (x_w − x_f) W_wf] / Σ_f W_wf
 //! ```
 //!
-//! (walls are fixed, a_w = 0), clamped at p_w ≥ 0 so a wall never pulls fluid onto it,
-//! and the density ρ_w = EOS⁻¹(p_w). Wall particles then enter the fluid's continuity and
-//! pressure sums like fluid particles with zero velocity (no penetration). They are
-//! left out of the viscous terms: the walls are free-slip, which at μ = 1e-3 Pa·s and
-//! these scales changes the flow less than resolving a no-slip boundary layer would need.
+//! (walls do not accelerate, a_w = 0: at rest, or sliding along themselves at a constant
+//! velocity), clamped at p_w ≥ 0 so a wall never pulls fluid onto it, and the density
+//! ρ_w = EOS⁻¹(p_w). Wall particles then enter the fluid's continuity and pressure sums
+//! like fluid particles with their prescribed velocity u_w (no penetration). What they
+//! do to the viscous terms is the wall model's ([`WallModel`]):
+//!
+//! - free-slip (the default): they are left out of the viscous terms, which at
+//!   μ = 1e-3 Pa·s and a tank's scales changes the flow less than resolving a no-slip
+//!   boundary layer would need;
+//! - no-slip (Adami et al. 2012, their eq. 23): each wall particle takes for the laminar
+//!   viscous term the velocity v_w = 2u_w − ṽ_w, ṽ_w = Σ_f v_f W_wf / Σ_f W_wf the fluid's
+//!   velocity smoothed at it, so that the velocity interpolated on the wall is u_w; the
+//!   term then sums over the wall pairs with the fluid pairs' formula
+//!   ([`viscous`]). The continuity term keeps the prescribed u_w, as Adami et al. have it.
+//!
 //! Layers: ⌈3h/Δx⌉, enough for the widest kernel support (3h) a user can switch to.
 
 use super::Fields;
 use super::eos::Tait;
+use super::pairs::{Pair, Particle};
+use super::viscosity;
 use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+/// What the walls do to the viscous terms (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+#[value(rename_all = "snake_case")]
+pub enum WallModel {
+    /// Left out of the viscous terms (Adami et al.'s pressure only).
+    #[default]
+    FreeSlip,
+    /// The laminar viscous term sums over the walls with v_w = 2u_w − ṽ_w (Adami et al.
+    /// 2012).
+    NoSlip,
+}
+
+impl WallModel {
+    /// Its name in case files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            WallModel::FreeSlip => "free_slip",
+            WallModel::NoSlip => "no_slip",
+        }
+    }
+}
+
+impl std::fmt::Display for WallModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// Pressure, density and mass of every wall particle, written into `out` (the walls'
 /// entries, in order; `f`'s pressures and densities need only the fluid's). On two or
@@ -31,10 +73,21 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>, out: Ou
     let nf = f.n_fluid;
     assert!(out.p.len() == f.x.len() - nf && out.rho.len() == out.p.len());
     assert!(out.mass.len() == out.p.len() && out.volume.len() == out.p.len());
+    assert!(out.slip.as_ref().is_none_or(|s| s.len() == out.p.len()));
     let fill = |first: usize, o: Out<'_>| {
         let entries = o.p.iter_mut().zip(o.rho.iter_mut());
+        let mut slip = o.slip;
         for (k, ((p, rho), (m, v))) in entries.zip(o.mass.iter_mut().zip(o.volume)).enumerate() {
-            (*p, *rho) = wall(f, eos, g, first + k);
+            let w = first + k;
+            if let Some(slip) = slip.as_deref_mut() {
+                let (pw, rw, smoothed) = wall::<true>(f, eos, g, w);
+                (*p, *rho) = (pw, rw);
+                // the velocity the viscous term sees: u_w where the wall is, by
+                // interpolation between it and the fluid's (a dry wall particle keeps u_w)
+                slip[k] = smoothed.map_or(f.v[w], |s| 2.0 * f.v[w] - s);
+            } else {
+                (*p, *rho, _) = wall::<false>(f, eos, g, w);
+            }
             *m = *rho * v;
         }
     };
@@ -46,8 +99,8 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>, out: Ou
     crate::par::join_awake(|| fill(nf, a), || fill(mid, b));
 }
 
-/// The wall particles' entries that [`update`] writes (pressure, density, mass = ρ V) and
-/// their volumes.
+/// The wall particles' entries that [`update`] writes (pressure, density, mass = ρ V,
+/// with no-slip walls the velocity the viscous term sees) and their volumes.
 pub struct Out<'a> {
     /// Pressures.
     pub p: &'a mut [f64],
@@ -57,6 +110,8 @@ pub struct Out<'a> {
     pub mass: &'a mut [f64],
     /// Volumes.
     pub volume: &'a [f64],
+    /// No-slip walls: v_w = 2u_w − ṽ_w per wall particle (None: free-slip).
+    pub slip: Option<&'a mut [Vector2<f64>]>,
 }
 
 impl<'a> Out<'a> {
@@ -66,18 +121,27 @@ impl<'a> Out<'a> {
         let (r0, r1) = self.rho.split_at_mut(mid);
         let (m0, m1) = self.mass.split_at_mut(mid);
         let (v0, v1) = self.volume.split_at(mid);
+        let (s0, s1) = match self.slip {
+            Some(s) => {
+                let (a, b) = s.split_at_mut(mid);
+                (Some(a), Some(b))
+            }
+            None => (None, None),
+        };
         (
             Out {
                 p: p0,
                 rho: r0,
                 mass: m0,
                 volume: v0,
+                slip: s0,
             },
             Out {
                 p: p1,
                 rho: r1,
                 mass: m1,
                 volume: v1,
+                slip: s1,
             },
         )
     }
@@ -114,22 +178,33 @@ pub(crate) fn split(f: &Fields<'_>) -> Option<usize> {
 /// thread costs).
 const MIN_SPLIT: usize = 2048;
 
-/// Wall particle w's pressure and density.
+/// Wall particle w's pressure and density, and with `SMOOTH` the fluid's velocity
+/// smoothed at it (None where no fluid is within its support).
 #[inline]
-fn wall(f: &Fields<'_>, eos: &Tait, g: Vector2<f64>, w: usize) -> (f64, f64) {
+fn wall<const SMOOTH: bool>(
+    f: &Fields<'_>,
+    eos: &Tait,
+    g: Vector2<f64>,
+    w: usize,
+) -> (f64, f64, Option<Vector2<f64>>) {
     let nf = f.n_fluid;
     let h = f.h[w];
     let s2 = f.kernel.support(h).powi(2);
-    let (mut sw, mut sp, mut sr) = (0.0, 0.0, Vector2::zeros());
-    // the engine's lists of wall particles hold fluid neighbours only
-    // (Neighbours::search_with_sources); other lists may hold walls too. The
-    // lists' skin pairs (a third of them) are skipped before the square root.
+    let periodic = f.space.is_periodic();
+    let (mut sw, mut sp, mut sr, mut sv) = (0.0, 0.0, Vector2::zeros(), Vector2::zeros());
+    // the engine's lists of wall particles hold fluid neighbours (and in a periodic
+    // channel walls too); other lists may hold walls too. The lists' skin pairs (a third
+    // of them) are skipped before the square root.
     for &j in f.neighbours.of(w) {
         let j = j as usize;
         if j >= nf {
             continue;
         }
-        let d = f.x[w] - f.x[j];
+        let d = if periodic {
+            f.space.separation_of(f.x[w], f.x[j])
+        } else {
+            f.x[w] - f.x[j]
+        };
         let r2 = d.norm_squared();
         if r2 >= s2 {
             continue;
@@ -138,12 +213,61 @@ fn wall(f: &Fields<'_>, eos: &Tait, g: Vector2<f64>, w: usize) -> (f64, f64) {
         sw += wk;
         sp += f.p[j] * wk;
         sr += d * (f.rho[j] * wk);
+        if SMOOTH {
+            sv += f.v[j] * wk;
+        }
     }
     let p = if sw > 0.0 {
         ((sp + g.dot(&sr)) / sw).max(0.0)
     } else {
         0.0
     };
+    let smoothed = (SMOOTH && sw > 0.0).then(|| sv / sw);
     // most wall particles have no fluid near them: skip the fractional power
-    (p, if p > 0.0 { eos.density(p) } else { eos.rho0 })
+    (p, if p > 0.0 { eos.density(p) } else { eos.rho0 }, smoothed)
+}
+
+/// No-slip walls' laminar viscous acceleration of the fluid, added to `acc`: for each
+/// fluid particle the fluid pairs' own formula ([`viscosity::Pairwise`], its laminar term
+/// only) over its wall pairs, each wall particle w taken at the velocity `slip[w − n_f]`
+/// that [`update`] gave it. One pass over the fluid particles' lists, whose fluid entries
+/// are skipped unread; those with no wall in their support add nothing. Each particle's sum is its own: the same bits on any
+/// threads.
+pub fn viscous(
+    f: &Fields<'_>,
+    packed: &[Particle],
+    params: &viscosity::Params,
+    slip: &[Vector2<f64>],
+    acc: &mut [Vector2<f64>],
+) {
+    use rayon::prelude::*;
+    let nf = f.n_fluid;
+    assert!(acc.len() == nf && slip.len() == f.x.len() - nf);
+    let laminar = viscosity::Params {
+        alpha: None,
+        ..*params
+    };
+    if laminar.mu.is_none() {
+        return;
+    }
+    acc.par_iter_mut().enumerate().for_each(|(i, a)| {
+        let me = &packed[i];
+        let vis = viscosity::Pairwise::new(&laminar, me, f.h[i]);
+        let mut sum = Vector2::zeros();
+        // the wall pairs only: the fluid neighbours (j < n_f) are skipped before any
+        // kernel arithmetic
+        super::pairs::pairs_from::<false>(f, packed, i, nf, |p| {
+            if p.fluid {
+                return;
+            }
+            // the wall particle as the viscous term sees it
+            let pj = Particle {
+                v: slip[p.j - nf],
+                ..*p.pj
+            };
+            let pair = Pair { pj: &pj, ..*p };
+            sum += vis.shared(me, &pair) * pj.mass;
+        });
+        *a += sum;
+    });
 }

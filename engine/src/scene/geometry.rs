@@ -1,7 +1,7 @@
 //! Particles from shapes: fluid on a square lattice or on concentric rings, and the
 //! tank's boundary particles.
 
-use super::{FluidShape, Scene};
+use super::{FluidShape, Scene, Side};
 use nalgebra::Vector2;
 use std::f64::consts::PI;
 
@@ -14,6 +14,8 @@ pub struct Layout {
     pub area: Vec<f64>,
     /// Boundary particles (fixed).
     pub walls: Vec<Vector2<f64>>,
+    /// Their prescribed velocities (zero but on a moving side).
+    pub wall_velocity: Vec<Vector2<f64>>,
     /// Layers of boundary particles (0 without walls).
     pub layers: usize,
 }
@@ -94,16 +96,38 @@ impl Scene {
             let ddy = (w.max[1] - w.min[1]) / ny as f64;
             let x0 = w.min[0];
             let y0 = w.min[1];
-            // columns a in −layers..nx+layers, rows b in −layers..ny; keep those outside
-            for a in -(layers as i64)..(nx + layers) as i64 {
-                for b in -(layers as i64)..ny as i64 {
-                    let inside_x = a >= 0 && a < nx as i64;
-                    let inside_y = b >= 0;
-                    if inside_x && inside_y {
+            let l = layers as i64;
+            let (nx, ny) = (nx as i64, ny as i64);
+            // along a periodic axis the walls run the box's length and no further (their
+            // images continue them); elsewhere they reach `layers` past the box's
+            // corners, so that a support at the box's ends is filled
+            let periodic = self.space().period.map(|p| p.is_some());
+            let columns = if periodic[0] { 0..nx } else { -l..nx + l };
+            let rows = (if w.has(Side::Bottom) { -l } else { 0 })..(if w.has(Side::Top) {
+                ny + l
+            } else {
+                ny
+            });
+            for a in columns {
+                for b in rows.clone() {
+                    // the sides a particle outside the box lies beyond, across first
+                    let beyond = [
+                        (b < 0, Side::Bottom),
+                        (b >= ny, Side::Top),
+                        (a < 0, Side::Left),
+                        (a >= nx, Side::Right),
+                    ];
+                    let Some(side) = beyond
+                        .into_iter()
+                        .filter(|(out, _)| *out)
+                        .map(|(_, s)| s)
+                        .find(|s| w.has(*s))
+                    else {
                         continue;
-                    }
+                    };
                     let p = Vector2::new(x0 + (a as f64 + 0.5) * ddx, y0 + (b as f64 + 0.5) * ddy);
                     out.walls.push(p);
+                    out.wall_velocity.push(w.velocity_of(side));
                 }
             }
         }

@@ -15,6 +15,8 @@
 //! [walls]                        # optional: a tank of fixed boundary particles
 //! min = [0.0, 0.0]
 //! max = [3.0, 1.5]
+//! sides = ["left", "right", "bottom"]   # the default: a tank open at the top
+//! model = "free_slip"            # free_slip | no_slip (Adami et al. 2012)
 //! [material]
 //! density = 1000.0               # ρ0, kg/m³
 //! viscosity = 0.001              # μ, Pa·s
@@ -130,8 +132,9 @@ fn default_mode() -> u32 {
     2
 }
 
-/// A rectangular tank of fixed boundary particles: walls on the left, right and bottom
-/// of the box [min, max], open at the top.
+/// Fixed boundary particles on the sides of the box [min, max]: by default a tank, the
+/// left, right and bottom sides, open at the top; a channel's bottom and top in a box
+/// periodic along x.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Walls {
@@ -139,6 +142,59 @@ pub struct Walls {
     pub min: [f64; 2],
     /// Upper-right inner corner, m.
     pub max: [f64; 2],
+    /// The sides that have walls.
+    #[serde(default = "tank_sides")]
+    pub sides: Vec<Side>,
+    /// How the walls act on the fluid ([`crate::physics::walls::WallModel`]).
+    #[serde(default)]
+    pub model: crate::physics::walls::WallModel,
+    /// A side's prescribed velocity, m/s, along the side (the wall slides along itself:
+    /// a Couette flow's moving plate); the others are at rest.
+    #[serde(default)]
+    pub moving: Vec<Moving>,
+}
+
+/// A side of the walls' box.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    /// x = min.x.
+    Left,
+    /// x = max.x.
+    Right,
+    /// y = min.y.
+    Bottom,
+    /// y = max.y.
+    Top,
+}
+
+/// A side's prescribed velocity.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Moving {
+    /// The side.
+    pub side: Side,
+    /// Its velocity, m/s (along the side).
+    pub velocity: [f64; 2],
+}
+
+fn tank_sides() -> Vec<Side> {
+    vec![Side::Left, Side::Right, Side::Bottom]
+}
+
+impl Walls {
+    /// Has the box a wall on `side`?
+    pub fn has(&self, side: Side) -> bool {
+        self.sides.contains(&side)
+    }
+
+    /// The prescribed velocity of `side` (zero unless it moves).
+    pub fn velocity_of(&self, side: Side) -> Vector2<f64> {
+        self.moving
+            .iter()
+            .find(|m| m.side == side)
+            .map_or_else(Vector2::zeros, |m| Vector2::from(m.velocity))
+    }
 }
 
 /// The box the particles live in, periodic along the axes marked so: a particle leaving
@@ -402,6 +458,10 @@ pub enum ValidationKind {
     HydrostaticTank,
     /// The Taylor–Green vortex in a periodic box: its exact decaying flow.
     TaylorGreen,
+    /// Plane Poiseuille start-up between no-slip plates (Morris, Fox & Zhu 1997).
+    Poiseuille,
+    /// Plane Couette start-up, the top plate sliding (Morris, Fox & Zhu 1997).
+    Couette,
 }
 
 /// The case file as written.
@@ -455,7 +515,7 @@ pub struct Scene {
 pub const PERIODIC_SPACINGS: f64 = 2.0 * 3.45 * 3.0;
 
 /// The case files built into the binary: name and TOML text.
-pub const BUILTIN: [(&str, &str); 7] = [
+pub const BUILTIN: [(&str, &str); 9] = [
     ("dam_break", include_str!("../../../cases/dam_break.toml")),
     (
         "square_droplet",
@@ -481,6 +541,8 @@ pub const BUILTIN: [(&str, &str); 7] = [
         "taylor_green",
         include_str!("../../../cases/taylor_green.toml"),
     ),
+    ("poiseuille", include_str!("../../../cases/poiseuille.toml")),
+    ("couette", include_str!("../../../cases/couette.toml")),
 ];
 
 impl Scene {
@@ -567,8 +629,9 @@ impl Scene {
         if let Some(w) = &f.walls {
             self.finite2("walls.min", w.min)?;
             self.finite2("walls.max", w.max)?;
-            // the tank is open at the top
-            self.fluid_within("walls", "tank", (w.min, w.max), false)?;
+            // a tank is open at the top
+            self.fluid_within("walls", "tank", (w.min, w.max), w.has(Side::Top))?;
+            self.check_moving(w)?;
         }
         if let Some(d) = &f.domain {
             self.check_domain(d)?;
@@ -718,9 +781,39 @@ impl Scene {
         Ok(())
     }
 
+    /// The walls' moving sides: sides with walls, each once, moving along themselves.
+    fn check_moving(&self, w: &Walls) -> Result<(), SceneError> {
+        for (k, m) in w.moving.iter().enumerate() {
+            let field = format!("walls.moving[{k}]");
+            self.finite2(&format!("{field}.velocity"), m.velocity)?;
+            if !w.has(m.side) {
+                return Err(self.invalid(
+                    &field,
+                    format!("the side {:?} has no wall (walls.sides = {:?})", m.side, w.sides),
+                ));
+            }
+            if w.moving[..k].iter().any(|o| o.side == m.side) {
+                return Err(self.invalid(&field, format!("the side {:?} moves twice", m.side)));
+            }
+            let normal = match m.side {
+                Side::Left | Side::Right => m.velocity[0],
+                Side::Bottom | Side::Top => m.velocity[1],
+            };
+            if normal != 0.0 {
+                return Err(self.invalid(
+                    &format!("{field}.velocity"),
+                    format!(
+                        "{:?} crosses its side: a wall slides along itself only (its component across the side must be 0)",
+                        m.velocity
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The periodic box's own fields: finite corners, a positive size, a periodic axis at
-    /// least, no walls with it (a tank in a periodic box is not built yet), the fluid
-    /// inside it.
+    /// least, walls only as a channel along a periodic axis, the fluid inside it.
     fn check_domain(&self, d: &Domain) -> Result<(), SceneError> {
         self.finite2("domain.min", d.min)?;
         self.finite2("domain.max", d.max)?;
@@ -739,13 +832,40 @@ impl Scene {
                 "no axis is periodic; give periodic = [true, false], [false, true] or [true, true] (or remove [domain])",
             ));
         }
-        if self.file.walls.is_some() {
-            return Err(self.invalid(
-                "domain",
-                "a periodic box with [walls] is not supported yet: remove one of them",
-            ));
+        if let Some(w) = &self.file.walls {
+            self.check_channel(d, w)?;
         }
         self.fluid_within("domain", "box", (d.min, d.max), true)
+    }
+
+    /// Walls in a periodic box: a channel, its walls on the sides across the periodic
+    /// axis only, running the box's whole length along it.
+    fn check_channel(&self, d: &Domain, w: &Walls) -> Result<(), SceneError> {
+        for (k, across) in [(0, [Side::Left, Side::Right]), (1, [Side::Bottom, Side::Top])] {
+            if !d.periodic[k] {
+                continue;
+            }
+            let axis = ["x", "y"][k];
+            if across.iter().any(|s| w.has(*s)) {
+                return Err(self.invalid(
+                    "walls.sides",
+                    format!(
+                        "the box is periodic along {axis}: walls go only on the sides along it (a channel), not across it"
+                    ),
+                ));
+            }
+            let eps = 1e-9 * (d.max[k] - d.min[k]);
+            if (w.min[k] - d.min[k]).abs() > eps || (w.max[k] - d.max[k]).abs() > eps {
+                return Err(self.invalid(
+                    "walls",
+                    format!(
+                        "along the periodic {axis} axis the walls must run the box's length: walls.min/max[{k}] = {}/{} against domain {}/{}",
+                        w.min[k], w.max[k], d.min[k], d.max[k]
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Does the fluid lie within `min`–`max` (its top too with `top`)? Else the error of

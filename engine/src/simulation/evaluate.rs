@@ -53,6 +53,13 @@ impl Simulation {
         // in this core's cache, from where the other thread fetches them
         halves(acc.len(), &mut acc[..], |_, acc| acc.fill(Vector2::zeros()));
         let by_wall = self.pair_sweep(&mut observe, &mut acc);
+        if self.model.wall_model == walls::WallModel::NoSlip {
+            let before = observe.as_ref().map(|_| acc.clone());
+            self.wall_viscosity(&mut acc);
+            if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
+                obs("wall_viscosity", &before, &acc);
+            }
+        }
         let corrected = self.settings.scheme != Scheme::Sph;
         let surface_tension = self.model.surface_tension.is_some();
         if (corrected && self.model.free_surface_pressure) || surface_tension {
@@ -145,11 +152,17 @@ impl Simulation {
             self.times.time("neighbours", || {
                 if space.is_periodic() {
                     // the particles and their images across the box's sides, whose list
-                    // entries become their particles (the box holds no walls)
-                    let (images, of) = space.images(&x[..nf], support + skin);
+                    // entries become their particles. A channel's walls run along a
+                    // periodic side: they are imaged too (so that the fluid sees the walls
+                    // across it), and their lists are searched in full (so that a wall
+                    // particle sees the fluid's images; its wall entries are not summed)
+                    let walls = x.len() > nf;
+                    let imaged = if walls { &x[..] } else { &x[..nf] };
+                    let (images, of) = space.images(imaged, support + skin);
                     let all: Vec<Vector2<f64>> = x.iter().chain(&images).copied().collect();
                     let radius = vec![support + skin; all.len()];
-                    nb.search_counting_into(search, &all, &radius, nf, support, backend);
+                    let sources = if walls { x.len() } else { nf };
+                    nb.search_counting_into(search, &all, &radius, sources, support, backend);
                     nb.fold_images(x.len(), &of);
                 } else {
                     nb.search_counting_into(search, x, &radius, nf, support, backend)
@@ -217,14 +230,44 @@ impl Simulation {
     /// The wall particles' pressure, density and mass from the fluid beside them.
     fn update_walls(&mut self) {
         let (eos, gravity) = (self.model.eos, self.model.gravity);
-        let (f, out) = self.state.d.wall_update(
+        let nw = self.walls.len();
+        let no_slip = self.model.wall_model == walls::WallModel::NoSlip;
+        let (f, mut out) = self.state.d.wall_update(
             self.settings.kernel,
             &self.ws.nb,
             self.settings.backend(),
             self.space,
         );
+        if no_slip {
+            self.ws.slip.resize(nw, Vector2::zeros());
+            out.slip = Some(&mut self.ws.slip[..]);
+        } else {
+            self.ws.slip = Vec::new();
+        }
         self.times
             .time("walls", || walls::update(&f, &eos, gravity, out));
+    }
+
+    /// No-slip walls' viscous acceleration of the fluid ([`walls::viscous`]).
+    fn wall_viscosity(&mut self, acc: &mut [Vector2<f64>]) {
+        let m = &self.model;
+        let Some(params) =
+            viscosity::Params::new(m.viscosity, m.viscous_form, None, m.eos.c0).filter(|_| {
+                m.walls && m.wall_model == walls::WallModel::NoSlip && m.viscosity.is_some()
+            })
+        else {
+            return;
+        };
+        let f = self.state.d.fields(
+            self.settings.kernel,
+            &self.ws.nb,
+            self.settings.backend(),
+            self.space,
+        );
+        let (packed, slip) = (&self.ws.packed, &self.ws.slip);
+        self.times.time("wall_viscosity", || {
+            walls::viscous(&f, packed, &params, slip, acc)
+        });
     }
 
     /// The continuity equation's parameters for the model.

@@ -153,7 +153,7 @@ impl Simulation {
                 // a wall particle's list holds its fluid neighbours (with the search's skin)
                 let wet = self.ws.nb.of(w).iter().any(|&j| {
                     let j = j as usize;
-                    j < nf && (d.x[w] - d.x[j]).norm_squared() < s2
+                    j < nf && self.space.separation_of(d.x[w], d.x[j]).norm_squared() < s2
                 });
                 WallSample {
                     pressure: d.p[w],

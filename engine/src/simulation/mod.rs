@@ -414,6 +414,7 @@ impl Simulation {
                 | Key::ArtificialViscosity
                 | Key::DensityDiffusion
                 | Key::SurfaceTension
+                | Key::Walls
         );
         if change.key() == Key::SplitTerms
             && next.split_terms != self.settings.split_terms
@@ -625,7 +626,9 @@ fn initial_state(scene: &Scene, settings: &Settings) -> (State, Arc<Vec<Vector2<
     let mut x = layout.fluid.clone();
     x.extend_from_slice(&layout.walls);
     let mut rho = vec![rho0; n];
-    let mut v = vec![Vector2::zeros(); n];
+    let mut v = vec![Vector2::zeros(); n_fluid];
+    // the walls at their prescribed velocities (a moving side's; the rest at rest)
+    v.extend_from_slice(&layout.wall_velocity);
     if f.initial.is_some() {
         // a given flow: its velocity, and ρ from its pressure
         for i in 0..n_fluid {
@@ -636,7 +639,10 @@ fn initial_state(scene: &Scene, settings: &Settings) -> (State, Arc<Vec<Vector2<
             }
         }
     } else if let Some(g) = f.physics.gravity.map(Vector2::from) {
-        // hydrostatic start under gravity: ρ from p = ρ0 |g| (top − y)
+        // hydrostatic start under gravity: ρ from p = ρ0 |g| (top − y); along a periodic
+        // axis the body force drives a flow (a channel's) that no pressure balances
+        let space = scene.space();
+        let g = Vector2::from_fn(|k, _| if space.period[k].is_some() { 0.0 } else { g[k] });
         let gn = g.norm();
         if gn > 0.0 {
             let (_, hi) = scene.fluid_bounds();
@@ -712,6 +718,7 @@ fn model_of(scene: &Scene, settings: &Settings) -> Model {
             .surface_tension
             .filter(|_| settings.surface_tension),
         walls: f.walls.is_some(),
+        wall_model: settings.walls,
         free_surface_pressure: f.physics.free_surface_pressure,
     }
 }

@@ -98,6 +98,9 @@ pub(crate) struct Workspace {
     /// The walls' entries of `packed` hold the walls as last updated (every evaluation
     /// packs them after it updates them); false once `packed` is released.
     pub walls_packed: bool,
+    /// No-slip walls: the velocity the viscous term sees at each wall particle
+    /// ([`crate::physics::walls::update`]).
+    pub slip: Vec<Vector2<f64>>,
     /// The largest squared speed and acceleration of the fluid, from the Verlet step's
     /// fused end, for the next step's limits; cleared by every evaluation (which changes
     /// the accelerations) and taken by the step that uses them.
@@ -191,6 +194,8 @@ pub(crate) fn permute_fluid(
         // written again before they are read
         // the walls' entries: the walls are not sorted
         walls_packed: _,
+        // the walls' entries: written at every wall update
+        slip: _,
         maxima: _,
         p_sym: _,
         moments: _,

@@ -274,16 +274,16 @@ impl ContinuityRange<'_> {
         for k in 0..part.len() {
             let i = first + k;
             let me = &packed[i];
-            let mut ai = continuity::Rate::default();
-            for (j, gw_r) in wall_pairs(part, k) {
-                ai.add(c, me, &wall_pair(me, packed, j, gw_r));
-            }
-            let own = Own::of(isa, me);
             let space = if PERIODIC {
                 part.space_around(me.x)
             } else {
                 Space::OPEN
             };
+            let mut ai = continuity::Rate::default();
+            for (j, gw_r) in wall_pairs(part, k) {
+                ai.add(c, me, &wall_pair(&space, me, packed, j, gw_r));
+            }
+            let own = Own::of(isa, me);
             let (div, diff) = ai.sums();
             let mut si = isa.two([div, diff]);
             let fl = part.fluid_of::<false>(k);
@@ -354,13 +354,13 @@ impl<const RATE: bool, const MORRIS: bool> LeanRange<'_, RATE, MORRIS> {
             let me = &packed[i];
             let pi = pressure::Symmetric::new(me);
             let c = Coefficients::of(isa, &PerI::new(b, me, h[i]), MORRIS);
-            let ai = lean_walls::<RATE>(b.cont.as_ref(), me, packed, part, k, &pi);
-            let own = Own::of(isa, me);
             let space = if PERIODIC {
                 part.space_around(me.x)
             } else {
                 Space::OPEN
             };
+            let ai = lean_walls::<RATE>(&space, b.cont.as_ref(), me, packed, part, k, &pi);
+            let own = Own::of(isa, me);
             let (div, diff) = ai.rate.sums();
             let mut si = isa.four(&[div, diff, ai.force.x, ai.force.y]);
             let fl = part.fluid_of::<false>(k);
@@ -452,11 +452,16 @@ impl<const RATE: bool, const MORRIS: bool> CorrectedRange<'_, RATE, MORRIS> {
             let h = h[i];
             let pi = pressure::Symmetric::new(me);
             let c = Coefficients::of(isa, &PerI::new(b, me, h), MORRIS);
+            let space = if PERIODIC {
+                part.space_around(me.x)
+            } else {
+                Space::OPEN
+            };
             let mut ai = super::Acc::default();
             let mut p_sym = nalgebra::Vector2::zeros();
             // walls per pair, as in the fused pass
             for (j, gw_r) in wall_pairs(part, k) {
-                let p = wall_pair(me, packed, j, gw_r);
+                let p = wall_pair(&space, me, packed, j, gw_r);
                 if let (true, Some(c)) = (RATE, b.cont.as_ref()) {
                     ai.rate.add(c, me, &p);
                 }
@@ -466,11 +471,6 @@ impl<const RATE: bool, const MORRIS: bool> CorrectedRange<'_, RATE, MORRIS> {
             }
             let ri = Rec::of(&ai, p_sym);
             let own = Own::of(isa, me);
-            let space = if PERIODIC {
-                part.space_around(me.x)
-            } else {
-                Space::OPEN
-            };
             let inv_h = isa.splat(1.0 / h);
             // the test scalar s of t = s ξ: −h² W′(r)/r for the ∇W tests, W for the ξW
             let gradient = gradient_tests.then(|| isa.splat(-h * h));
