@@ -1234,3 +1234,41 @@ fn the_walls_pressure_error_is_the_tanks_wall_metric_particle_by_particle() {
     let want = m.get("pressure_l1_error").unwrap();
     assert!((l1 - want).abs() < 1e-12, "{l1} {want}");
 }
+
+#[test]
+fn the_channel_flows_follow_their_series_solutions_with_no_slip_walls() {
+    // Morris, Fox & Zhu (1997): the start-up of plane Poiseuille (a body force between
+    // plates at rest) and Couette (the top plate sliding) flows, against their sine-series
+    // solutions, at the cases' resolution (40 spacings across the channel), with Adami's
+    // no-slip walls. Measured: Poiseuille's steady profile 0.62% off (L2 over u_max), its
+    // start-up 0.06–0.41% at Morris's four times, the wall shear stress from the profile's
+    // quadratic fit 0.68% off; Couette 0.0098% steady, 0.09–0.15% in the start-up, its
+    // shear stress 6e-6 off. The bounds sit just above each.
+    let (_, p) = run_case("poiseuille", &[]);
+    let v = &p.validation;
+    assert!(v["profile_l2_error_end"] < 0.0075, "{v:?}");
+    for k in 1..=4 {
+        assert!(v[&format!("profile_l2_error_t{k}")] < 0.005, "{v:?}");
+    }
+    assert!(v["wall_shear_stress_relative_error"].abs() < 0.009, "{v:?}");
+    let (_, c) = run_case("couette", &[]);
+    let v = &c.validation;
+    assert!(v["profile_l2_error_end"] < 2e-4, "{v:?}");
+    for k in 1..=4 {
+        assert!(v[&format!("profile_l2_error_t{k}")] < 0.002, "{v:?}");
+    }
+    assert!(v["wall_shear_stress_relative_error"].abs() < 1e-4, "{v:?}");
+    // free-slip walls hold nothing back: the Poiseuille flow accelerates as a plug
+    // (u = F t, 8 u_max by t = 1 s: measured 7.4) and the Couette plate drags nothing
+    // (the fluid stays at rest: the error is 1/√3 of U, measured 0.577)
+    let free = [Change::Walls(sphlab::physics::walls::WallModel::FreeSlip)];
+    let (_, p) = run_case("poiseuille", &free);
+    assert!(
+        p.validation["profile_l2_error_end"] > 5.0,
+        "{:?}",
+        p.validation
+    );
+    let (_, c) = run_case("couette", &free);
+    let e = c.validation["profile_l2_error_end"];
+    assert!((e - 1.0 / 3f64.sqrt()).abs() < 0.01, "{e}");
+}

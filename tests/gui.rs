@@ -506,3 +506,53 @@ fn every_fields_name_unit_and_description_has_the_panels_glyphs() {
     });
     assert!(missing.is_empty(), "{missing:?}");
 }
+
+#[test]
+fn the_wall_model_switches_in_the_panel_mid_run() {
+    // the Poiseuille channel with its no-slip walls, switched to free-slip and back from
+    // the settings' "walls" menu while it runs: each switch is an event of the session
+    // and the run steps on with finite values
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1500.0, 950.0))
+        .build_eframe(|cc| {
+            App::new(
+                cc.egui_ctx.clone(),
+                Start {
+                    case: Some("poiseuille".into()),
+                    ..Default::default()
+                },
+            )
+        });
+    use sphlab::physics::walls::WallModel;
+    until(&mut h, "a running channel", |a| {
+        report(a).is_some_and(|r| r.step > 5 && r.status == Status::Running)
+    });
+    assert_eq!(report(h.state()).unwrap().settings.walls, WallModel::NoSlip);
+    for (entry, model) in [
+        ("free_slip", WallModel::FreeSlip),
+        ("no_slip", WallModel::NoSlip),
+    ] {
+        choose(&mut h, "walls", entry);
+        until(&mut h, entry, |a| {
+            report(a).is_some_and(|r| r.settings.walls == model)
+        });
+        let switched = report(h.state()).unwrap().step;
+        until(&mut h, "twenty more steps", |a| {
+            report(a).is_some_and(|r| r.step > switched + 20)
+        });
+        let (view, r) = h.state().latest.clone().unwrap();
+        assert!(r.time.is_finite() && r.dt > 0.0);
+        assert!(
+            view.frame
+                .velocity
+                .iter()
+                .all(|v| v.x.is_finite() && v.y.is_finite())
+        );
+    }
+    let shared = h.state().shared().unwrap();
+    let texts: Vec<&str> = shared.events.iter().map(|e| e.text.as_str()).collect();
+    assert!(
+        texts.contains(&"walls = free_slip") && texts.contains(&"walls = no_slip"),
+        "{texts:?}"
+    );
+}

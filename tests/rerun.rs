@@ -1150,3 +1150,32 @@ fn the_walls_carry_their_own_values_and_the_error_views_their_own_fields() {
         assert!(band.iter().all(|&k| a.colours[k] != bottom));
     }
 }
+
+#[test]
+fn a_wall_model_switch_is_an_event_of_the_recording() {
+    // the Couette channel switched to free-slip walls while it runs: the recording's
+    // events hold the switch at its step, and the frames after it go on
+    let dir = scratch("walls-switch");
+    let path = dir.join("couette.rrd");
+    let (tx, rx) = std::sync::mpsc::channel();
+    tx.send(SessionCommand::Apply(Change::Walls(
+        sphlab::physics::walls::WallModel::FreeSlip,
+    )))
+    .unwrap();
+    let s = session("couette", &[], 0.05).with_commands(rx);
+    let (frames, _, session) = record(s, &path);
+    assert!(session.divergence().is_none());
+    assert_eq!(
+        session.settings().walls,
+        sphlab::physics::walls::WallModel::FreeSlip
+    );
+    let chunks = read_chunks(&path).unwrap();
+    assert!(
+        events(&chunks).iter().any(|t| t == "walls = free_slip"),
+        "{:?}",
+        events(&chunks)
+    );
+    assert!(frames.len() > 2);
+    verify_with_cli(&path);
+    std::fs::remove_dir_all(dir).unwrap();
+}

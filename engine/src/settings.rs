@@ -781,6 +781,7 @@ mod tests {
             Change::SplitTerms(true),
             Change::Curvature(true),
             Change::Simd(false),
+            Change::Walls(WallModel::NoSlip),
         ];
         let before = s.clone();
         for c in changes {
@@ -842,5 +843,17 @@ mod tests {
             }
         }
         assert_eq!(Change::Scheme(Scheme::Kgf).to_string(), "scheme = kgf");
+    }
+
+    #[test]
+    fn a_wall_model_needs_walls() {
+        let scene = Scene::builtin("taylor_green").expect("built-in case");
+        let mut s = Settings::of_scene(&scene);
+        let e = s
+            .set(&scene, Change::Walls(WallModel::NoSlip))
+            .expect_err("refused");
+        assert!(e.problem.contains("no [walls]"), "{e}");
+        s.set(&scene, Change::Walls(WallModel::FreeSlip))
+            .expect("free-slip, the default, is every case's");
     }
 }

@@ -72,8 +72,15 @@ fn settings(app: &Controls<'_>, ui: &mut egui::Ui, asked: &mut Vec<Asked>) {
                     format!("{} ({})", info.label, info.unit)
                 };
                 let l = ui.label(label).on_hover_text(info.help);
-                let enabled = !(info.key == crate::settings::Key::SurfaceTension
-                    && scene.file.physics.surface_tension.is_none());
+                // a term the case cannot have: surface tension without σ, a wall model
+                // without walls
+                let enabled = match info.key {
+                    crate::settings::Key::SurfaceTension => {
+                        scene.file.physics.surface_tension.is_some()
+                    }
+                    crate::settings::Key::Walls => scene.file.walls.is_some(),
+                    _ => true,
+                };
                 ui.horizontal(|ui| {
                     ui.add_enabled_ui(enabled, |ui| {
                         if let Some(c) = control(ui, info, now, l.id) {

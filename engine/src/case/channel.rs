@@ -49,6 +49,9 @@ const CUTOFF: f64 = 1e-17;
 /// figure: 0.0225, 0.045, 0.1125 and 0.225 s for L = 1 mm, ν = 1e-6 m²/s).
 pub const REPORTED: [f64; 4] = [0.0225, 0.045, 0.1125, 0.225];
 
+/// L²/ν of Morris et al.'s channels (L = 1 mm, ν = 1e-6 m²/s), s.
+const MORRIS_TIME: f64 = 1.0;
+
 impl Channel {
     /// The Poiseuille case of a scene: a box periodic along x with no-slip walls at its
     /// bottom and top, at rest, and gravity along x as the driving force.
@@ -78,7 +81,9 @@ impl Channel {
     fn build(scene: &Scene, drive: Drive, name: &str) -> Result<Box<dyn Case>, String> {
         let f = &scene.file;
         let (Some(w), Some(d)) = (&f.walls, &f.domain) else {
-            return Err(format!("{name} needs [walls] and a [domain] periodic along x"));
+            return Err(format!(
+                "{name} needs [walls] and a [domain] periodic along x"
+            ));
         };
         if d.periodic != [true, false] || !(w.has(Side::Bottom) && w.has(Side::Top)) {
             return Err(format!(
@@ -91,7 +96,9 @@ impl Channel {
         }
         let mu = f.material.viscosity;
         if mu <= 0.0 {
-            return Err(format!("{name} is a viscous flow: give material.viscosity > 0"));
+            return Err(format!(
+                "{name} is a viscous flow: give material.viscosity > 0"
+            ));
         }
         Ok(Box::new(Channel {
             drive,
@@ -138,7 +145,11 @@ impl Channel {
                 u * eta
                     + modes(1, 1)
                         .map(|n| {
-                            let sign = if n as usize % 2 == 0 { 1.0 } else { -1.0 };
+                            let sign = if (n as usize).is_multiple_of(2) {
+                                1.0
+                            } else {
+                                -1.0
+                            };
                             2.0 * u * sign / (n * PI) * (n * PI * eta).sin() * decay(n)
                         })
                         .sum::<f64>()
@@ -173,14 +184,13 @@ impl Case for Channel {
         let f = sim.fluid();
         let t = sim.time();
         let n = f.x.len().max(1) as f64;
-        let l2 = (f
-            .x
-            .iter()
-            .zip(f.v)
-            .map(|(x, v)| (v - Vector2::new(self.exact(x.y, t), 0.0)).norm_squared())
-            .sum::<f64>()
-            / n)
-            .sqrt();
+        let l2 =
+            (f.x.iter()
+                .zip(f.v)
+                .map(|(x, v)| (v - Vector2::new(self.exact(x.y, t), 0.0)).norm_squared())
+                .sum::<f64>()
+                / n)
+                .sqrt();
         m.set("profile_l2_error", l2 / self.speed());
         // the shear stress at the bottom plate: the profile's quadratic fit, its slope at
         // the plate (measured from the plate, so the fit is well conditioned)
@@ -192,17 +202,19 @@ impl Case for Channel {
         if let Some([_, b, _]) = quadratic(&points) {
             m.set("wall_shear_stress", self.mu * b / self.width);
         }
-        let mid = f
-            .x
-            .iter()
-            .zip(f.v)
-            .filter(|(x, _)| ((x.y - self.bottom) / self.width - 0.5).abs() < 0.05)
-            .map(|(_, v)| v.x)
-            .collect::<Vec<_>>();
+        let mid =
+            f.x.iter()
+                .zip(f.v)
+                .filter(|(x, _)| ((x.y - self.bottom) / self.width - 0.5).abs() < 0.05)
+                .map(|(_, v)| v.x)
+                .collect::<Vec<_>>();
         if !mid.is_empty() {
             m.set("centre_speed", mid.iter().sum::<f64>() / mid.len() as f64);
         }
-        m.set("centre_speed_exact", self.exact(self.bottom + 0.5 * self.width, t));
+        m.set(
+            "centre_speed_exact",
+            self.exact(self.bottom + 0.5 * self.width, t),
+        );
     }
 
     fn exact_velocity(&self, x: Vector2<f64>, t: f64) -> Option<Vector2<f64>> {
@@ -215,7 +227,12 @@ impl Case for Channel {
                 id: "centre_speed".into(),
                 title: "speed at the channel's centre, m/s".into(),
                 lines: vec![
-                    Line::metric("simulation", "mean u_x within L/20 of the centre (m/s)", "centre_speed", 1.0),
+                    Line::metric(
+                        "simulation",
+                        "mean u_x within L/20 of the centre (m/s)",
+                        "centre_speed",
+                        1.0,
+                    ),
                     Line::metric("exact", "series solution (m/s)", "centre_speed_exact", 1.0),
                 ],
             },
@@ -233,8 +250,17 @@ impl Case for Channel {
                 id: "wall_shear_stress".into(),
                 title: "wall shear stress at the bottom plate, Pa".into(),
                 lines: vec![
-                    Line::metric("simulation", "μ ∂u/∂y of the profile's quadratic fit (Pa)", "wall_shear_stress", 1.0),
-                    Line::reference("steady", "steady exact (Pa)", LineValue::Constant(self.shear_exact())),
+                    Line::metric(
+                        "simulation",
+                        "μ ∂u/∂y of the profile's quadratic fit (Pa)",
+                        "wall_shear_stress",
+                        1.0,
+                    ),
+                    Line::reference(
+                        "steady",
+                        "steady exact (Pa)",
+                        LineValue::Constant(self.shear_exact()),
+                    ),
                 ],
             },
         ]
@@ -246,16 +272,15 @@ impl Case for Channel {
         if let Some(&last) = l2.value.last() {
             out.insert("profile_l2_error_end".into(), last);
         }
-        // at Morris et al.'s times (in units of L²/ν, from their 1 mm and 1e-6 m²/s):
+        // at Morris et al.'s times (scaled by L²/ν against their 1 mm and 1e-6 m²/s):
         // the frame nearest each
-        let scale = self.width * self.width / self.nu / (1e-3 * 1e-3 / 1e-6);
+        let scale = self.width * self.width / self.nu / MORRIS_TIME;
         for (k, at) in REPORTED.iter().enumerate() {
             let want = at * scale;
-            if let Some((_, v)) = l2
-                .t
-                .iter()
-                .zip(&l2.value)
-                .min_by(|a, b| (a.0 - want).abs().total_cmp(&(b.0 - want).abs()))
+            if let Some((_, v)) =
+                l2.t.iter()
+                    .zip(&l2.value)
+                    .min_by(|a, b| (a.0 - want).abs().total_cmp(&(b.0 - want).abs()))
             {
                 out.insert(format!("profile_l2_error_t{}", k + 1), *v);
             }

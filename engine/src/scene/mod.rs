@@ -789,7 +789,10 @@ impl Scene {
             if !w.has(m.side) {
                 return Err(self.invalid(
                     &field,
-                    format!("the side {:?} has no wall (walls.sides = {:?})", m.side, w.sides),
+                    format!(
+                        "the side {:?} has no wall (walls.sides = {:?})",
+                        m.side, w.sides
+                    ),
                 ));
             }
             if w.moving[..k].iter().any(|o| o.side == m.side) {
@@ -841,7 +844,10 @@ impl Scene {
     /// Walls in a periodic box: a channel, its walls on the sides across the periodic
     /// axis only, running the box's whole length along it.
     fn check_channel(&self, d: &Domain, w: &Walls) -> Result<(), SceneError> {
-        for (k, across) in [(0, [Side::Left, Side::Right]), (1, [Side::Bottom, Side::Top])] {
+        for (k, across) in [
+            (0, [Side::Left, Side::Right]),
+            (1, [Side::Bottom, Side::Top]),
+        ] {
             if !d.periodic[k] {
                 continue;
             }

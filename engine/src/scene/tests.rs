@@ -171,3 +171,45 @@ fn a_periodic_box_is_checked_where_it_is_written() {
         .to_string();
     assert!(e.contains("fluid[0].perturb"), "{e}");
 }
+
+#[test]
+fn a_channel_is_checked_field_by_field() {
+    // the built-in Couette channel, spoilt one field at a time: each error names the
+    // field and says what is allowed
+    let base = include_str!("../../../cases/couette.toml");
+    assert!(crate::load::text(base, Source::Builtin("test")).is_ok());
+    let bad = |from: &str, to: &str, words: &[&str]| {
+        assert!(base.contains(from), "{from}");
+        let text = base.replace(from, to);
+        let e = crate::load::text(&text, Source::Builtin("test"))
+            .unwrap_err()
+            .to_string();
+        for w in words {
+            assert!(e.contains(w), "{to}: {e}");
+        }
+    };
+    // walls across the periodic axis
+    bad(
+        "sides = [\"bottom\", \"top\"]",
+        "sides = [\"bottom\", \"top\", \"left\"]",
+        &["walls.sides", "periodic along x"],
+    );
+    // walls longer than the box along it
+    bad(
+        "[walls]\nmin = [0.0, 0.0]",
+        "[walls]\nmin = [-1.0e-4, 0.0]",
+        &["walls", "run the box's length"],
+    );
+    // a plate moving across itself, or a side without a wall moving
+    bad(
+        "velocity = [2.5e-5, 0.0]",
+        "velocity = [2.5e-5, 1.0e-6]",
+        &["walls.moving[0].velocity", "slides along itself"],
+    );
+    bad(
+        "side = \"top\"",
+        "side = \"left\"",
+        &["walls.moving[0]", "no wall"],
+    );
+    bad("model = \"no_slip\"", "model = \"sticky\"", &["model"]);
+}

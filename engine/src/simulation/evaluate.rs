@@ -251,8 +251,8 @@ impl Simulation {
     /// No-slip walls' viscous acceleration of the fluid ([`walls::viscous`]).
     fn wall_viscosity(&mut self, acc: &mut [Vector2<f64>]) {
         let m = &self.model;
-        let Some(params) =
-            viscosity::Params::new(m.viscosity, m.viscous_form, None, m.eos.c0).filter(|_| {
+        let Some(params) = viscosity::Params::new(m.viscosity, m.viscous_form, None, m.eos.c0)
+            .filter(|_| {
                 m.walls && m.wall_model == walls::WallModel::NoSlip && m.viscosity.is_some()
             })
         else {
