@@ -1272,3 +1272,48 @@ fn the_channel_flows_follow_their_series_solutions_with_no_slip_walls() {
     let e = c.validation["profile_l2_error_end"];
     assert!((e - 1.0 / 3f64.sqrt()).abs() < 0.01, "{e}");
 }
+
+#[test]
+fn no_slip_walls_are_part_of_the_applied_viscous_operator() {
+    // `laplacian_error` runs the step's viscous operator: with no-slip walls their pass
+    // is part of it, so beside the plates the field differs from the free-slip walls'
+    // (where the walls take no part), and away from them (beyond the support) it is the
+    // same bit for bit; across the periodic sides it is NaN. At the start, on the lattice.
+    use sphlab::physics::walls::WallModel;
+    let s = Scene::builtin("poiseuille").unwrap();
+    let field = FieldSet::of(&[Field::LaplacianError]);
+    let mut no = Simulation::of(&s, &[]).unwrap();
+    let mut free = Simulation::of(&s, &[Change::Walls(WallModel::FreeSlip)]).unwrap();
+    let (a, b) = (no.frame(field, false), free.frame(field, false));
+    let (ea, eb) = (
+        a.field(Field::LaplacianError).unwrap(),
+        b.field(Field::LaplacianError).unwrap(),
+    );
+    let (dx, l) = (2.5e-5, 1.0e-3);
+    let reach = 3.0 * 1.3 * dx;
+    let (mut near, mut far) = (Vec::new(), 0);
+    for (k, x) in a.position.iter().enumerate() {
+        if ea[k].is_nan() {
+            assert!(eb[k].is_nan());
+            continue;
+        }
+        // the nearest wall particle lies Δx/2 beyond the plate
+        let wall = x.y.min(l - x.y) + 0.5 * dx;
+        if wall >= reach {
+            assert_eq!(ea[k].to_bits(), eb[k].to_bits(), "{x:?}");
+            far += 1;
+        } else {
+            near.push((wall / dx, ea[k], eb[k]));
+        }
+    }
+    assert!(far > 100 && !near.is_empty());
+    assert!(near.iter().all(|(_, a, b)| a != b), "{near:?}");
+    // measured in the first layer: 0.367–0.370 with the no-slip walls' pass, 0.411
+    // without it (the walls missing from the sum); 7.3e-3 beyond the walls' reach
+    let first: Vec<_> = near.iter().filter(|(y, _, _)| *y < 1.1).collect();
+    assert!(
+        first
+            .iter()
+            .all(|(_, a, b)| *a > 0.3 && *a < 0.38 && *b > 0.40 && *b < 0.42)
+    );
+}

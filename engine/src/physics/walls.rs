@@ -82,9 +82,7 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>, out: Ou
             if let Some(slip) = slip.as_deref_mut() {
                 let (pw, rw, smoothed) = wall::<true>(f, eos, g, w);
                 (*p, *rho) = (pw, rw);
-                // the velocity the viscous term sees: u_w where the wall is, by
-                // interpolation between it and the fluid's (a dry wall particle keeps u_w)
-                slip[k] = smoothed.map_or(f.v[w], |s| 2.0 * f.v[w] - s);
+                slip[k] = no_slip(f.v[w], smoothed);
             } else {
                 (*p, *rho, _) = wall::<false>(f, eos, g, w);
             }
@@ -177,6 +175,23 @@ pub(crate) fn split(f: &Fields<'_>) -> Option<usize> {
 /// done on one thread (a few microseconds, about what handing half of it to another
 /// thread costs).
 const MIN_SPLIT: usize = 2048;
+
+/// The velocity a no-slip wall particle shows the viscous term: 2u_w − ṽ_w, so that the
+/// velocity interpolated between it and the fluid is its prescribed u_w where the wall is
+/// (a dry wall particle, with no ṽ_w, keeps u_w).
+#[inline]
+fn no_slip(u: Vector2<f64>, smoothed: Option<Vector2<f64>>) -> Vector2<f64> {
+    smoothed.map_or(u, |s| 2.0 * u - s)
+}
+
+/// The no-slip velocities of every wall particle of `f` (their prescribed velocities
+/// `f.v[n_f..]`, the fluid's `f.v[..n_f]`), as [`update`] sets them: for the applied
+/// viscous operator's test velocities.
+pub fn slip_of(f: &Fields<'_>, eos: &Tait) -> Vec<Vector2<f64>> {
+    (f.n_fluid..f.x.len())
+        .map(|w| no_slip(f.v[w], wall::<true>(f, eos, Vector2::zeros(), w).2))
+        .collect()
+}
 
 /// Wall particle w's pressure and density, and with `SMOOTH` the fluid's velocity
 /// smoothed at it (None where no fluid is within its support).

@@ -9,7 +9,7 @@ use crate::physics::continuity;
 use crate::physics::pair_table::PairTable;
 use crate::physics::pairs::{Out, Particle, Sweep};
 use crate::physics::pressure::{self, Operator};
-use crate::physics::viscosity;
+use crate::physics::{Fields, viscosity, walls};
 use crate::scheme::Probe;
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -258,7 +258,7 @@ impl Simulation {
     /// The continuity term's error at every fluid particle on a linear velocity: the
     /// step's own continuity pass ([`Sweep::continuity`], without its density diffusion)
     /// run on v = A(x − x₀), A = [[0.6, 0.3], [−0.2, 0.4]] s⁻¹, and on the two constant
-    /// velocities e_x, e_y (walls at rest, as the step has them). With D(v) the applied
+    /// velocities e_x, e_y (the walls at their prescribed velocities, as the step has them). With D(v) the applied
     /// ∇·v (−(dρ/dt)/ρ), the error at particle i is |D(A(x − x₀)) − c_x D(e_x) − c_y D(e_y)
     /// − tr A| / |A| with c = A(x_i − x₀): the divergence of the linear field that vanishes
     /// at i, against its exact value. (In a periodic box, NaN within a support of a
@@ -292,7 +292,7 @@ impl Simulation {
     }
 
     /// The continuity term's ∇·v at every fluid particle for the fluid velocities `v`
-    /// (the walls at rest): the step's continuity pass without density diffusion, −(dρ/dt)/ρ.
+    /// (the walls at their prescribed velocities): the step's continuity pass without density diffusion, −(dρ/dt)/ρ.
     pub fn divergence_operator_on(&self, v: &[Vector2<f64>], table: &mut PairTable) -> Vec<f64> {
         let d = &self.state.d;
         let nf = d.n_fluid;
@@ -326,7 +326,9 @@ impl Simulation {
             return vec![f64::NAN; nf];
         };
         let low = self.lower_corner();
-        let at: Vec<Vector2<f64>> = d.x[..nf].iter().map(|x| x - low).collect();
+        // the fluid's and the walls' positions: no-slip walls take the test field's value
+        // at them as their prescribed velocity (the field continued into the wall)
+        let at: Vec<Vector2<f64>> = d.x.iter().map(|x| x - low).collect();
         let mut table = PairTable::default();
         let mut lap = |v: &dyn Fn(Vector2<f64>) -> Vector2<f64>| {
             let v: Vec<Vector2<f64>> = at.iter().map(|&x| v(x)).collect();
@@ -349,9 +351,10 @@ impl Simulation {
             .collect()
     }
 
-    /// The laminar viscous term's ∇²v at every fluid particle for the fluid velocities
-    /// `v` with viscosity `mu`: the step's viscous pass alone (its form; no artificial
-    /// viscosity), ρa/μ.
+    /// The laminar viscous term's ∇²v at every fluid particle for the velocities `v` (the
+    /// fluid's, then the walls' prescribed ones) with viscosity `mu`: the step's viscous
+    /// pass alone (its form; no artificial viscosity) and, with no-slip walls, their pass
+    /// ([`walls::viscous`], the walls' no-slip velocities from `v`), ρa/μ.
     pub fn viscous_operator_on(
         &self,
         mu: f64,
@@ -360,14 +363,14 @@ impl Simulation {
     ) -> Vec<Vector2<f64>> {
         let d = &self.state.d;
         let nf = d.n_fluid;
-        assert_eq!(v.len(), nf);
+        assert_eq!(v.len(), d.x.len());
         let f = d.fields(
             self.settings.kernel,
             &self.ws.nb,
             self.settings.backend(),
             self.space,
         );
-        let packed = self.packed_with(v);
+        let packed = self.packed_with(&v[..nf]);
         let m = &self.model;
         let sweep = Sweep {
             continuity: None,
@@ -392,6 +395,14 @@ impl Simulation {
             moments: &mut moments,
         };
         sweep.run(&f, &packed, table, &mut out);
+        if let (true, Some(params)) = (
+            m.walls && m.wall_model == walls::WallModel::NoSlip,
+            sweep.viscosity,
+        ) {
+            let f = Fields { v, ..f };
+            let slip = walls::slip_of(&f, &m.eos);
+            walls::viscous(&f, &packed, &params, &slip, &mut acc);
+        }
         acc.iter()
             .zip(&d.rho)
             .map(|(a, rho)| a * (rho / mu))
@@ -422,7 +433,7 @@ impl Simulation {
         self.space.around(d.x[i], support).is_periodic()
     }
 
-    /// The particles packed with the test velocities `v` for the fluid, the walls at rest
+    /// The particles packed with the test velocities `v` for the fluid, the walls at their prescribed velocities
     /// (as the step has them).
     fn packed_with(&self, v: &[Vector2<f64>]) -> Vec<Particle> {
         let d = &self.state.d;
@@ -431,7 +442,8 @@ impl Simulation {
         (0..d.x.len())
             .map(|j| {
                 let mut volume = d.volume[j];
-                let vj = if j < nf { v[j] } else { Vector2::zeros() };
+                // the walls at their prescribed velocities, as the step has them
+                let vj = if j < nf { v[j] } else { d.v[j] };
                 Particle::fluid(d.x[j], vj, d.rho[j], d.p[j], d.mass[j], &mut volume)
             })
             .collect()
