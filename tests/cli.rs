@@ -537,7 +537,15 @@ fn run_writes_every_recorded_frame_as_a_csv() {
     let (header, wall_rows) = read(&walls[0]);
     assert_eq!(
         header,
-        ["wall", "x", "y", "pressure", "density", "pressure_error"]
+        [
+            "wall",
+            "x",
+            "y",
+            "pressure",
+            "density",
+            "speed",
+            "pressure_error"
+        ]
     );
     let under: Vec<&Vec<f64>> = wall_rows
         .iter()
@@ -550,7 +558,8 @@ fn run_writes_every_recorded_frame_as_a_csv() {
         // through the inverse equation of state, are not the constant ρ0 the
         // extrapolation's hydrostatic term would need to be exact
         assert!((r[3] / hydro - 1.0).abs() < 1e-3, "{r:?} vs {hydro}");
-        assert!(r[5].is_nan(), "the dam break has no exact pressure");
+        assert_eq!(r[5], 0.0, "the tank's walls are at rest");
+        assert!(r[6].is_nan(), "the dam break has no exact pressure");
     }
     let (_, last) = read(&files[2]);
     assert_eq!(last.len(), n);

@@ -1271,6 +1271,42 @@ fn the_channel_flows_follow_their_series_solutions_with_no_slip_walls() {
     let (_, c) = run_case("couette", &free);
     let e = c.validation["profile_l2_error_end"];
     assert!((e - 1.0 / 3f64.sqrt()).abs() < 0.01, "{e}");
+    // dynamic boundary particles are seen by the viscous term at their own velocity, 0:
+    // the no-slip line moves into the walls and the channel flows as if wider (measured
+    // 7.0% too fast a profile, against Adami's walls' 0.62%)
+    let dynamic = [Change::Walls(sphlab::physics::walls::WallModel::Dynamic)];
+    let (_, p) = run_case("poiseuille", &dynamic);
+    let e = p.validation["profile_l2_error_end"];
+    assert!(e > 0.05 && e < 0.09, "{e}");
+}
+
+#[test]
+fn every_wall_model_holds_the_resting_tank() {
+    // The hydrostatic tank with each wall model to its end (2 s): nothing leaks, the
+    // surface stays at H, and the floor's first wall layer carries the hydrostatic
+    // pressure to within what each model gives (measured, settled over the last half
+    // second: +0.70% with Adami's extrapolation, free- or no-slip alike; −2.56% with
+    // dynamic boundary particles, whose pressure is their own density's, not the fluid's
+    // extrapolated). The fluid's lowest row stays 0.55Δx above the floor with Adami's
+    // walls and 0.57Δx with dynamic ones (the lattice's first row starts at 0.5Δx).
+    use sphlab::physics::walls::WallModel;
+    for (model, floor, gap) in [
+        (WallModel::FreeSlip, (0.005, 0.009), (0.54, 0.56)),
+        (WallModel::NoSlip, (0.005, 0.009), (0.54, 0.56)),
+        (WallModel::Dynamic, (-0.035, -0.018), (0.56, 0.58)),
+    ] {
+        let (_, sum) = run_case("hydrostatic_tank", &[Change::Walls(model)]);
+        let v = &sum.validation;
+        assert_eq!(v["escaped_max"], 0.0, "{model}: {v:?}");
+        assert!(
+            v["surface_height_relative_error"].abs() < 1e-3,
+            "{model}: {v:?}"
+        );
+        let e = v["floor_pressure_relative_error"];
+        assert!(e > floor.0 && e < floor.1, "{model}: {e}");
+        let g = v["floor_gap"];
+        assert!(g > gap.0 && g < gap.1, "{model}: {g}");
+    }
 }
 
 #[test]

@@ -509,7 +509,8 @@ fn every_fields_name_unit_and_description_has_the_panels_glyphs() {
 
 #[test]
 fn the_wall_model_switches_in_the_panel_mid_run() {
-    // the Poiseuille channel with its no-slip walls, switched to free-slip and back from
+    // the Poiseuille channel with its no-slip walls, switched to free-slip, to dynamic
+    // boundary particles and back from
     // the settings' "walls" menu while it runs: each switch is an event of the session
     // and the run steps on with finite values
     let mut h = Harness::builder()
@@ -530,6 +531,7 @@ fn the_wall_model_switches_in_the_panel_mid_run() {
     assert_eq!(report(h.state()).unwrap().settings.walls, WallModel::NoSlip);
     for (entry, model) in [
         ("free_slip", WallModel::FreeSlip),
+        ("dynamic", WallModel::Dynamic),
         ("no_slip", WallModel::NoSlip),
     ] {
         choose(&mut h, "walls", entry);
@@ -552,7 +554,9 @@ fn the_wall_model_switches_in_the_panel_mid_run() {
     let shared = h.state().shared().unwrap();
     let texts: Vec<&str> = shared.events.iter().map(|e| e.text.as_str()).collect();
     assert!(
-        texts.contains(&"walls = free_slip") && texts.contains(&"walls = no_slip"),
+        ["walls = free_slip", "walls = dynamic", "walls = no_slip"]
+            .iter()
+            .all(|w| texts.contains(w)),
         "{texts:?}"
     );
 }

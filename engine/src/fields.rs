@@ -139,6 +139,8 @@ pub struct WallSample {
     pub pressure: f64,
     /// Its density, kg/m³.
     pub density: f64,
+    /// Its prescribed velocity, m/s (0 but on a moving side).
+    pub velocity: Vector2<f64>,
     /// Has it a fluid particle within its support (does the fluid see it)? A dry wall
     /// particle's values enter no sum.
     pub wet: bool,
@@ -215,11 +217,11 @@ pub const FIELDS: [FieldInfo; 16] = [
         field: Field::Speed,
         name: "speed",
         unit: "m/s",
-        description: "speed |v|",
+        description: "speed |v| (at a wall particle its prescribed speed: a sliding plate's)",
         scale: Scale::Linear,
         cost: Cost::State,
         value: |s| s.velocity.norm(),
-        wall: None,
+        wall: Some(|w| w.seen(w.velocity.norm())),
     },
     FieldInfo {
         field: Field::Curvature,

@@ -109,7 +109,7 @@ pub struct KeyInfo {
 const SCHEMES: &[&str] = &["sph", "dsph", "fpm", "kgf"];
 const KERNELS: &[&str] = &["cubic_spline", "quintic_spline", "gaussian", "wendland_c2"];
 const INTEGRATORS: &[&str] = &["verlet", "predictor_corrector"];
-const WALL_MODELS: &[&str] = &["free_slip", "no_slip"];
+const WALL_MODELS: &[&str] = &["free_slip", "no_slip", "dynamic"];
 
 /// Every setting, in the order a panel lists them.
 pub const KEYS: [KeyInfo; 16] = [
@@ -252,7 +252,7 @@ pub const KEYS: [KeyInfo; 16] = [
         flag: "--walls",
         applies: Applies::Live,
         widget: Widget::Choice(WALL_MODELS),
-        help: "what the walls do to the viscous term: free_slip (none) or no_slip (Adami et al. 2012)",
+        help: "the wall model: free_slip or no_slip (Adami et al. 2012's extrapolated pressure), or dynamic (Crespo et al. 2007's boundary particles)",
     },
     KeyInfo {
         key: Key::FrameInterval,
@@ -457,6 +457,7 @@ impl Change {
             Change::Walls(_) => Change::Walls(match name {
                 "free_slip" => WallModel::FreeSlip,
                 "no_slip" => WallModel::NoSlip,
+                "dynamic" => WallModel::Dynamic,
                 _ => return None,
             }),
             _ => return None,

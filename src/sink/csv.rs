@@ -4,7 +4,7 @@
 //! `DIR/frames.csv` indexes the frames: `frame,file,step,time,dt` (time and dt in s).
 //! In a scene with walls, `DIR/frame_NNNNNN_walls.csv` beside each frame has one row per
 //! wall particle: `wall,x,y` and the fields a wall model computes
-//! ([`crate::fields::FieldInfo::wall`]: `pressure`, `density`, `pressure_error`).
+//! ([`crate::fields::FieldInfo::wall`]: `pressure`, `density`, `speed`, `pressure_error`).
 
 use super::{Sink, SinkError};
 use crate::fields::{FIELDS, FieldSet};

@@ -132,6 +132,21 @@ impl Case for Hydrostatic {
                 k / (mass * self.g * self.height()),
             );
         }
+        // the gap between the fluid and the floor: each lattice column's lowest particle
+        // (away from the side walls), in spacings above the floor (0.5 at the start: the
+        // lattice's first row; a wall model that holds the fluid off the walls shows a
+        // larger one)
+        let mut lowest: BTreeMap<i64, f64> = BTreeMap::new();
+        for x in f.x.iter().filter(|x| x.x > lo + reach && x.x < hi - reach) {
+            let c = lowest
+                .entry((x.x / dx).floor() as i64)
+                .or_insert(f64::INFINITY);
+            *c = c.min(x.y);
+        }
+        if !lowest.is_empty() {
+            let gap = lowest.values().sum::<f64>() / lowest.len() as f64 - self.bottom;
+            m.set("floor_gap", gap / dx);
+        }
         // the surface: each lattice column's highest particle, plus Δx/2
         let mut columns: BTreeMap<i64, f64> = BTreeMap::new();
         for x in f.x {
@@ -223,6 +238,7 @@ impl Case for Hydrostatic {
                 .copied()
                 .fold(0.0, f64::max),
         );
+        out.insert("floor_gap".into(), tail("floor_gap"));
         let h = tail("surface_height");
         out.insert("surface_height".into(), h);
         out.insert(

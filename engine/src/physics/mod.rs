@@ -239,6 +239,7 @@ impl Model {
             v.push(match self.wall_model {
                 walls::WallModel::FreeSlip => "walls (free_slip)",
                 walls::WallModel::NoSlip => "walls (no_slip)",
+                walls::WallModel::Dynamic => "walls (dynamic)",
             });
         }
         v

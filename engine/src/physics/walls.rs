@@ -41,6 +41,11 @@ pub enum WallModel {
     /// The laminar viscous term sums over the walls with v_w = 2u_w − ṽ_w (Adami et al.
     /// 2012).
     NoSlip,
+    /// Dynamic boundary particles (Crespo, Gómez-Gesteira & Dalrymple 2007; DualSPHysics'
+    /// default): each wall particle's density follows the continuity equation with the
+    /// fluid beside it, its pressure the equation of state ([`dynamic`]); the viscous term
+    /// sees it at its own velocity u_w.
+    Dynamic,
 }
 
 impl WallModel {
@@ -49,7 +54,13 @@ impl WallModel {
         match self {
             WallModel::FreeSlip => "free_slip",
             WallModel::NoSlip => "no_slip",
+            WallModel::Dynamic => "dynamic",
         }
+    }
+
+    /// Do the walls enter the laminar viscous term ([`viscous`])?
+    pub fn viscous(self) -> bool {
+        self != WallModel::FreeSlip
     }
 }
 
@@ -191,6 +202,53 @@ pub fn slip_of(f: &Fields<'_>, eos: &Tait) -> Vec<Vector2<f64>> {
     (f.n_fluid..f.x.len())
         .map(|w| no_slip(f.v[w], wall::<true>(f, eos, Vector2::zeros(), w).2))
         .collect()
+}
+
+/// Dynamic boundary particles' update over `dt` (Crespo et al. 2007): each wall particle's
+/// density advanced by the continuity equation's rate
+/// dρ_w/dt = Σ_f m_f (u_w − v_f)·∇_w W_wf over the fluid beside it (explicit, at the
+/// current state), held at ρ_w ≥ ρ0 so that a wall never pulls the fluid (as DualSPHysics
+/// does), its pressure from the equation of state and its mass ρ_w V_w. The density it
+/// starts from is the one the particles have (Adami's extrapolation at a run's start or
+/// a switch to this model). Each wall particle's result is its own: the same bits on any
+/// threads.
+pub fn dynamic(f: &Fields<'_>, eos: &Tait, dt: f64, out: Out<'_>) {
+    use rayon::prelude::*;
+    let nf = f.n_fluid;
+    let Out {
+        p,
+        rho,
+        mass,
+        volume,
+        slip: _,
+    } = out;
+    p.par_iter_mut()
+        .zip(rho.par_iter_mut())
+        .zip(mass.par_iter_mut().zip(volume.par_iter()))
+        .enumerate()
+        .for_each(|(k, ((p, rho), (m, vol)))| {
+            let w = nf + k;
+            let h = f.h[w];
+            let s2 = f.kernel.support(h).powi(2);
+            let mut rate = 0.0;
+            for &j in f.neighbours.of(w) {
+                let j = j as usize;
+                if j >= nf {
+                    continue;
+                }
+                let d = f.space.separation_of(f.x[w], f.x[j]);
+                let r2 = d.norm_squared();
+                if r2 >= s2 || r2 == 0.0 {
+                    continue;
+                }
+                let r = r2.sqrt();
+                let gw = d * (f.kernel.dw_dr(r, h, 2) / r);
+                rate += f.mass[j] * (f.v[w] - f.v[j]).dot(&gw);
+            }
+            *rho = (*rho + dt * rate).max(eos.rho0);
+            *p = eos.pressure(*rho);
+            *m = *rho * vol;
+        });
 }
 
 /// Wall particle w's pressure and density, and with `SMOOTH` the fluid's velocity

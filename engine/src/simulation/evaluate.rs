@@ -53,7 +53,7 @@ impl Simulation {
         // in this core's cache, from where the other thread fetches them
         halves(acc.len(), &mut acc[..], |_, acc| acc.fill(Vector2::zeros()));
         let by_wall = self.pair_sweep(&mut observe, &mut acc);
-        if self.model.wall_model == walls::WallModel::NoSlip {
+        if self.model.walls && self.model.wall_model.viscous() {
             let before = observe.as_ref().map(|_| acc.clone());
             self.wall_viscosity(&mut acc);
             if let (Some(obs), Some(before)) = (observe.as_mut(), before) {
@@ -231,7 +231,31 @@ impl Simulation {
     fn update_walls(&mut self) {
         let (eos, gravity) = (self.model.eos, self.model.gravity);
         let nw = self.walls.len();
-        let no_slip = self.model.wall_model == walls::WallModel::NoSlip;
+        let model = self.model.wall_model;
+        if model == walls::WallModel::Dynamic
+            && let Some(since) = self.ws.dynamic_since
+        {
+            // the walls' own continuity equation, over the time since their last update
+            let dt = self.state.time - since;
+            self.ws.dynamic_since = Some(self.state.time);
+            let (f, out) = self.state.d.wall_update(
+                self.settings.kernel,
+                &self.ws.nb,
+                self.settings.backend(),
+                self.space,
+            );
+            self.times
+                .time("walls", || walls::dynamic(&f, &eos, dt, out));
+            // the viscous term sees them at their own velocity
+            self.ws.slip.clear();
+            self.ws
+                .slip
+                .extend_from_slice(&self.state.d.v[self.state.d.n_fluid..]);
+            return;
+        }
+        // dynamic walls start from the extrapolated densities
+        self.ws.dynamic_since = (model == walls::WallModel::Dynamic).then_some(self.state.time);
+        let no_slip = model.viscous();
         let (f, mut out) = self.state.d.wall_update(
             self.settings.kernel,
             &self.ws.nb,
@@ -252,9 +276,7 @@ impl Simulation {
     fn wall_viscosity(&mut self, acc: &mut [Vector2<f64>]) {
         let m = &self.model;
         let Some(params) = viscosity::Params::new(m.viscosity, m.viscous_form, None, m.eos.c0)
-            .filter(|_| {
-                m.walls && m.wall_model == walls::WallModel::NoSlip && m.viscosity.is_some()
-            })
+            .filter(|_| m.walls && m.wall_model.viscous() && m.viscosity.is_some())
         else {
             return;
         };

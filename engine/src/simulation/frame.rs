@@ -158,6 +158,7 @@ impl Simulation {
                 WallSample {
                     pressure: d.p[w],
                     density: d.rho[w],
+                    velocity: d.v[w],
                     wet,
                     exact_pressure: exact.and_then(|c| c.exact_pressure(d.x[w], t)),
                 }
@@ -395,12 +396,13 @@ impl Simulation {
             moments: &mut moments,
         };
         sweep.run(&f, &packed, table, &mut out);
-        if let (true, Some(params)) = (
-            m.walls && m.wall_model == walls::WallModel::NoSlip,
-            sweep.viscosity,
-        ) {
+        if let (true, Some(params)) = (m.walls && m.wall_model.viscous(), sweep.viscosity) {
             let f = Fields { v, ..f };
-            let slip = walls::slip_of(&f, &m.eos);
+            let slip = if m.wall_model == walls::WallModel::Dynamic {
+                v[nf..].to_vec()
+            } else {
+                walls::slip_of(&f, &m.eos)
+            };
             walls::viscous(&f, &packed, &params, &slip, &mut acc);
         }
         acc.iter()

@@ -101,6 +101,9 @@ pub(crate) struct Workspace {
     /// No-slip walls: the velocity the viscous term sees at each wall particle
     /// ([`crate::physics::walls::update`]).
     pub slip: Vec<Vector2<f64>>,
+    /// Dynamic walls: when their densities were last advanced (None: not yet; they start
+    /// from the extrapolated ones).
+    pub dynamic_since: Option<f64>,
     /// The largest squared speed and acceleration of the fluid, from the Verlet step's
     /// fused end, for the next step's limits; cleared by every evaluation (which changes
     /// the accelerations) and taken by the step that uses them.
@@ -196,6 +199,7 @@ pub(crate) fn permute_fluid(
         walls_packed: _,
         // the walls' entries: written at every wall update
         slip: _,
+        dynamic_since: _,
         maxima: _,
         p_sym: _,
         moments: _,

@@ -7,7 +7,7 @@
 //! | --- | --- | --- |
 //! | `info` | markdown: case, scheme, kernel, Δx, h, c0, physics terms, integrator, colouring | static |
 //! | `fluid` | a transform that flips y (rerun's 2D views draw y downwards) | static |
-//! | `fluid/walls` | wall particles, points of radius Δx/2: grey, or coloured on the fluid's map by the colour field where a wall model computes it (`pressure`, `density`, `pressure_error`), with those fields per wall particle | static positions / every frame |
+//! | `fluid/walls` | wall particles, points of radius Δx/2: grey, or coloured on the fluid's map by the colour field where a wall model computes it (`pressure`, `density`, `speed`, `pressure_error`), with those fields per wall particle | static positions / every frame |
 //! | `errors/scheme`, `errors/applied` | with the applied operators' errors recorded (`--applied-errors`): the fluid particles coloured by the scheme's `first_error` and by the applied `pressure_gradient_error`, on one log10 map (`plots/error_range/{min,max}`), in two views side by side (with grey walls, `errors/walls`) | every frame |
 //! | `fluid/domain` | a periodic box's sides, a grey rectangle | static |
 //! | `fluid/particles` | fluid particles, radius Δx/2, coloured by one field through a viridis-like map; per particle the fields of the registry ([`crate::fields::FIELDS`], SI units; all but the applied operators' errors unless `--applied-errors` asks for them) — click a particle to see them | every frame |
