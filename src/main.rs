@@ -275,6 +275,9 @@ struct RunArgs {
     /// What the walls do to the viscous term (overrides walls.model).
     #[arg(long, value_enum)]
     walls: Option<sphlab::physics::walls::WallModel>,
+    /// Particle shifting after each step, on or off (overrides physics.shifting).
+    #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
+    shifting: Option<bool>,
     /// Simulated time between frames, s (overrides output.frame_interval).
     #[arg(long = "frame-interval", value_name = "T")]
     frame_interval: Option<f64>,
@@ -584,6 +587,7 @@ fn overrides(a: &RunArgs) -> Vec<Change> {
     push(&mut c, a.delta.map(Change::DensityDiffusion));
     push(&mut c, a.surface_tension.map(Change::SurfaceTension));
     push(&mut c, a.walls.map(Change::Walls));
+    push(&mut c, a.shifting.map(Change::Shifting));
     push(&mut c, a.frame_interval.map(Change::FrameInterval));
     push(&mut c, a.until.map(Change::End));
     push(&mut c, a.simd.map(Change::Simd));

@@ -1281,6 +1281,21 @@ fn the_channel_flows_follow_their_series_solutions_with_no_slip_walls() {
 }
 
 #[test]
+fn particle_shifting_lifts_the_vortexs_plateau() {
+    // The Taylor–Green vortex on its regular 50² lattice with plain SPH: the particles
+    // line up along the stagnation streamlines and clump, and by t = 1 s the velocity is
+    // 83% off (L1 over the mean exact speed) and the largest speed decays 2.7 times too
+    // fast (measured). Shifting them along the concentration gradient after each step
+    // (δ⁺-SPH's form) keeps them spread: measured 5.8% and a decay rate 5.9% off.
+    let (_, off) = run_case("taylor_green", &[]);
+    let (_, on) = run_case("taylor_green", &[Change::Shifting(true)]);
+    let (a, b) = (&off.validation, &on.validation);
+    assert!(a["velocity_l1_error_end"] > 0.6, "{a:?}");
+    assert!(b["velocity_l1_error_end"] < 0.07, "{b:?}");
+    assert!(b["decay_rate_relative_error"].abs() < 0.07, "{b:?}");
+}
+
+#[test]
 fn every_wall_model_holds_the_resting_tank() {
     // The hydrostatic tank with each wall model to its end (2 s): nothing leaks, the
     // surface stays at H, and the floor's first wall layer carries the hydrostatic

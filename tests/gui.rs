@@ -508,7 +508,7 @@ fn every_fields_name_unit_and_description_has_the_panels_glyphs() {
 }
 
 #[test]
-fn the_wall_model_switches_in_the_panel_mid_run() {
+fn the_wall_model_and_shifting_switch_in_the_panel_mid_run() {
     // the Poiseuille channel with its no-slip walls, switched to free-slip, to dynamic
     // boundary particles and back from
     // the settings' "walls" menu while it runs: each switch is an event of the session
@@ -551,12 +551,34 @@ fn the_wall_model_switches_in_the_panel_mid_run() {
                 .all(|v| v.x.is_finite() && v.y.is_finite())
         );
     }
+    // and particle shifting on, from its toggle
+    h.get_by_role_and_label(Role::CheckBox, "particle shifting")
+        .click();
+    until(&mut h, "shifting on", |a| {
+        report(a).is_some_and(|r| r.settings.shifting)
+    });
+    let switched = report(h.state()).unwrap().step;
+    until(&mut h, "twenty more steps", |a| {
+        report(a).is_some_and(|r| r.step > switched + 20)
+    });
+    let (view, _) = h.state().latest.clone().unwrap();
+    assert!(
+        view.frame
+            .position
+            .iter()
+            .all(|x| x.x.is_finite() && x.y.is_finite())
+    );
     let shared = h.state().shared().unwrap();
     let texts: Vec<&str> = shared.events.iter().map(|e| e.text.as_str()).collect();
     assert!(
-        ["walls = free_slip", "walls = dynamic", "walls = no_slip"]
-            .iter()
-            .all(|w| texts.contains(w)),
+        [
+            "walls = free_slip",
+            "walls = dynamic",
+            "walls = no_slip",
+            "shifting = on",
+        ]
+        .iter()
+        .all(|w| texts.contains(w)),
         "{texts:?}"
     );
 }

@@ -71,6 +71,8 @@ pub enum Key {
     SurfaceTension,
     /// What the walls do to the viscous terms (free-slip, no-slip).
     Walls,
+    /// Particle shifting on or off.
+    Shifting,
     /// Simulated time between frames.
     FrameInterval,
     /// End time.
@@ -112,7 +114,7 @@ const INTEGRATORS: &[&str] = &["verlet", "predictor_corrector"];
 const WALL_MODELS: &[&str] = &["free_slip", "no_slip", "dynamic"];
 
 /// Every setting, in the order a panel lists them.
-pub const KEYS: [KeyInfo; 16] = [
+pub const KEYS: [KeyInfo; 17] = [
     KeyInfo {
         key: Key::Scheme,
         name: "scheme",
@@ -255,6 +257,17 @@ pub const KEYS: [KeyInfo; 16] = [
         help: "the wall model: free_slip or no_slip (Adami et al. 2012's extrapolated pressure), or dynamic (Crespo et al. 2007's boundary particles)",
     },
     KeyInfo {
+        key: Key::Shifting,
+        name: "shifting",
+        label: "particle shifting",
+        unit: "",
+        field: "physics.shifting",
+        flag: "--shifting",
+        applies: Applies::Live,
+        widget: Widget::Toggle,
+        help: "shift the particles along the concentration gradient after each step (Lind et al. 2012; δ⁺-SPH's form)",
+    },
+    KeyInfo {
         key: Key::FrameInterval,
         name: "frame_interval",
         label: "frame interval",
@@ -362,6 +375,8 @@ pub enum Change {
     SurfaceTension(bool),
     /// [`Key::Walls`].
     Walls(WallModel),
+    /// [`Key::Shifting`].
+    Shifting(bool),
     /// [`Key::FrameInterval`], s.
     FrameInterval(f64),
     /// [`Key::End`], s.
@@ -389,6 +404,7 @@ impl Change {
             Change::DensityDiffusion(_) => Key::DensityDiffusion,
             Change::SurfaceTension(_) => Key::SurfaceTension,
             Change::Walls(_) => Key::Walls,
+            Change::Shifting(_) => Key::Shifting,
             Change::FrameInterval(_) => Key::FrameInterval,
             Change::End(_) => Key::End,
             Change::SplitTerms(_) => Key::SplitTerms,
@@ -407,6 +423,7 @@ impl Change {
             Change::Walls(w) => w.name().into(),
             Change::Split(b)
             | Change::SurfaceTension(b)
+            | Change::Shifting(b)
             | Change::SplitTerms(b)
             | Change::Curvature(b)
             | Change::Simd(b) => onoff(b),
@@ -469,6 +486,7 @@ impl Change {
         Some(match self {
             Change::Split(_) => Change::Split(on),
             Change::SurfaceTension(_) => Change::SurfaceTension(on),
+            Change::Shifting(_) => Change::Shifting(on),
             Change::SplitTerms(_) => Change::SplitTerms(on),
             Change::Curvature(_) => Change::Curvature(on),
             Change::Simd(_) => Change::Simd(on),
@@ -543,6 +561,8 @@ pub struct Settings {
     pub surface_tension: bool,
     /// [`Key::Walls`] (the case's `walls.model`; free-slip without walls).
     pub walls: WallModel,
+    /// [`Key::Shifting`].
+    pub shifting: bool,
     /// Simulated time between frames, s.
     pub frame_interval: f64,
     /// End time, s.
@@ -571,6 +591,7 @@ impl Settings {
             density_diffusion: f.physics.density_diffusion,
             surface_tension: f.physics.surface_tension.is_some(),
             walls: f.walls.as_ref().map_or(WallModel::FreeSlip, |w| w.model),
+            shifting: f.physics.shifting,
             frame_interval: f.output.frame_interval,
             end: f.time.end,
             split_terms: false,
@@ -602,6 +623,7 @@ impl Settings {
             Key::DensityDiffusion => Change::DensityDiffusion(self.density_diffusion),
             Key::SurfaceTension => Change::SurfaceTension(self.surface_tension),
             Key::Walls => Change::Walls(self.walls),
+            Key::Shifting => Change::Shifting(self.shifting),
             Key::FrameInterval => Change::FrameInterval(self.frame_interval),
             Key::End => Change::End(self.end),
             Key::SplitTerms => Change::SplitTerms(self.split_terms),
@@ -625,6 +647,7 @@ impl Settings {
             Change::DensityDiffusion(v) => self.density_diffusion = v,
             Change::SurfaceTension(b) => self.surface_tension = b,
             Change::Walls(w) => self.walls = w,
+            Change::Shifting(b) => self.shifting = b,
             Change::FrameInterval(v) => self.frame_interval = v,
             Change::End(v) => self.end = v,
             Change::SplitTerms(b) => self.split_terms = b,
@@ -693,6 +716,7 @@ fn check(scene: &Scene, change: Change) -> Result<(), SettingError> {
         | Change::Integrator(_)
         | Change::SplitTerms(_)
         | Change::Curvature(_)
+        | Change::Shifting(_)
         | Change::Simd(_) => Ok(()),
         Change::HFactor(v) => {
             positive(v)?;
@@ -783,6 +807,7 @@ mod tests {
             Change::Curvature(true),
             Change::Simd(false),
             Change::Walls(WallModel::NoSlip),
+            Change::Shifting(true),
         ];
         let before = s.clone();
         for c in changes {

@@ -13,6 +13,7 @@ pub mod gravity;
 pub mod pair_table;
 pub mod pairs;
 pub mod pressure;
+pub mod shifting;
 pub mod spray;
 pub mod surface_tension;
 pub mod viscosity;

@@ -261,6 +261,9 @@ pub struct Physics {
     /// pressure gradients; see [`crate::physics::pressure`]. Default true.
     #[serde(default = "default_true")]
     pub free_surface_pressure: bool,
+    /// Particle shifting after each step ([`crate::physics::shifting`]; default off).
+    #[serde(default)]
+    pub shifting: bool,
 }
 
 /// A central body force a = −Ω² (x − centre): a harmonic well that holds a drop together
@@ -339,6 +342,7 @@ impl Default for Physics {
             artificial_viscosity: default_alpha(),
             density_diffusion: default_delta(),
             free_surface_pressure: true,
+            shifting: false,
         }
     }
 }

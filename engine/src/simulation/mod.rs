@@ -496,6 +496,9 @@ impl Simulation {
         self.state.time += dt;
         self.state.step += 1;
         self.state.last = info;
+        if self.settings.shifting {
+            self.shift();
+        }
         let Some(end) = end else {
             self.track_tank();
             return self.check().map(|()| info);
@@ -515,6 +518,62 @@ impl Simulation {
         self.conclude(tests, end.any, end.kinetic.0 + end.kinetic.1)?;
         self.ws.maxima = Some(end.maxima);
         Ok(info)
+    }
+
+    /// Shift the fluid particles along the concentration gradient
+    /// ([`crate::physics::shifting`]), at the step's end: the next step's neighbour test
+    /// measures the shift with the drift (from the lists' own positions). Spray and the
+    /// particles that left the tank are not shifted.
+    fn shift(&mut self) {
+        use crate::physics::shifting;
+        let nf = self.state.d.n_fluid;
+        let h = self.settings.h();
+        let kernel = self.settings.kernel;
+        let vmax = self.state.d.v[..nf]
+            .iter()
+            .map(|v| v.norm())
+            .fold(0.0, f64::max);
+        let params = shifting::Params {
+            c: self.settings.cfl * vmax / self.model.eos.c0 * (2.0 * h).powi(2),
+            w_dx: kernel.w(self.settings.spacing, h, 2),
+            cap: 0.2 * h,
+        };
+        // a free surface is possible unless the box is periodic both ways or a channel
+        let closed = self.space.period.iter().all(|p| p.is_some())
+            || self.scene.file.walls.as_ref().is_some_and(|w| {
+                w.has(crate::scene::Side::Bottom) && w.has(crate::scene::Side::Top)
+            });
+        if !closed && !self.ws.surface.fresh {
+            self.detect_surface("shifting");
+        }
+        let f = self
+            .state
+            .d
+            .fields(kernel, &self.ws.nb, self.settings.backend(), self.space);
+        let packed = crate::physics::pairs::packed_of(&f);
+        let s = &self.ws.surface;
+        let surface = (!closed).then_some((&s.grad_c[..], &s.div_r[..]));
+        let dr = self.times.time("shifting", || {
+            shifting::displacements(&f, &packed, &params, surface)
+        });
+        let spray = self.ws.spray.flags();
+        let left = |k: usize| {
+            self.book
+                .tank
+                .as_ref()
+                .is_some_and(|t| t.has_left(self.state.id[k]))
+        };
+        let keep: Vec<bool> = (0..nf).map(|k| left(k) || spray[k]).collect();
+        let space = self.space;
+        for (k, (x, d)) in self.state.d.x[..nf].iter_mut().zip(&dr).enumerate() {
+            if !keep[k] {
+                *x = space.wrap(*x + d);
+            }
+        }
+        // the surface flags, the pair table and the packed entries were the old positions'
+        self.ws.surface.fresh = false;
+        self.ws.table.invalidate();
+        self.ws.table_kept = false;
     }
 
     /// Spray is a drop at the ambient pressure (see physics::spray): its particles'
