@@ -112,6 +112,26 @@ fn dam_break_at_coarse_spacing() {
     }
 }
 
+#[test]
+fn the_dam_break_runs_to_its_end_with_every_wall_model() {
+    // Δx = 0.02 m (1,250 particles) to t = 1.7 s with each wall model: no particle through
+    // a wall, and the front on Martin & Moyce's clock within the 0.15 with Adami's
+    // walls (measured 0.101 free-slip, 0.101 no-slip: the viscous wall force is small at
+    // μ = 1e-3 Pa·s). Dynamic boundary particles give 0.163 here (0.124 at the case's
+    // 0.01 m); their bound is a regression bound just above it.
+    use sphlab::physics::walls::WallModel;
+    for (model, front) in [
+        (WallModel::FreeSlip, 0.15),
+        (WallModel::NoSlip, 0.15),
+        (WallModel::Dynamic, 0.18),
+    ] {
+        let sum = dam_break_to_its_end(&[Change::Spacing(0.02), Change::Walls(model)]);
+        let v = &sum.validation;
+        assert_eq!(v["front_anchored_points"], 14.0, "{model}: {v:?}");
+        assert!(v["front_anchored_max_dz"] <= front, "{model}: {v:?}");
+    }
+}
+
 /// Run the built-in case `name` with `changes` to its end time without a divergence;
 /// returns the session and the summary.
 fn run_case(name: &str, changes: &[Change]) -> (Session, Summary) {
