@@ -85,20 +85,12 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>, out: Ou
     assert!(out.p.len() == f.x.len() - nf && out.rho.len() == out.p.len());
     assert!(out.mass.len() == out.p.len() && out.volume.len() == out.p.len());
     assert!(out.slip.as_ref().is_none_or(|s| s.len() == out.p.len()));
-    let fill = |first: usize, o: Out<'_>| {
-        let entries = o.p.iter_mut().zip(o.rho.iter_mut());
-        let mut slip = o.slip;
-        for (k, ((p, rho), (m, v))) in entries.zip(o.mass.iter_mut().zip(o.volume)).enumerate() {
-            let w = first + k;
-            if let Some(slip) = slip.as_deref_mut() {
-                let (pw, rw, smoothed) = wall::<true>(f, eos, g, w);
-                (*p, *rho) = (pw, rw);
-                slip[k] = no_slip(f.v[w], smoothed);
-            } else {
-                (*p, *rho, _) = wall::<false>(f, eos, g, w);
-            }
-            *m = *rho * v;
-        }
+    // the model and the space chosen once, not per wall particle
+    let fill = |first: usize, o: Out<'_>| match (o.slip.is_some(), f.space.is_periodic()) {
+        (false, false) => fill::<false, false>(f, eos, g, first, o),
+        (false, true) => fill::<false, true>(f, eos, g, first, o),
+        (true, false) => fill::<true, false>(f, eos, g, first, o),
+        (true, true) => fill::<true, true>(f, eos, g, first, o),
     };
     let Some(mid) = split(f) else {
         fill(nf, out);
@@ -106,6 +98,29 @@ pub fn update(f: &Fields<'_>, eos: &Tait, gravity: Option<Vector2<f64>>, out: Ou
     };
     let (a, b) = out.split_at(mid - nf);
     crate::par::join_awake(|| fill(nf, a), || fill(mid, b));
+}
+
+/// [`update`]'s work on the wall particles of `o` (the first of them is `first`): with
+/// `SMOOTH` their no-slip velocities too, with `PERIODIC` their pairs by the nearest
+/// image.
+fn fill<const SMOOTH: bool, const PERIODIC: bool>(
+    f: &Fields<'_>,
+    eos: &Tait,
+    g: Vector2<f64>,
+    first: usize,
+    o: Out<'_>,
+) {
+    let entries = o.p.iter_mut().zip(o.rho.iter_mut());
+    let mut slip = o.slip;
+    for (k, ((p, rho), (m, v))) in entries.zip(o.mass.iter_mut().zip(o.volume)).enumerate() {
+        let w = first + k;
+        let (pw, rw, smoothed) = wall::<SMOOTH, PERIODIC>(f, eos, g, w);
+        (*p, *rho) = (pw, rw);
+        if SMOOTH && let Some(slip) = slip.as_deref_mut() {
+            slip[k] = no_slip(f.v[w], smoothed);
+        }
+        *m = *rho * v;
+    }
 }
 
 /// The wall particles' entries that [`update`] writes (pressure, density, mass = ρ V,
@@ -200,7 +215,7 @@ fn no_slip(u: Vector2<f64>, smoothed: Option<Vector2<f64>>) -> Vector2<f64> {
 /// viscous operator's test velocities.
 pub fn slip_of(f: &Fields<'_>, eos: &Tait) -> Vec<Vector2<f64>> {
     (f.n_fluid..f.x.len())
-        .map(|w| no_slip(f.v[w], wall::<true>(f, eos, Vector2::zeros(), w).2))
+        .map(|w| no_slip(f.v[w], wall::<true, true>(f, eos, Vector2::zeros(), w).2))
         .collect()
 }
 
@@ -252,9 +267,10 @@ pub fn dynamic(f: &Fields<'_>, eos: &Tait, dt: f64, out: Out<'_>) {
 }
 
 /// Wall particle w's pressure and density, and with `SMOOTH` the fluid's velocity
-/// smoothed at it (None where no fluid is within its support).
+/// smoothed at it (None where no fluid is within its support); with `PERIODIC` its pairs
+/// by the nearest image (in an open space the plain difference is the same).
 #[inline]
-fn wall<const SMOOTH: bool>(
+fn wall<const SMOOTH: bool, const PERIODIC: bool>(
     f: &Fields<'_>,
     eos: &Tait,
     g: Vector2<f64>,
@@ -263,7 +279,6 @@ fn wall<const SMOOTH: bool>(
     let nf = f.n_fluid;
     let h = f.h[w];
     let s2 = f.kernel.support(h).powi(2);
-    let periodic = f.space.is_periodic();
     let (mut sw, mut sp, mut sr, mut sv) = (0.0, 0.0, Vector2::zeros(), Vector2::zeros());
     // the engine's lists of wall particles hold fluid neighbours (and in a periodic
     // channel walls too); other lists may hold walls too. The lists' skin pairs (a third
@@ -273,7 +288,7 @@ fn wall<const SMOOTH: bool>(
         if j >= nf {
             continue;
         }
-        let d = if periodic {
+        let d = if PERIODIC {
             f.space.separation_of(f.x[w], f.x[j])
         } else {
             f.x[w] - f.x[j]
