@@ -48,21 +48,45 @@ fn whole_runs_are_the_same_bits_on_every_backend_and_thread_count() {
     };
     let pools = [pool(1), pool(2)];
     // and the periodic vortex (2,500 particles, 250 steps: particles crossing the box's
-    // sides, their images in the searches, two sorts) with sph and fpm
-    let runs: [(&str, Scheme, u64); 6] = [
-        ("dam_break", Scheme::Sph, 250),
-        ("dam_break", Scheme::Fpm, 250),
-        ("dam_break", Scheme::Kgf, 250),
-        ("square_droplet", Scheme::Kgf, 200),
-        ("taylor_green", Scheme::Sph, 250),
-        ("taylor_green", Scheme::Fpm, 250),
+    // sides, their images in the searches, two sorts) with sph and fpm; the wall models
+    // and shifting: the Poiseuille channel (no-slip walls along a periodic side, 960
+    // particles), the Couette channel with dynamic boundary particles and its plate
+    // sliding, the vortex shifted, and a coarse dam break (1,250 particles) shifted
+    // beside its free surface with no-slip walls
+    use sphlab_engine::physics::walls::WallModel;
+    let runs: [(&str, Scheme, u64, &[Change]); 10] = [
+        ("dam_break", Scheme::Sph, 250, &[]),
+        ("dam_break", Scheme::Fpm, 250, &[]),
+        ("dam_break", Scheme::Kgf, 250, &[]),
+        ("square_droplet", Scheme::Kgf, 200, &[]),
+        ("taylor_green", Scheme::Sph, 250, &[]),
+        ("taylor_green", Scheme::Fpm, 250, &[]),
+        ("poiseuille", Scheme::Sph, 300, &[]),
+        (
+            "couette",
+            Scheme::Sph,
+            300,
+            &[Change::Walls(WallModel::Dynamic)],
+        ),
+        ("taylor_green", Scheme::Sph, 150, &[Change::Shifting(true)]),
+        (
+            "dam_break",
+            Scheme::Fpm,
+            150,
+            &[
+                Change::Spacing(0.02),
+                Change::Shifting(true),
+                Change::Walls(WallModel::NoSlip),
+            ],
+        ),
     ];
-    for (case, scheme, steps) in runs {
+    for (case, scheme, steps, extra) in runs {
         let scene = Scene::builtin(case).unwrap();
         let run = |threads: usize, simd: bool| {
             pools[threads - 1].install(|| {
-                let mut sim =
-                    Simulation::of(&scene, &[Change::Scheme(scheme), Change::Simd(simd)]).unwrap();
+                let mut changes = vec![Change::Scheme(scheme), Change::Simd(simd)];
+                changes.extend_from_slice(extra);
+                let mut sim = Simulation::of(&scene, &changes).unwrap();
                 assert_eq!(sim.backend(), Backend::of(simd));
                 let start = state_bits(&sim);
                 while sim.steps() < steps {
