@@ -477,9 +477,13 @@ fn picked_overlay(
 
 /// The particle nearest the pointer within its radius (and a few pixels), if any.
 fn nearest(cam: Camera, rect: Rect, frame: &Frame, at: Pos2, r: f32) -> Option<usize> {
+    nearest_of(cam, rect, &frame.position, at, r)
+}
+
+/// The point of `points` under `at` (within r + 3 px), if any.
+fn nearest_of(cam: Camera, rect: Rect, points: &[Vector2<f64>], at: Pos2, r: f32) -> Option<usize> {
     let reach = (r + 3.0).powi(2);
-    frame
-        .position
+    points
         .iter()
         .map(|p| cam.to_screen(rect, *p).distance_sq(at))
         .enumerate()
@@ -508,6 +512,20 @@ fn hover_and_pick(
                     "{}: {}",
                     field_label(*field),
                     format_value(*field, v[i])
+                ));
+            }
+        });
+    } else if let Some(at) = response.hover_pos()
+        && let Some(k) = nearest_of(cam, rect, &frame.walls, at, r)
+    {
+        // a wall particle: what its wall model computed (NaN where no fluid sees it)
+        response.clone().on_hover_ui_at_pointer(|ui| {
+            ui.label(format!("wall particle {k}"));
+            for (field, v) in &frame.wall_fields {
+                ui.label(format!(
+                    "{}: {}",
+                    field_label(*field),
+                    format_value(*field, v[k])
                 ));
             }
         });
