@@ -78,8 +78,9 @@ fn points_run_through_gnu_parallel_collect_into_the_table_a_single_run_writes() 
         .map(|l| l.split('\t').next().expect("an id"))
         .collect();
     // 2 schemes × 3 levels × 3 h/Δx (smooth) + 2 × 3 × 2 (dam break) + the dam break's
-    // own fpm/cubic at 3 levels with split terms, no δ, no α
-    assert_eq!(ids.len(), 18 + 12 + 9, "{listing}");
+    // own fpm/cubic at 3 levels with split terms, no δ, no α, shifting, no-slip walls and
+    // dynamic walls
+    assert_eq!(ids.len(), 18 + 12 + 18, "{listing}");
 
     let batch = tmp("batch");
     let exe = env!("CARGO_BIN_EXE_sphlab");

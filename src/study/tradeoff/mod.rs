@@ -21,6 +21,7 @@ pub mod report;
 
 use super::smooth;
 use crate::kernel::Kernel;
+use crate::physics::walls::WallModel;
 use crate::scene::Scene;
 use crate::scheme::Scheme;
 use crate::session::{Session, SessionOptions};
@@ -216,8 +217,9 @@ impl Family {
     }
 }
 
-/// A variant of a point: the case as it is, or with one optional term off, or with the
-/// pairwise terms in separate passes (to time each term).
+/// A variant of a point: the case as it is, with one optional term off or on (particle
+/// shifting), with another wall model, or with the pairwise terms in separate passes (to
+/// time each term).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Variant {
@@ -231,6 +233,12 @@ pub enum Variant {
     NoDensityDiffusion,
     /// Artificial viscosity off.
     NoArtificialViscosity,
+    /// Particle shifting on.
+    Shifting,
+    /// Adami's walls, no-slip (the case's are free-slip).
+    NoSlipWalls,
+    /// Dynamic boundary particles.
+    DynamicWalls,
 }
 
 impl Variant {
@@ -242,6 +250,23 @@ impl Variant {
             Variant::NoSurfaceTension => "no_surface_tension",
             Variant::NoDensityDiffusion => "no_density_diffusion",
             Variant::NoArtificialViscosity => "no_artificial_viscosity",
+            Variant::Shifting => "shifting",
+            Variant::NoSlipWalls => "no_slip_walls",
+            Variant::DynamicWalls => "dynamic_walls",
+        }
+    }
+
+    /// What the variant does, for the report's table.
+    pub fn label(self) -> &'static str {
+        match self {
+            Variant::Base => "the case",
+            Variant::SplitTerms => "terms one by one",
+            Variant::NoSurfaceTension => "surface_tension off",
+            Variant::NoDensityDiffusion => "density_diffusion off",
+            Variant::NoArtificialViscosity => "artificial_viscosity off",
+            Variant::Shifting => "shifting on",
+            Variant::NoSlipWalls => "no-slip walls",
+            Variant::DynamicWalls => "dynamic walls",
         }
     }
 
@@ -253,6 +278,9 @@ impl Variant {
             Variant::NoSurfaceTension => vec![Change::SurfaceTension(false)],
             Variant::NoDensityDiffusion => vec![Change::DensityDiffusion(0.0)],
             Variant::NoArtificialViscosity => vec![Change::ArtificialViscosity(0.0)],
+            Variant::Shifting => vec![Change::Shifting(true)],
+            Variant::NoSlipWalls => vec![Change::Walls(WallModel::NoSlip)],
+            Variant::DynamicWalls => vec![Change::Walls(WallModel::Dynamic)],
         }
     }
 }
@@ -487,7 +515,9 @@ fn scene_of(family: Family) -> Scene {
     crate::load::builtin(family.name()).expect("every simulated family is a built-in case")
 }
 
-/// The optional terms a case builds, as the variants that switch one off.
+/// The optional terms a case builds, as the variants that switch one off; shifting where
+/// it acts (the vortex and the dam break: a flow that disorders its particles), and the
+/// other wall models where the case has walls.
 fn optional_terms(family: Family) -> Vec<Variant> {
     if !family.simulated() {
         return vec![];
@@ -505,6 +535,19 @@ fn optional_terms(family: Family) -> Vec<Variant> {
     }
     if m.artificial_viscosity.is_some() {
         v.push(Variant::NoArtificialViscosity);
+    }
+    if matches!(family, Family::TaylorGreen | Family::DamBreak) && !scene.file.physics.shifting {
+        v.push(Variant::Shifting);
+    }
+    if m.walls {
+        for (model, variant) in [
+            (WallModel::NoSlip, Variant::NoSlipWalls),
+            (WallModel::Dynamic, Variant::DynamicWalls),
+        ] {
+            if m.wall_model != model {
+                v.push(variant);
+            }
+        }
     }
     v
 }
@@ -890,6 +933,15 @@ mod tests {
             assert!(has(Family::DamBreak, Variant::NoArtificialViscosity));
             assert!(has(Family::DamBreak, Variant::NoDensityDiffusion));
             assert!(!has(Family::DamBreak, Variant::NoSurfaceTension));
+            // shifting where a flow disorders its particles; the wall models where there
+            // are walls
+            assert!(has(Family::TaylorGreen, Variant::Shifting));
+            assert!(has(Family::DamBreak, Variant::Shifting));
+            assert!(!has(Family::HydrostaticTank, Variant::Shifting));
+            for v in [Variant::NoSlipWalls, Variant::DynamicWalls] {
+                assert!(has(Family::HydrostaticTank, v) && has(Family::DamBreak, v));
+                assert!(!has(Family::TaylorGreen, v));
+            }
         }
     }
 

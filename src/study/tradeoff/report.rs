@@ -775,13 +775,15 @@ The L1 speed error over the mean exact speed at \
     fn write_variants(&self, s: &mut String) {
         let _ = writeln!(
             s,
-            "## Switching an optional term off\n\nThe case's own scheme, kernel and h/Δx; cost \
-             is wall seconds per simulated second, off against on (< 1: switching it off \
-             saves time); the errors with the term on → off.\n"
+            "## Switching an optional term or model\n\nThe case's own scheme, kernel and h/Δx; \
+             cost is wall seconds per simulated second, the variant against the case as it is \
+             (< 1: the variant saves time); the errors as the case is → with the variant \
+             (a term off: `density_diffusion` is δ off; `shifting` on; `no_slip_walls`, \
+             `dynamic_walls` the other wall models).\n"
         );
         let _ = writeln!(
             s,
-            "| case | term off | Δx | cost off/on | steps off/on | errors (on → off) |\n|---|---|---|---|---|---|"
+            "| case | variant | Δx | cost variant/case | steps variant/case | errors (case → variant) |\n|---|---|---|---|---|---|"
         );
         for r in self
             .rows
@@ -827,7 +829,7 @@ The L1 speed error over the mean exact speed at \
                 s,
                 "| {} | {} | {} | {ratio} | {:.2} | {} |",
                 p.family.name(),
-                p.variant.name().trim_start_matches("no_"),
+                p.variant.label(),
                 p.spacing,
                 r.steps as f64 / base.steps.max(1) as f64,
                 errors.join("; ")
