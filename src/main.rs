@@ -108,7 +108,7 @@ struct TradeoffArgs {
     collect: Option<PathBuf>,
     /// Only these cases, comma-separated (smooth_1d, smooth_2d, square_droplet,
     /// oscillating_droplet, dam_break, elliptical_drop, central_drop, hydrostatic_tank,
-    /// taylor_green, taylor_green_jittered) or all.
+    /// taylor_green, taylor_green_jittered, poiseuille, couette) or all.
     #[arg(long = "case", value_name = "LIST", default_value = "all", value_parser = parse_families)]
     cases: Names<Family>,
     /// Only these schemes, comma-separated, or all.

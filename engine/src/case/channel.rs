@@ -202,6 +202,17 @@ impl Case for Channel {
         if let Some([_, b, _]) = quadratic(&points) {
             m.set("wall_shear_stress", self.mu * b / self.width);
         }
+        // the same fit of the series solution at the same particles: what the measure
+        // reads on the exact flow (the steady value once the flow has settled; in the
+        // start-up the profile is not a quadratic and the fit's slope is not the wall's)
+        let exact: Vec<(f64, f64)> = points
+            .iter()
+            .zip(f.x)
+            .map(|(&(eta, _), x)| (eta, self.exact(x.y, t)))
+            .collect();
+        if let Some([_, b, _]) = quadratic(&exact) {
+            m.set("wall_shear_stress_exact", self.mu * b / self.width);
+        }
         let mid =
             f.x.iter()
                 .zip(f.v)
@@ -256,6 +267,12 @@ impl Case for Channel {
                         "wall_shear_stress",
                         1.0,
                     ),
+                    Line::metric(
+                        "series",
+                        "the series solution through the same fit (Pa)",
+                        "wall_shear_stress_exact",
+                        1.0,
+                    ),
                     Line::reference(
                         "steady",
                         "steady exact (Pa)",
@@ -291,6 +308,14 @@ impl Case for Channel {
                 "wall_shear_stress_relative_error".into(),
                 tau / self.shear_exact() - 1.0,
             );
+            // against the series through the same fit, at the end: a measure that holds
+            // before the flow has settled too (the trade study's shorter runs)
+            if let Some(&exact) = get("wall_shear_stress_exact").value.last() {
+                out.insert(
+                    "wall_shear_stress_series_relative_error".into(),
+                    tau / exact - 1.0,
+                );
+            }
         }
     }
 }

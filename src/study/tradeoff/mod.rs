@@ -76,11 +76,15 @@ pub enum Family {
     TaylorGreen,
     /// The Taylor–Green vortex on a lattice jittered by ±10% of Δx.
     TaylorGreenJittered,
+    /// Plane Poiseuille start-up between no-slip plates against the series solution.
+    Poiseuille,
+    /// Plane Couette start-up, the top plate sliding, against the series solution.
+    Couette,
 }
 
 impl Family {
     /// Every case, in the order of the study.
-    pub const ALL: [Family; 10] = [
+    pub const ALL: [Family; 12] = [
         Family::Smooth1d,
         Family::Smooth2d,
         Family::SquareDroplet,
@@ -91,6 +95,8 @@ impl Family {
         Family::HydrostaticTank,
         Family::TaylorGreen,
         Family::TaylorGreenJittered,
+        Family::Poiseuille,
+        Family::Couette,
     ];
 
     /// The name used on the command line and in the outputs.
@@ -106,6 +112,8 @@ impl Family {
             Family::HydrostaticTank => "hydrostatic_tank",
             Family::TaylorGreen => "taylor_green",
             Family::TaylorGreenJittered => "taylor_green_jittered",
+            Family::Poiseuille => "poiseuille",
+            Family::Couette => "couette",
         }
     }
 
@@ -117,6 +125,11 @@ impl Family {
     /// True for the simulated cases (the others approximate a field once).
     pub fn simulated(self) -> bool {
         !matches!(self, Family::Smooth1d | Family::Smooth2d)
+    }
+
+    /// True for the channel flows.
+    pub fn channel(self) -> bool {
+        matches!(self, Family::Poiseuille | Family::Couette)
     }
 
     /// The error metrics of this case, (key, description): each is ≥ 0, smaller is better.
@@ -189,6 +202,20 @@ impl Family {
                 ),
                 ("kinetic", "kinetic energy left / M g H, settled"),
             ],
+            Family::Poiseuille | Family::Couette => &[
+                (
+                    "profile",
+                    "√(mean |v − u|²) / u_ref at the end, u the series solution",
+                ),
+                (
+                    "startup",
+                    "the largest of that at Morris et al.'s four start-up times",
+                ),
+                (
+                    "shear",
+                    "|wall shear stress / the series' − 1| at the end, the same fit of both",
+                ),
+            ],
         }
     }
 
@@ -204,6 +231,7 @@ impl Family {
             Family::CentralDrop => &["period", "semi_axis", "energy"],
             Family::HydrostaticTank => &["pressure", "floor_pressure", "kinetic"],
             Family::TaylorGreen | Family::TaylorGreenJittered => &["speed", "decay", "pressure"],
+            Family::Poiseuille | Family::Couette => &["profile", "startup", "shear"],
         }
     }
 
@@ -235,6 +263,8 @@ pub enum Variant {
     NoArtificialViscosity,
     /// Particle shifting on.
     Shifting,
+    /// Adami's walls, free-slip (the channels' are no-slip).
+    FreeSlipWalls,
     /// Adami's walls, no-slip (the case's are free-slip).
     NoSlipWalls,
     /// Dynamic boundary particles.
@@ -251,8 +281,22 @@ impl Variant {
             Variant::NoDensityDiffusion => "no_density_diffusion",
             Variant::NoArtificialViscosity => "no_artificial_viscosity",
             Variant::Shifting => "shifting",
+            Variant::FreeSlipWalls => "free_slip_walls",
             Variant::NoSlipWalls => "no_slip_walls",
             Variant::DynamicWalls => "dynamic_walls",
+        }
+    }
+
+    /// The step's own timed term that the variant adds, drops or replaces (the report
+    /// gives its share of the step), if it has one of its own: shifting's pass, the
+    /// no-slip walls' viscous pass, the walls' update (dynamic particles integrate their
+    /// continuity equation there, Adami's extrapolate).
+    pub fn term(self) -> Option<&'static str> {
+        match self {
+            Variant::Shifting => Some("shifting"),
+            Variant::FreeSlipWalls | Variant::NoSlipWalls => Some("wall_viscosity"),
+            Variant::DynamicWalls => Some("walls"),
+            _ => None,
         }
     }
 
@@ -265,6 +309,7 @@ impl Variant {
             Variant::NoDensityDiffusion => "density_diffusion off",
             Variant::NoArtificialViscosity => "artificial_viscosity off",
             Variant::Shifting => "shifting on",
+            Variant::FreeSlipWalls => "free-slip walls",
             Variant::NoSlipWalls => "no-slip walls",
             Variant::DynamicWalls => "dynamic walls",
         }
@@ -279,6 +324,7 @@ impl Variant {
             Variant::NoDensityDiffusion => vec![Change::DensityDiffusion(0.0)],
             Variant::NoArtificialViscosity => vec![Change::ArtificialViscosity(0.0)],
             Variant::Shifting => vec![Change::Shifting(true)],
+            Variant::FreeSlipWalls => vec![Change::Walls(WallModel::FreeSlip)],
             Variant::NoSlipWalls => vec![Change::Walls(WallModel::NoSlip)],
             Variant::DynamicWalls => vec![Change::Walls(WallModel::Dynamic)],
         }
@@ -332,10 +378,12 @@ impl Point {
             Family::Smooth1d => 1e-3,
             Family::Smooth2d => 1e-6 / (self.spacing * self.spacing) * support * support,
             _ => {
-                // particles ∝ Δx⁻², steps ∝ Δx⁻¹ (acoustic limit), pairs ∝ support²
+                // particles ∝ Δx⁻², steps ∝ Δx⁻¹ (acoustic limit; the channels' viscous
+                // limit: Δx⁻²), pairs ∝ support²
                 let rel = g.spacings[0] / self.spacing;
                 let end = g.end.unwrap_or(1.0);
-                rel.powi(3) * support * support * corrected * end / g.end_scale
+                let order = if self.family.channel() { 4 } else { 3 };
+                rel.powi(order) * support * support * corrected * end / g.end_scale
             }
         }
     }
@@ -466,6 +514,21 @@ pub fn grid(family: Family, mode: Mode) -> Grid {
             growing: Some(0.5),
             end_scale: 2.0,
         },
+        // 20 to 30 spacings across the plates (the case's own: 40), in a box twice the
+        // case's length so that the coarsest still tiles the period (see `scene_of`); the
+        // time step is viscous (∝ Δx²). Full: to the case's settled end; quick: past the
+        // start-up's last reported time (0.225 s), the flow 8.5% short of settled
+        Family::Poiseuille | Family::Couette => Grid {
+            spacings: if quick {
+                vec![5e-5, 4e-5, 3.333_333_333_333_333e-5]
+            } else {
+                vec![5e-5, 3.333_333_333_333_333e-5, 2.5e-5]
+            },
+            h_factors: vec![1.3, 1.6],
+            end: Some(if quick { 0.25 } else { 1.0125 }),
+            growing: None,
+            end_scale: 1.0125,
+        },
     }
 }
 
@@ -512,6 +575,18 @@ fn scene_of(family: Family) -> Scene {
         )
         .expect("the jittered vortex is valid");
     }
+    if family.channel() {
+        // twice the case's period along x: the periodic box must hold 20.7 spacings (no
+        // support reaching its own image), 12 at the coarsest level in the case's box
+        let text = crate::scene::BUILTIN
+            .iter()
+            .find(|b| b.0 == family.name())
+            .expect("the channels are built-in cases")
+            .1
+            .replace("max = [6.0e-4, 1.0e-3]", "max = [1.2e-3, 1.0e-3]");
+        return crate::load::text(&text, crate::scene::Source::Builtin(family.name()))
+            .expect("the doubled channel is valid");
+    }
     crate::load::builtin(family.name()).expect("every simulated family is a built-in case")
 }
 
@@ -541,6 +616,7 @@ fn optional_terms(family: Family) -> Vec<Variant> {
     }
     if m.walls {
         for (model, variant) in [
+            (WallModel::FreeSlip, Variant::FreeSlipWalls),
             (WallModel::NoSlip, Variant::NoSlipWalls),
             (WallModel::Dynamic, Variant::DynamicWalls),
         ] {
@@ -863,6 +939,15 @@ fn run_simulated(mode: Mode, p: &Point) -> Row {
             put("floor_pressure", abs("floor_pressure_relative_error"));
             put("kinetic", abs("spurious_kinetic_energy"));
         }
+        Family::Poiseuille | Family::Couette => {
+            put("profile", abs("profile_l2_error_end"));
+            let startup = (1..=4)
+                .map(|k| abs(&format!("profile_l2_error_t{k}")))
+                .collect::<Option<Vec<f64>>>()
+                .map(|v| v.into_iter().fold(0.0, f64::max));
+            put("startup", startup);
+            put("shear", abs("wall_shear_stress_series_relative_error"));
+        }
         Family::Smooth1d | Family::Smooth2d => unreachable!("a simulated family"),
     }
     let diverged = summary.ending == "diverged";
@@ -942,7 +1027,53 @@ mod tests {
                 assert!(has(Family::HydrostaticTank, v) && has(Family::DamBreak, v));
                 assert!(!has(Family::TaylorGreen, v));
             }
+            // the channels' walls are no-slip: free-slip and dynamic are their variants
+            for f in [Family::Poiseuille, Family::Couette] {
+                assert!(has(f, Variant::FreeSlipWalls) && has(f, Variant::DynamicWalls));
+                assert!(!has(f, Variant::NoSlipWalls) && !has(f, Variant::Shifting));
+            }
+            assert!(!has(Family::DamBreak, Variant::FreeSlipWalls));
         }
+    }
+
+    #[test]
+    fn a_channel_point_runs_in_its_doubled_box_and_free_slip_walls_spoil_it() {
+        // The quick study's coarsest Poiseuille point (20 spacings across, 48 along the
+        // doubled period, 0.25 s) with the case's sph and quintic spline at h = 1.3Δx:
+        // measured profile 0.71% off the series at the end, 0.67% at worst at Morris et
+        // al.'s four times, the shear read by the fit 0.15% off the series' through the
+        // same fit; the bounds sit 10% above. Free-slip walls let the fluid slide as a plug
+        // (u = F t, twice u_ref by 0.25 s): measured 1.40 u_ref off, and no shear at all.
+        let p = plan(Mode::Quick)
+            .into_iter()
+            .find(|p| {
+                p.family == Family::Poiseuille
+                    && p.scheme == Scheme::Sph
+                    && p.kernel == Kernel::QuinticSpline
+                    && p.level == 0
+                    && p.h_factor == 1.3
+                    && p.variant == Variant::Base
+            })
+            .expect("the point");
+        let r = run_point(Mode::Quick, &p, 1, false);
+        assert_eq!(r.status, "ok", "{:?}", r.message);
+        assert_eq!(r.particles, 24 * 20);
+        // the first step past the end (Δt = 5.3e-4 s, viscous)
+        assert!(r.simulated_seconds >= 0.25 && r.simulated_seconds < 0.251);
+        let e = &r.errors;
+        assert!(e["profile"] < 0.0078, "{e:?}");
+        assert!(e["startup"] < 0.0074, "{e:?}");
+        assert!(e["shear"] < 0.0017, "{e:?}");
+        let free = Point {
+            variant: Variant::FreeSlipWalls,
+            ..p
+        };
+        let f = run_point(Mode::Quick, &free, 1, false);
+        assert!(
+            f.errors["profile"] > 1.3 && f.errors["shear"] > 0.99,
+            "{:?}",
+            f.errors
+        );
     }
 
     #[test]

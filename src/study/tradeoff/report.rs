@@ -779,12 +779,21 @@ The L1 speed error over the mean exact speed at \
              cost is wall seconds per simulated second, the variant against the case as it is \
              (< 1: the variant saves time); the errors as the case is → with the variant \
              (a term off: `density_diffusion` is δ off; `shifting` on; `no_slip_walls`, \
-             `dynamic_walls` the other wall models).\n"
+             `dynamic_walls` the other wall models). Where the variant's term is timed on its \
+             own, its share of the step, the case → the variant (— where the step has no \
+             such pass).\n"
         );
         let _ = writeln!(
             s,
-            "| case | variant | Δx | cost variant/case | steps variant/case | errors (case → variant) |\n|---|---|---|---|---|---|"
+            "| case | variant | Δx | cost variant/case | steps variant/case | its term's share | errors (case → variant) |\n|---|---|---|---|---|---|---|"
         );
+        let share = |row: &Row, term: &str| {
+            let total: f64 = row.cost.term_seconds.values().sum();
+            match row.cost.term_seconds.get(term) {
+                Some(t) if total > 0.0 => format!("{:.0}%", 100.0 * t / total),
+                _ => "—".into(),
+            }
+        };
         for r in self
             .rows
             .iter()
@@ -825,9 +834,13 @@ The L1 speed error over the mean exact speed at \
                     format!("{m} {} → {}", e(base), e(r))
                 })
                 .collect();
+            let term = p.variant.term().map_or_else(
+                || "—".to_string(),
+                |t| format!("`{t}` {} → {}", share(base, t), share(r, t)),
+            );
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {ratio} | {:.2} | {} |",
+                "| {} | {} | {} | {ratio} | {:.2} | {term} | {} |",
                 p.family.name(),
                 p.variant.label(),
                 p.spacing,
