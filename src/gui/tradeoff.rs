@@ -5,7 +5,7 @@
 
 use crate::colour::scheme_colour;
 use crate::scheme::Scheme;
-use crate::study::tradeoff::report::Report;
+use crate::study::tradeoff::report::{Report, fmt_dx};
 use crate::study::tradeoff::{Family, Row};
 use eframe::egui::{self, Color32};
 use egui_plot::{HoverPosition, Legend, Line, PlotPoints, Points};
@@ -175,7 +175,7 @@ impl TradeoffUi {
                             s.name(),
                             r.point.kernel.name(),
                             r.point.h_factor,
-                            r.point.spacing
+                            fmt_dx(r.point.spacing)
                         ));
                     }
                 }
@@ -250,7 +250,7 @@ impl TradeoffUi {
                 ui.colored_label(colour(r.point.scheme), r.point.scheme.name());
                 ui.label(r.point.kernel.name());
                 ui.label(r.point.h_factor.to_string());
-                ui.label(r.point.spacing.to_string());
+                ui.label(fmt_dx(r.point.spacing));
                 ui.end_row();
             }
         });
@@ -289,7 +289,7 @@ impl TradeoffUi {
                     r.point.scheme,
                     r.point.kernel,
                     r.point.h_factor,
-                    r.point.spacing,
+                    fmt_dx(r.point.spacing),
                     r.message.clone().unwrap_or_else(|| r.status.clone())
                 ));
             }

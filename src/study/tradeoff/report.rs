@@ -112,6 +112,21 @@ pub fn front(points: &[(usize, f64, f64)]) -> Vec<FrontPoint> {
     out
 }
 
+/// Δx as a table shows it: four significant digits, trailing zeros dropped (1/30 mm is
+/// 0.00003333, not its seventeen digits; the CSV and JSON keep every digit).
+pub fn fmt_dx(v: f64) -> String {
+    if v <= 0.0 || !v.is_finite() {
+        return v.to_string();
+    }
+    let decimals = (3 - v.log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 fn fmt_e(v: f64) -> String {
     if v == 0.0 {
         "0".into()
@@ -398,7 +413,7 @@ impl Report {
             p.scheme.name(),
             p.kernel.name(),
             p.h_factor,
-            p.spacing
+            fmt_dx(p.spacing)
         )
     }
 
@@ -513,7 +528,7 @@ impl Report {
                             r.point.scheme,
                             r.point.kernel,
                             r.point.h_factor,
-                            r.point.spacing
+                            fmt_dx(r.point.spacing)
                         );
                     }
                 }
@@ -571,7 +586,7 @@ impl Report {
                 o.family.name(),
                 o.scheme,
                 o.kernel,
-                o.fixed,
+                fmt_dx(o.fixed),
                 o.metric,
                 o.order
             );
@@ -747,7 +762,12 @@ The L1 speed error over the mean exact speed at \
                 rows[0].point.kernel
             );
             for r in &rows {
-                let _ = write!(s, " Δx = {} ({} particles) |", r.point.spacing, r.particles);
+                let _ = write!(
+                    s,
+                    " Δx = {} ({} particles) |",
+                    fmt_dx(r.point.spacing),
+                    r.particles
+                );
             }
             let _ = write!(s, "\n|---|");
             for _ in &rows {
@@ -843,7 +863,7 @@ The L1 speed error over the mean exact speed at \
                 "| {} | {} | {} | {ratio} | {:.2} | {term} | {} |",
                 p.family.name(),
                 p.variant.label(),
-                p.spacing,
+                fmt_dx(p.spacing),
                 r.steps as f64 / base.steps.max(1) as f64,
                 errors.join("; ")
             );
@@ -919,7 +939,7 @@ The L1 speed error over the mean exact speed at \
                     r.point.scheme,
                     r.point.kernel,
                     r.point.h_factor,
-                    r.point.spacing,
+                    fmt_dx(r.point.spacing),
                     r.particles,
                     r.pareto_cost().map(fmt_s).unwrap_or_else(|| "—".into()),
                     c.particle_steps_per_second,
@@ -971,6 +991,22 @@ The L1 speed error over the mean exact speed at \
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_spacing_is_shown_to_four_significant_digits() {
+        for (dx, shown) in [
+            (1e-3 / 30.0, "0.00003333"),
+            (5e-5, "0.00005"),
+            (2.5e-5, "0.000025"),
+            (1.0 / 14.14, "0.07072"),
+            (0.06, "0.06"),
+            (0.0354, "0.0354"),
+            (1.0, "1"),
+            (1250.0, "1250"),
+        ] {
+            assert_eq!(fmt_dx(dx), shown, "{dx}");
+        }
+    }
 
     #[test]
     fn the_slope_of_a_power_law_is_its_exponent() {
