@@ -1,6 +1,6 @@
 //! The live panel driven through its real widgets with egui_kittest (no window, no
 //! display): the controls change the running session, pause, step and reset do what
-//! they say, a click picks a particle, the comparison runs two simulations from one state,
+//! they say, a click picks a particle (a fluid or a wall one), the comparison runs two simulations from one state,
 //! a bad case file is an error in the window, and the 1D study follows its sliders.
 //! The coarse dam break (Δx = 0.05 m, 200 particles) keeps every test to seconds.
 
@@ -190,6 +190,94 @@ fn a_click_picks_a_particle_and_shows_its_fields() {
     let (view, _) = h.state().latest.clone().unwrap();
     let (fluid, _) = view.neighbours.clone().unwrap();
     assert!(fluid.len() >= 3, "{fluid:?}");
+}
+
+#[test]
+fn a_click_picks_a_wall_particle_and_shows_what_its_wall_model_computed() {
+    // the resting tank (Δx = 0.1 m, water 1 m deep), paused at its start: a click on the
+    // floor's second layer, below the middle of the water, picks that wall particle; the
+    // panel shows its wall model and the pressure Adami's walls extrapolated there
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1500.0, 950.0))
+        .build_eframe(|cc| {
+            App::new(
+                cc.egui_ctx.clone(),
+                Start {
+                    case: Some("hydrostatic_tank".into()),
+                    changes: vec![Change::Spacing(0.1)],
+                    paused: true,
+                    ..Default::default()
+                },
+            )
+        });
+    until(&mut h, "the first view", |a| {
+        a.latest.is_some() && a.view.rect.is_some()
+    });
+    for _ in 0..5 {
+        h.step();
+    }
+    let (view, _) = h.state().latest.clone().unwrap();
+    let f = &view.frame;
+    let mut floor: Vec<f64> = f.walls.iter().map(|w| w.y).filter(|&y| y < 0.0).collect();
+    floor.sort_by(|a, b| b.total_cmp(a));
+    floor.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    let second = floor[1];
+    let k = (0..f.walls.len())
+        .filter(|&k| (f.walls[k].y - second).abs() < 1e-9)
+        .min_by(|&a, &b| {
+            (f.walls[a].x - 1.0)
+                .abs()
+                .total_cmp(&(f.walls[b].x - 1.0).abs())
+        })
+        .expect("a floor particle below the middle");
+    let at = h.state().screen_of(f.walls[k]).expect("drawn");
+    h.event(egui::Event::PointerMoved(at));
+    h.step();
+    for pressed in [true, false] {
+        h.event(egui::Event::PointerButton {
+            pos: at,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+        h.step();
+    }
+    assert_eq!(h.state().view.picked_wall, Some(k as u32));
+    assert_eq!(h.state().view.picked, None);
+    until(&mut h, "the wall particle's fields", |a| {
+        a.latest
+            .as_ref()
+            .is_some_and(|(v, _)| v.frame.wall_field(Field::Density).is_some())
+    });
+    h.step();
+    assert!(h.query_by_label("wall model").is_some());
+    assert!(h.query_by_label("free_slip").is_some());
+    assert!(h.query_by_label(&format!("{k}")).is_some(), "its number");
+    // what the panel shows is the wall model's value there: ρ0 g (H − y) extrapolated
+    // from the water at rest, 1.5Δx below the floor (measured 1.1291e4 Pa, +0.081% off
+    // the hydrostatic 1.1282e4 Pa; the bound is 1e-3)
+    let (view, _) = h.state().latest.clone().unwrap();
+    let p = view
+        .frame
+        .wall_field(Field::Pressure)
+        .expect("the walls' pressure")[k];
+    let exact = 1000.0 * 9.81 * (1.0 - second);
+    assert!((p / exact - 1.0).abs() < 1e-3, "{p} against {exact}");
+    // and a click off every particle unpicks it
+    let off = h
+        .state()
+        .screen_of(nalgebra::Vector2::new(1.0, 1.4))
+        .expect("drawn");
+    for pressed in [true, false] {
+        h.event(egui::Event::PointerButton {
+            pos: off,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+        h.step();
+    }
+    assert_eq!(h.state().view.picked_wall, None);
 }
 
 #[test]

@@ -202,6 +202,11 @@ impl App {
         .with(self.colouring.by);
         if self.view.picked.is_some() {
             fields = FieldSet::ALL;
+        } else if self.view.picked_wall.is_some() {
+            // every field a wall particle has
+            for f in Field::ALL.into_iter().filter(|f| f.info().wall.is_some()) {
+                fields = fields.with(f);
+            }
         }
         let mut wish = w
             .wish
@@ -424,6 +429,7 @@ impl App {
                         compare_with: &mut self.compare_with,
                         show_difference: &mut self.show_difference,
                         picked: &mut self.view.picked,
+                        picked_wall: &mut self.view.picked_wall,
                         last_range: self.view.last_range,
                     }
                     .show(ui);

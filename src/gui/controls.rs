@@ -23,6 +23,7 @@ pub struct Controls<'a> {
     pub compare_with: &'a mut (Scheme, Kernel),
     pub show_difference: &'a mut bool,
     pub picked: &'a mut Option<u32>,
+    pub picked_wall: &'a mut Option<u32>,
     /// The colour range the view last drew (a fixed range starts from it).
     pub last_range: Option<(f64, f64)>,
 }
@@ -231,8 +232,12 @@ fn compare(app: &mut Controls<'_>, ui: &mut egui::Ui, asked: &mut Vec<Asked>) {
 /// The picked particle's values.
 fn picked(app: &mut Controls<'_>, ui: &mut egui::Ui, asked: &mut Vec<Asked>) {
     ui.heading("picked particle");
+    if let Some(k) = *app.picked_wall {
+        picked_wall(app, ui, asked, k as usize);
+        return;
+    }
     let Some(id) = *app.picked else {
-        ui.weak("click a particle to pick it");
+        ui.weak("click a particle to pick it (a fluid or a wall particle)");
         return;
     };
     let Some((view, report)) = app.latest else {
@@ -275,6 +280,43 @@ fn picked(app: &mut Controls<'_>, ui: &mut egui::Ui, asked: &mut Vec<Asked>) {
     });
     if ui.button("Unpick").clicked() {
         *app.picked = None;
+        asked.push(Asked::Wish);
+    }
+}
+
+/// The picked wall particle: what its wall model computed there (NaN where no fluid
+/// particle is within its support), and its prescribed velocity's speed.
+fn picked_wall(app: &mut Controls<'_>, ui: &mut egui::Ui, asked: &mut Vec<Asked>, k: usize) {
+    let Some((view, report)) = app.latest else {
+        return;
+    };
+    let f = &view.frame;
+    let Some(x) = f.walls.get(k) else {
+        return;
+    };
+    egui::Grid::new("picked wall")
+        .num_columns(2)
+        .show(ui, |ui| {
+            ui.label("wall particle");
+            ui.label(format!("{k}"));
+            ui.end_row();
+            ui.label("position (m)");
+            ui.label(format!("({:.4e}, {:.4e})", x.x, x.y));
+            ui.end_row();
+            ui.label("wall model");
+            ui.label(report.settings.walls.name());
+            ui.end_row();
+            for (field, v) in &f.wall_fields {
+                ui.label(field_label(*field));
+                ui.label(format_value(*field, v[k]));
+                ui.end_row();
+            }
+            ui.label("support radius (m)");
+            ui.label(format!("{:.4e}", support(&report.settings)));
+            ui.end_row();
+        });
+    if ui.button("Unpick").clicked() {
+        *app.picked_wall = None;
         asked.push(Asked::Wish);
     }
 }

@@ -72,6 +72,8 @@ pub struct ViewState {
     pub camera: Camera,
     /// The picked particle id.
     pub picked: Option<u32>,
+    /// The picked wall particle (an index into the frame's walls; they never move).
+    pub picked_wall: Option<u32>,
     /// The colour range last drawn (in the field's own values).
     pub last_range: Option<(f64, f64)>,
     /// Where the (first) view was drawn.
@@ -450,13 +452,23 @@ fn picked_overlay(
     support: f64,
     r: f32,
 ) {
-    let Some(id) = st.view.picked else { return };
     let cam = st.view.camera;
+    let gold = Color32::from_rgb(0xf0, 0xa0, 0x30);
+    if let Some(w) = st
+        .view
+        .picked_wall
+        .and_then(|k| frame.walls.get(k as usize))
+    {
+        // a wall particle: the support its wall model sums the fluid over
+        let s = cam.to_screen(rect, *w);
+        painter.circle_stroke(s, (support * cam.scale) as f32, Stroke::new(2.0, gold));
+        painter.circle_stroke(s, r + 2.5, Stroke::new(2.5, gold));
+    }
+    let Some(id) = st.view.picked else { return };
     let Some(p) = frame.position.get(id as usize) else {
         return;
     };
     let s = cam.to_screen(rect, *p);
-    let gold = Color32::from_rgb(0xf0, 0xa0, 0x30);
     if let Some((fluid, walls)) = &view.neighbours {
         // a white dot in each neighbour (rings as large as the particles would overlap)
         let dot = (0.4 * r).max(1.5);
@@ -492,7 +504,8 @@ fn nearest_of(cam: Camera, rect: Rect, points: &[Vector2<f64>], at: Pos2, r: f32
         .map(|(i, _)| i)
 }
 
-/// Hovering shows a particle's values; a click picks it (or unpicks, off any particle).
+/// Hovering shows a particle's values; a click picks it, a fluid particle before a wall
+/// particle under the pointer (or unpicks, off any particle).
 fn hover_and_pick(
     st: &mut Parts<'_>,
     _ui: &egui::Ui,
@@ -531,10 +544,13 @@ fn hover_and_pick(
         });
     }
     if response.clicked() {
-        let hit = response
-            .interact_pointer_pos()
-            .and_then(|at| nearest(cam, rect, frame, at, r));
-        st.view.picked = hit.map(|i| i as u32);
+        let at = response.interact_pointer_pos();
+        let fluid = at.and_then(|at| nearest(cam, rect, frame, at, r));
+        let wall = at
+            .filter(|_| fluid.is_none())
+            .and_then(|at| nearest_of(cam, rect, &frame.walls, at, r));
+        st.view.picked = fluid.map(|i| i as u32);
+        st.view.picked_wall = wall.map(|k| k as u32);
         st.asked.push(Asked::Wish);
     }
 }
