@@ -14,19 +14,38 @@ use sphlab::{Field, Kernel, Scheme};
 use std::time::{Duration, Instant};
 
 fn panel(paused: bool) -> Harness<'static, App> {
+    panel_on("dam_break", vec![Change::Spacing(0.05)], paused)
+}
+
+/// The panel on a built-in case (or a case file) with these changes to its settings.
+fn panel_on(case: &str, changes: Vec<Change>, paused: bool) -> Harness<'static, App> {
+    let case = case.to_string();
     Harness::builder()
         .with_size(egui::vec2(1500.0, 950.0))
         .build_eframe(move |cc| {
             App::new(
                 cc.egui_ctx.clone(),
                 Start {
-                    case: Some("dam_break".into()),
-                    changes: vec![Change::Spacing(0.05)],
+                    case: Some(case),
+                    changes,
                     paused,
                     ..Default::default()
                 },
             )
         })
+}
+
+/// A click of the primary button at `at` (pressed, then released, a frame each).
+fn click(h: &mut Harness<'_, App>, at: egui::Pos2) {
+    for pressed in [true, false] {
+        h.event(egui::Event::PointerButton {
+            pos: at,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+        h.step();
+    }
 }
 
 /// Step the panel until `done` holds of it (the worker runs on its own thread; a stuck
@@ -162,15 +181,7 @@ fn a_click_picks_a_particle_and_shows_its_fields() {
     let at = h.state().screen_of(view.frame.position[id]).expect("drawn");
     h.event(egui::Event::PointerMoved(at));
     h.step();
-    for pressed in [true, false] {
-        h.event(egui::Event::PointerButton {
-            pos: at,
-            button: egui::PointerButton::Primary,
-            pressed,
-            modifiers: egui::Modifiers::NONE,
-        });
-        h.step();
-    }
+    click(&mut h, at);
     assert_eq!(h.state().view.picked, Some(id as u32));
     // every field of the registry, and the neighbours within the support
     until(&mut h, "the picked particle's fields", |a| {
@@ -197,19 +208,7 @@ fn a_click_picks_a_wall_particle_and_shows_what_its_wall_model_computed() {
     // the resting tank (Δx = 0.1 m, water 1 m deep), paused at its start: a click on the
     // floor's second layer, below the middle of the water, picks that wall particle; the
     // panel shows its wall model and the pressure Adami's walls extrapolated there
-    let mut h = Harness::builder()
-        .with_size(egui::vec2(1500.0, 950.0))
-        .build_eframe(|cc| {
-            App::new(
-                cc.egui_ctx.clone(),
-                Start {
-                    case: Some("hydrostatic_tank".into()),
-                    changes: vec![Change::Spacing(0.1)],
-                    paused: true,
-                    ..Default::default()
-                },
-            )
-        });
+    let mut h = panel_on("hydrostatic_tank", vec![Change::Spacing(0.1)], true);
     until(&mut h, "the first view", |a| {
         a.latest.is_some() && a.view.rect.is_some()
     });
@@ -233,15 +232,7 @@ fn a_click_picks_a_wall_particle_and_shows_what_its_wall_model_computed() {
     let at = h.state().screen_of(f.walls[k]).expect("drawn");
     h.event(egui::Event::PointerMoved(at));
     h.step();
-    for pressed in [true, false] {
-        h.event(egui::Event::PointerButton {
-            pos: at,
-            button: egui::PointerButton::Primary,
-            pressed,
-            modifiers: egui::Modifiers::NONE,
-        });
-        h.step();
-    }
+    click(&mut h, at);
     assert_eq!(h.state().view.picked_wall, Some(k as u32));
     assert_eq!(h.state().view.picked, None);
     until(&mut h, "the wall particle's fields", |a| {
@@ -268,15 +259,7 @@ fn a_click_picks_a_wall_particle_and_shows_what_its_wall_model_computed() {
         .state()
         .screen_of(nalgebra::Vector2::new(1.0, 1.4))
         .expect("drawn");
-    for pressed in [true, false] {
-        h.event(egui::Event::PointerButton {
-            pos: off,
-            button: egui::PointerButton::Primary,
-            pressed,
-            modifiers: egui::Modifiers::NONE,
-        });
-        h.step();
-    }
+    click(&mut h, off);
     assert_eq!(h.state().view.picked_wall, None);
 }
 
@@ -455,18 +438,7 @@ fn a_divergence_stops_the_run_shows_its_message_and_offers_a_reset() {
     let path = dir.join("diverge.toml");
     let good = include_str!("../cases/dam_break.toml");
     std::fs::write(&path, good.replace("[time]", "[time]\nfixed_dt = 1.0e-2")).unwrap();
-    let mut h = Harness::builder()
-        .with_size(egui::vec2(1500.0, 950.0))
-        .build_eframe(|cc| {
-            App::new(
-                cc.egui_ctx.clone(),
-                Start {
-                    case: Some(path.to_str().unwrap().into()),
-                    changes: vec![Change::Spacing(0.05)],
-                    ..Default::default()
-                },
-            )
-        });
+    let mut h = panel_on(path.to_str().unwrap(), vec![Change::Spacing(0.05)], false);
     until(&mut h, "the divergence", |a| {
         report(a).is_some_and(|r| matches!(r.status, Status::Diverged(_)))
     });
@@ -601,17 +573,7 @@ fn the_wall_model_and_shifting_switch_in_the_panel_mid_run() {
     // boundary particles and back from
     // the settings' "walls" menu while it runs: each switch is an event of the session
     // and the run steps on with finite values
-    let mut h = Harness::builder()
-        .with_size(egui::vec2(1500.0, 950.0))
-        .build_eframe(|cc| {
-            App::new(
-                cc.egui_ctx.clone(),
-                Start {
-                    case: Some("poiseuille".into()),
-                    ..Default::default()
-                },
-            )
-        });
+    let mut h = panel_on("poiseuille", vec![], false);
     use sphlab::physics::walls::WallModel;
     until(&mut h, "a running channel", |a| {
         report(a).is_some_and(|r| r.step > 5 && r.status == Status::Running)

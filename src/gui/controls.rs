@@ -264,19 +264,13 @@ fn picked(app: &mut Controls<'_>, ui: &mut egui::Ui, asked: &mut Vec<Asked>) {
             f.velocity[i].x, f.velocity[i].y
         ));
         ui.end_row();
-        for (field, v) in &f.fields {
-            ui.label(field_label(*field));
-            ui.label(format_value(*field, v[i]));
-            ui.end_row();
-        }
+        value_rows(ui, &f.fields, i);
         if let Some((fluid, walls)) = &view.neighbours {
             ui.label("neighbours");
             ui.label(format!("{} fluid, {} wall", fluid.len(), walls.len()));
             ui.end_row();
         }
-        ui.label("support radius (m)");
-        ui.label(format!("{:.4e}", support(&report.settings)));
-        ui.end_row();
+        support_row(ui, &report.settings);
     });
     if ui.button("Unpick").clicked() {
         *app.picked = None;
@@ -306,19 +300,29 @@ fn picked_wall(app: &mut Controls<'_>, ui: &mut egui::Ui, asked: &mut Vec<Asked>
             ui.label("wall model");
             ui.label(report.settings.walls.name());
             ui.end_row();
-            for (field, v) in &f.wall_fields {
-                ui.label(field_label(*field));
-                ui.label(format_value(*field, v[k]));
-                ui.end_row();
-            }
-            ui.label("support radius (m)");
-            ui.label(format!("{:.4e}", support(&report.settings)));
-            ui.end_row();
+            value_rows(ui, &f.wall_fields, k);
+            support_row(ui, &report.settings);
         });
     if ui.button("Unpick").clicked() {
         *app.picked_wall = None;
         asked.push(Asked::Wish);
     }
+}
+
+/// One grid row per field: its name with its unit, its value at entry `k`.
+fn value_rows(ui: &mut egui::Ui, fields: &[(Field, Vec<f64>)], k: usize) {
+    for (field, v) in fields {
+        ui.label(field_label(*field));
+        ui.label(format_value(*field, v[k]));
+        ui.end_row();
+    }
+}
+
+/// The grid row of the kernel's support radius.
+fn support_row(ui: &mut egui::Ui, s: &Settings) {
+    ui.label("support radius (m)");
+    ui.label(format!("{:.4e}", support(s)));
+    ui.end_row();
 }
 
 /// The kernel's support radius κh with these settings, m.
