@@ -243,7 +243,10 @@ fn a_click_picks_a_wall_particle_and_shows_what_its_wall_model_computed() {
     h.step();
     assert!(h.query_by_label("wall model").is_some());
     assert!(h.query_by_label("free_slip").is_some());
-    assert!(h.query_by_label(&format!("{k}")).is_some(), "its number");
+    assert!(
+        h.query_all_by_label(&format!("{k}")).next().is_some(),
+        "its number"
+    );
     // what the panel shows is the wall model's value there: ρ0 g (H − y) extrapolated
     // from the water at rest, 1.5Δx below the floor (measured 1.1291e4 Pa, +0.081% off
     // the hydrostatic 1.1282e4 Pa; the bound is 1e-3)

@@ -286,6 +286,9 @@ fn picked_wall(app: &mut Controls<'_>, ui: &mut egui::Ui, asked: &mut Vec<Asked>
     };
     let f = &view.frame;
     let Some(x) = f.walls.get(k) else {
+        // a reset to another layout: the picked wall particle is gone
+        *app.picked_wall = None;
+        asked.push(Asked::Wish);
         return;
     };
     egui::Grid::new("picked wall")

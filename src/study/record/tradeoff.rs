@@ -6,7 +6,7 @@ use crate::colour::{GREY, scheme_colour};
 use crate::scheme::Scheme;
 use crate::sink::rerun::{RerunError, Target, close, open, send_blueprint};
 use crate::study::tradeoff::Family;
-use crate::study::tradeoff::report::Report;
+use crate::study::tradeoff::report::{Report, fmt_dx};
 use rerun::blueprint::{ContainerLike, Grid, Spatial2DView, Tabs, TextDocumentView};
 use rerun::{
     AsComponents, Color, LineStrips2D, Points2D, RecordingStream, TextDocument, Transform3D,
@@ -59,7 +59,7 @@ pub fn record_tradeoff(rec: &RecordingStream, report: &Report) -> Result<(), Rer
                                     scheme.name(),
                                     r.point.kernel.name(),
                                     r.point.h_factor,
-                                    r.point.spacing
+                                    fmt_dx(r.point.spacing)
                                 ),
                             )
                         })

@@ -1038,7 +1038,7 @@ mod tests {
 
     #[test]
     fn a_channel_point_runs_in_its_doubled_box_and_free_slip_walls_spoil_it() {
-        // The quick study's coarsest Poiseuille point (20 spacings across, 48 along the
+        // The quick study's coarsest Poiseuille point (20 spacings across, 24 along the
         // doubled period, 0.25 s) with the case's sph and quintic spline at h = 1.3Δx:
         // measured profile 0.71% off the series at the end, 0.67% at worst at Morris et
         // al.'s four times, the shear read by the fit 0.15% off the series' through the

@@ -854,10 +854,12 @@ The L1 speed error over the mean exact speed at \
                     format!("{m} {} → {}", e(base), e(r))
                 })
                 .collect();
-            let term = p.variant.term().map_or_else(
-                || "—".to_string(),
-                |t| format!("`{t}` {} → {}", share(base, t), share(r, t)),
-            );
+            let term = match p.variant.term() {
+                Some(t) if r.status == "ok" => {
+                    format!("`{t}` {} → {}", share(base, t), share(r, t))
+                }
+                _ => "—".into(),
+            };
             let _ = writeln!(
                 s,
                 "| {} | {} | {} | {ratio} | {:.2} | {term} | {} |",
