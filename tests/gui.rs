@@ -35,6 +35,20 @@ fn panel_on(case: &str, changes: Vec<Change>, paused: bool) -> Harness<'static, 
         })
 }
 
+/// Is every particle of the frame at a finite position?
+fn finite_positions(frame: &sphlab::Frame) -> bool {
+    frame
+        .position
+        .iter()
+        .all(|x| x.x.is_finite() && x.y.is_finite())
+}
+
+/// The session's events so far, their texts.
+fn event_texts(h: &Harness<'_, App>) -> Vec<String> {
+    let shared = h.state().shared().unwrap();
+    shared.events.iter().map(|e| e.text.clone()).collect()
+}
+
 /// A click of the primary button at `at` (pressed, then released, a frame each).
 fn click(h: &mut Harness<'_, App>, at: egui::Pos2) {
     for pressed in [true, false] {
@@ -106,15 +120,10 @@ fn the_scheme_and_kernel_controls_switch_the_running_session() {
     assert!(r.time.is_finite() && r.dt > 0.0);
     let p = view.frame.field(Field::Pressure).unwrap();
     assert!(p.iter().all(|v| v.is_finite()));
-    assert!(
-        view.frame
-            .position
-            .iter()
-            .all(|x| x.x.is_finite() && x.y.is_finite())
-    );
+    assert!(finite_positions(&view.frame));
     // the switches are events of the session, marked on the plots
-    let shared = h.state().shared().unwrap();
-    let texts: Vec<&str> = shared.events.iter().map(|e| e.text.as_str()).collect();
+    let texts = event_texts(&h);
+    let texts: Vec<&str> = texts.iter().map(String::as_str).collect();
     assert!(
         texts.contains(&"scheme = kgf") && texts.contains(&"kernel = quintic_spline"),
         "{texts:?}"
@@ -615,14 +624,9 @@ fn the_wall_model_and_shifting_switch_in_the_panel_mid_run() {
         report(a).is_some_and(|r| r.step > switched + 20)
     });
     let (view, _) = h.state().latest.clone().unwrap();
-    assert!(
-        view.frame
-            .position
-            .iter()
-            .all(|x| x.x.is_finite() && x.y.is_finite())
-    );
-    let shared = h.state().shared().unwrap();
-    let texts: Vec<&str> = shared.events.iter().map(|e| e.text.as_str()).collect();
+    assert!(finite_positions(&view.frame));
+    let texts = event_texts(&h);
+    let texts: Vec<&str> = texts.iter().map(String::as_str).collect();
     assert!(
         [
             "walls = free_slip",

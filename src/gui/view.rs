@@ -5,6 +5,7 @@
 use super::Asked;
 use super::controls::{field_label, format_value, support};
 use crate::colour::{Colouring, GREY, viridis};
+use crate::fields::Field;
 use crate::frame::Frame;
 use crate::session::{Report, View};
 use eframe::egui::{self, Color32, Mesh, Pos2, Rect, Sense, Shape, Stroke, pos2, vec2};
@@ -515,33 +516,19 @@ fn hover_and_pick(
     r: f32,
 ) {
     let cam = st.view.camera;
-    if let Some(at) = response.hover_pos()
-        && let Some(i) = nearest(cam, rect, frame, at, r)
-    {
-        response.clone().on_hover_ui_at_pointer(|ui| {
-            ui.label(format!("particle {i}"));
-            for (field, v) in &frame.fields {
-                ui.label(format!(
-                    "{}: {}",
-                    field_label(*field),
-                    format_value(*field, v[i])
-                ));
-            }
-        });
-    } else if let Some(at) = response.hover_pos()
-        && let Some(k) = nearest_of(cam, rect, &frame.walls, at, r)
-    {
-        // a wall particle: what its wall model computed (NaN where no fluid sees it)
-        response.clone().on_hover_ui_at_pointer(|ui| {
-            ui.label(format!("wall particle {k}"));
-            for (field, v) in &frame.wall_fields {
-                ui.label(format!(
-                    "{}: {}",
-                    field_label(*field),
-                    format_value(*field, v[k])
-                ));
-            }
-        });
+    if let Some(at) = response.hover_pos() {
+        // a fluid particle first; a wall particle shows what its wall model computed
+        // (NaN where no fluid sees it)
+        if let Some(i) = nearest(cam, rect, frame, at, r) {
+            hover_values(response, &format!("particle {i}"), &frame.fields, i);
+        } else if let Some(k) = nearest_of(cam, rect, &frame.walls, at, r) {
+            hover_values(
+                response,
+                &format!("wall particle {k}"),
+                &frame.wall_fields,
+                k,
+            );
+        }
     }
     if response.clicked() {
         let at = response.interact_pointer_pos();
@@ -553,6 +540,20 @@ fn hover_and_pick(
         st.view.picked_wall = wall.map(|k| k as u32);
         st.asked.push(Asked::Wish);
     }
+}
+
+/// The hover's list at the pointer: a title, then each field's value at entry `k`.
+fn hover_values(response: &egui::Response, title: &str, fields: &[(Field, Vec<f64>)], k: usize) {
+    response.clone().on_hover_ui_at_pointer(|ui| {
+        ui.label(title);
+        for (field, v) in fields {
+            ui.label(format!(
+                "{}: {}",
+                field_label(*field),
+                format_value(*field, v[k])
+            ));
+        }
+    });
 }
 
 /// A vertical colour bar at the right of the view with its ends and unit.
